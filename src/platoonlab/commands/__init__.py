@@ -1,0 +1,1 @@
+"""One module per ``platoonlab`` subcommand (see :data:`platoonlab.cli.COMMANDS`)."""

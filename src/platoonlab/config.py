@@ -1,0 +1,659 @@
+"""One typed, validated configuration for analysis, simulation and the runtime.
+
+A platoon is described once in TOML and validated once, here, into frozen objects.
+Unknown keys are rejected; every error names the dotted path of the field, the value and
+the rule (``controller.kp: must be > 0, got -0.1``) and is raised as :class:`ConfigError`.
+
+Units are SI throughout: m, s, m/s, m/s^2, Hz, rad/s.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from platoonlab import topology as topo
+from platoonlab.control import registry
+from platoonlab.errors import ConfigError
+
+NonNeg = Annotated[float, Field(ge=0)]
+Pos = Annotated[float, Field(gt=0)]
+Probability = Annotated[float, Field(ge=0, le=1)]
+
+
+class Section(BaseModel):
+    """Base of every config table: strict types, frozen, unknown keys rejected."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, populate_by_name=True)
+
+
+# --------------------------------------------------------------------------- platoon
+class PlatoonSection(Section):
+    vehicles: int = Field(ge=2, description="vehicles in the platoon, leader included")
+    topology: str | None = Field(default=None, description="pf, plf, bd, bdl, tpf, tplf, mpf")
+    predecessors: int | None = Field(default=None, ge=1, description="r of MPF")
+    neighbors: dict[str, list[int]] | None = Field(default=None, description="explicit sets")
+
+    @model_validator(mode="after")
+    def _check(self) -> PlatoonSection:
+        if self.topology is None and self.neighbors is None:
+            raise ValueError("topology: required (or give 'neighbors')")
+        if self.neighbors is not None and self.topology not in (None, "explicit"):
+            raise ValueError(f"neighbors: only with topology 'explicit', got {self.topology!r}")
+        if self.predecessors is not None and self.predecessors >= self.vehicles:
+            raise ValueError(
+                f"predecessors: must be < platoon.vehicles ({self.vehicles}),"
+                f" got {self.predecessors}"
+            )
+        if self.predecessors is not None and self.topology not in ("mpf",):
+            raise ValueError(f"predecessors: only with topology 'mpf', got {self.topology!r}")
+        return self
+
+    def build(self) -> topo.Topology:
+        """The neighbour sets this section describes."""
+        if self.neighbors is not None:
+            parsed: dict[int, list[int]] = {}
+            for key, nbrs in self.neighbors.items():
+                if not key.isdigit():
+                    raise ConfigError(f"platoon.neighbors.{key}: keys must be vehicle indices")
+                parsed[int(key)] = nbrs
+            return topo.explicit(self.vehicles, parsed)
+        assert self.topology is not None  # guaranteed by _check
+        return topo.make(self.topology, self.vehicles, self.predecessors)
+
+
+# --------------------------------------------------------------------------- vehicle
+class VehicleSection(Section):
+    tau: Pos = Field(description="powertrain lag [s] (eq. vehicel_model)")
+    length: NonNeg = Field(default=0.0, description="vehicle length [m]")
+    accel_limits: tuple[float, float] | None = Field(
+        default=None, strict=False, description="[min, max] acceleration [m/s^2]"
+    )
+    max_speed: Pos | None = Field(default=None, description="top speed [m/s]")
+    allow_reverse: bool = Field(default=False, description="may the speed go below 0")
+
+    @model_validator(mode="after")
+    def _check(self) -> VehicleSection:
+        if self.accel_limits is not None:
+            lo, hi = self.accel_limits
+            if not lo < 0 < hi:
+                raise ValueError(f"accel_limits: must satisfy min < 0 < max, got [{lo}, {hi}]")
+        return self
+
+
+class SpacingSection(Section):
+    policy: Literal["cth"] = "cth"
+    headway: NonNeg = Field(description="time headway h [s]")
+    standstill: Pos = Field(description="standstill gap d [m]")
+
+
+class ControllerSection(BaseModel):
+    """``[controller]``: common keys here, the gains validated by the controller's model."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True)
+
+    kind: str = "linear"
+    rate: Pos | None = Field(default=None, description="high-level rate [Hz]; none: every step")
+    delay_own_state: bool = Field(default=True, description="own states also delayed by Δ")
+    assumed_tau: Pos | None = Field(default=None, description="τ the controller believes [s]")
+
+
+class FallbackSection(BaseModel):
+    """``[fallback]``: the controller used when neighbour data times out (ACC by default)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True)
+
+    kind: str = "acc"
+
+
+# --------------------------------------------------------------------------- comms
+class UniformJitter(Section):
+    dist: Literal["uniform"]
+    max: NonNeg = Field(description="extra delay drawn from U(0, max) [s]")
+
+
+class NormalJitter(Section):
+    dist: Literal["normal"]
+    std: NonNeg = Field(description="std of the extra delay (total delay kept >= 0) [s]")
+
+
+class ExponentialJitter(Section):
+    dist: Literal["exponential"]
+    mean: NonNeg = Field(description="mean of the exponential extra delay [s]")
+
+
+Jitter = Annotated[UniformJitter | NormalJitter | ExponentialJitter, Field(discriminator="dist")]
+
+
+class GilbertElliott(Section):
+    """Two-state Markov loss: per packet, good→bad with ``p_gb``, bad→good with ``p_bg``."""
+
+    p_gb: Probability
+    p_bg: Probability
+    loss_good: Probability = 0.0
+    loss_bad: Probability = 1.0
+
+
+class LinkSection(Section):
+    """Per-link override of ``[comms]`` for the link ``from -> to``."""
+
+    sender: int = Field(alias="from", ge=0)
+    receiver: int = Field(alias="to", ge=0)
+    delay: NonNeg | None = None
+    jitter: Jitter | None = None
+    rate: Pos | None = None
+    loss: Annotated[float, Field(ge=0, lt=1)] | None = None
+    loss_model: Literal["bernoulli", "gilbert-elliott"] | None = None
+    gilbert_elliott: GilbertElliott | None = None
+
+
+class CommsSection(Section):
+    delay: NonNeg = Field(default=0.0, description="uniform delay Δ [s]")
+    jitter: Jitter | None = None
+    rate: Pos | None = Field(default=None, description="beacon rate [Hz]; none: every step")
+    loss: Annotated[float, Field(ge=0, lt=1)] = Field(default=0.0, description="Bernoulli p")
+    loss_model: Literal["bernoulli", "gilbert-elliott"] = "bernoulli"
+    gilbert_elliott: GilbertElliott | None = None
+    stale: Literal["hold", "predict"] = "hold"
+    timeout: Pos | None = Field(default=None, description="age after which to fall back [s]")
+    seed: int = 0
+    links: tuple[LinkSection, ...] = Field(default=(), strict=False)
+
+    @model_validator(mode="after")
+    def _check(self) -> CommsSection:
+        if self.loss_model == "gilbert-elliott" and self.gilbert_elliott is None:
+            raise ValueError("gilbert_elliott: required when loss_model = 'gilbert-elliott'")
+        for k, link in enumerate(self.links):
+            model = link.loss_model or self.loss_model
+            if (
+                model == "gilbert-elliott"
+                and (link.gilbert_elliott or self.gilbert_elliott) is None
+            ):
+                raise ValueError(f"links[{k}].gilbert_elliott: required for 'gilbert-elliott'")
+        return self
+
+
+class SensorsSection(Section):
+    gap_noise: NonNeg = Field(default=0.0, description="std of the range sensor [m]")
+    gap_bias: float = Field(default=0.0, description="bias of the range sensor [m]")
+    speed_noise: NonNeg = Field(default=0.0, description="std of odometry speed [m/s]")
+    speed_bias: float = Field(default=0.0, description="bias of odometry speed [m/s]")
+    accel_noise: NonNeg = Field(default=0.0, description="std of the IMU [m/s^2]")
+    accel_bias: float = Field(default=0.0, description="bias of the IMU [m/s^2]")
+
+
+class LowlevelSection(Section):
+    rate: Pos = Field(default=50.0, description="low-level loop rate [Hz]")
+    jerk_limit: Pos | None = Field(default=None, description="max |du/dt| [m/s^3]")
+
+
+# --------------------------------------------------------------------------- leader
+class StepSegment(Section):
+    kind: Literal["step"]
+    start: NonNeg
+    end: NonNeg | None = None
+    value: float
+
+
+class RampSegment(Section):
+    kind: Literal["ramp"]
+    start: NonNeg
+    end: NonNeg
+    value: float = Field(description="value reached at 'end' [m/s^2]")
+    hold: bool = Field(default=True, description="keep 'value' after 'end'")
+
+
+class SineSegment(Section):
+    kind: Literal["sine"]
+    start: NonNeg = 0.0
+    end: NonNeg | None = None
+    amplitude: float
+    omega: Pos
+    phase: float = 0.0
+
+
+class HalfSineSegment(Section):
+    kind: Literal["half-sine"]
+    start: NonNeg
+    amplitude: float
+    omega: Pos
+
+
+class BrakeToStopSegment(Section):
+    kind: Literal["brake-to-stop"]
+    start: NonNeg
+    value: Annotated[float, Field(lt=0)]
+
+
+class TrajectorySegment(Section):
+    kind: Literal["trajectory"]
+    file: str = Field(description="CSV with columns t and a (or v); relative to the config")
+    column: Literal["a", "v"] = "a"
+    start: NonNeg = 0.0
+
+
+Segment = Annotated[
+    StepSegment
+    | RampSegment
+    | SineSegment
+    | HalfSineSegment
+    | BrakeToStopSegment
+    | TrajectorySegment,
+    Field(discriminator="kind"),
+]
+SEGMENT_KINDS = ("step", "ramp", "sine", "half-sine", "brake-to-stop", "trajectory")
+
+
+class LeaderSection(Section):
+    segments: tuple[Segment, ...] = Field(default=(), strict=False)
+
+    @model_validator(mode="after")
+    def _check(self) -> LeaderSection:
+        for k, seg in enumerate(self.segments):
+            end = getattr(seg, "end", None)
+            if end is not None and end <= seg.start:
+                raise ValueError(f"segments[{k}].end: must be > start ({seg.start}), got {end}")
+        return self
+
+
+# --------------------------------------------------------------------------- sim
+class InitialSection(Section):
+    positions: tuple[float, ...] | None = Field(default=None, strict=False)
+    speeds: tuple[float, ...] | None = Field(default=None, strict=False)
+
+
+class SimSection(Section):
+    duration: Pos = Field(description="simulated time [s]")
+    dt: Pos = Field(description="integration step [s]")
+    stop_on_collision: bool = True
+    initial: InitialSection | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> SimSection:
+        if self.dt > self.duration:
+            raise ValueError(f"dt: must be <= duration ({self.duration}), got {self.dt}")
+        return self
+
+
+class VehicleOverride(BaseModel):
+    """One ``[[vehicles]]`` table: overrides for vehicle ``index``."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True)
+
+    index: int = Field(ge=0)
+    tau: Pos | None = None
+    length: NonNeg | None = None
+    headway: NonNeg | None = None
+    standstill: Pos | None = None
+
+
+class RawConfig(Section):
+    """The TOML document, structurally validated."""
+
+    platoon: PlatoonSection
+    vehicle: VehicleSection
+    spacing: SpacingSection
+    controller: ControllerSection
+    fallback: FallbackSection = FallbackSection()
+    comms: CommsSection = CommsSection()
+    sensors: SensorsSection = SensorsSection()
+    lowlevel: LowlevelSection = LowlevelSection()
+    leader: LeaderSection = LeaderSection()
+    sim: SimSection
+    vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
+
+
+# --------------------------------------------------------------------------- resolved
+@dataclass(frozen=True)
+class VehicleParams:
+    """Everything that is specific to one vehicle, defaults and overrides merged."""
+
+    index: int
+    tau: float
+    length: float
+    headway: float
+    standstill: float
+    gains: BaseModel
+    accel_limits: tuple[float, float] | None
+    max_speed: float | None
+    allow_reverse: bool
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated platoon description (build with :func:`load_config` or :func:`parse`)."""
+
+    raw: RawConfig
+    topology: topo.Topology
+    vehicles: tuple[VehicleParams, ...]
+    controller_cls: Any
+    fallback_cls: Any
+    fallback_gains: BaseModel
+    source: Path | None = None
+
+    # Convenience views of the sections ------------------------------------------
+    @property
+    def platoon(self) -> PlatoonSection:
+        return self.raw.platoon
+
+    @property
+    def controller(self) -> ControllerSection:
+        return self.raw.controller
+
+    @property
+    def comms(self) -> CommsSection:
+        return self.raw.comms
+
+    @property
+    def sensors(self) -> SensorsSection:
+        return self.raw.sensors
+
+    @property
+    def lowlevel(self) -> LowlevelSection:
+        return self.raw.lowlevel
+
+    @property
+    def leader(self) -> LeaderSection:
+        return self.raw.leader
+
+    @property
+    def sim(self) -> SimSection:
+        return self.raw.sim
+
+    @property
+    def spacing(self) -> SpacingSection:
+        return self.raw.spacing
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles, leader included."""
+        return self.raw.platoon.vehicles
+
+    @property
+    def delay(self) -> float:
+        """Uniform communication delay Δ [s]."""
+        return self.raw.comms.delay
+
+    @property
+    def base_dir(self) -> Path:
+        return self.source.parent if self.source is not None else Path.cwd()
+
+    def gain(self, name: str) -> tuple[float, ...]:
+        """The per-vehicle values of controller gain ``name`` (the leader's included)."""
+        return tuple(float(getattr(v.gains, name)) for v in self.vehicles)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The config as parsed (JSON-serialisable, with aliases as written in TOML)."""
+        return self.raw.model_dump(mode="json", by_alias=True, exclude_none=True)
+
+    def replace(self, updates: Mapping[str, Any]) -> Config:
+        """A new config with dotted-path values replaced (``{"controller.kp": 0.2}``)."""
+        data = self.to_dict()
+        for path, value in updates.items():
+            set_path(data, path, value)
+        return parse(data, source=self.source)
+
+
+def set_path(data: dict[str, Any], path: str, value: Any) -> None:
+    """Set ``data[a][b][c] = value`` for ``path = "a.b.c"`` (``vehicles[2].kp`` indexes)."""
+    parts = path.split(".")
+    node: Any = data
+    for k, part in enumerate(parts):
+        name, _, idx = part.partition("[")
+        last = k == len(parts) - 1
+        if idx:
+            seq = node.setdefault(name, [])
+            i = int(idx.rstrip("]"))
+            if not 0 <= i < len(seq):
+                raise ConfigError(f"{path}: index {i} out of range (0..{len(seq) - 1})")
+            if last:
+                seq[i] = value
+            else:
+                node = seq[i]
+        elif last:
+            node[name] = value
+        else:
+            if not isinstance(node.get(name, {}), dict):
+                raise ConfigError(f"{path}: {name!r} is not a table")
+            node = node.setdefault(name, {})
+
+
+# --------------------------------------------------------------------------- errors
+def _fmt_loc(loc: Sequence[int | str]) -> str:
+    out = ""
+    for k, part in enumerate(loc):
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif k > 0 and isinstance(loc[k - 1], int) and part in SEGMENT_KINDS:
+            continue  # the tag of a discriminated union, not a field
+        elif part in ("uniform", "normal", "exponential") and k > 0 and loc[k - 1] == "jitter":
+            continue
+        else:
+            out += ("." if out else "") + part
+    return out
+
+
+_TYPE_NAMES = {
+    "int_type": "an integer",
+    "float_type": "a number",
+    "bool_type": "true or false",
+    "string_type": "a string",
+    "dict_type": "a table",
+    "model_type": "a table",
+    "list_type": "a list",
+    "tuple_type": "a list",
+    "int_from_float": "an integer",
+}
+
+
+def _fmt_error(err: Mapping[str, Any], prefix: str = "") -> str:
+    loc = _fmt_loc(err["loc"])
+    kind = err["type"]
+    ctx = err.get("ctx") or {}
+    value = err.get("input")
+    msg: str
+    if kind == "value_error":
+        # Our own model validators write "field: rule"; lift the field into the path.
+        text = str(ctx.get("error", err["msg"]))
+        field, sep, rule = text.partition(": ")
+        if sep and " " not in field:
+            loc = f"{loc}.{field}" if loc else field
+            msg = rule
+        else:
+            msg = text
+    elif kind == "extra_forbidden":
+        msg = "unknown key"
+    elif kind == "missing":
+        msg = "required key is missing"
+    elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        op = {
+            "greater_than": ">",
+            "greater_than_equal": ">=",
+            "less_than": "<",
+            "less_than_equal": "<=",
+        }[kind]
+        bound = next(iter(ctx.values()))
+        msg = f"must be {op} {bound:g}, got {value!r}"
+    elif kind in _TYPE_NAMES:
+        msg = f"must be {_TYPE_NAMES[kind]}, got {value!r}"
+    elif kind in ("literal_error", "union_tag_invalid"):
+        expected = ctx.get("expected") or ctx.get("expected_tags", "")
+        got = ctx.get("tag", value)
+        msg = f"must be one of {expected}, got {got!r}"
+    elif kind == "union_tag_not_found":
+        msg = f"needs the key {ctx.get('discriminator', 'kind')!s}"
+    elif kind in {"too_short", "too_long"}:
+        msg = f"wrong number of items, got {value!r}"
+    else:
+        msg = f"{err['msg'].lower()}, got {value!r}"
+    path = ".".join(p for p in (prefix, loc) if p)
+    return f"{path}: {msg}" if path else msg
+
+
+def _validation(exc: ValidationError, prefix: str = "") -> ConfigError:
+    # An unknown key usually explains a "missing" one next to it (a typo): report it first.
+    errors = sorted(exc.errors(include_url=False), key=lambda e: e["type"] != "extra_forbidden")
+    first = _fmt_error(errors[0], prefix)
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return ConfigError(first + more)
+
+
+# --------------------------------------------------------------------------- loading
+def _gains(cls: Any, data: Mapping[str, Any], prefix: str) -> BaseModel:
+    try:
+        gains: BaseModel = cls.Params.model_validate(dict(data))
+    except ValidationError as exc:
+        raise _validation(exc, prefix) from None
+    return gains
+
+
+def parse(data: Mapping[str, Any], source: Path | None = None) -> Config:
+    """Validate a config document (the dict TOML gives) into a :class:`Config`."""
+    try:
+        raw = RawConfig.model_validate(dict(data))
+    except ValidationError as exc:
+        raise _validation(exc) from None
+    base_dir = source.parent if source is not None else None
+    topology = raw.platoon.build()
+    n = raw.platoon.vehicles
+
+    ctrl_cls = registry.lookup(raw.controller.kind, base_dir)
+    extra = dict(raw.controller.model_extra or {})
+    base_gains = _gains(ctrl_cls, extra, "controller")
+    fb_cls = registry.lookup(raw.fallback.kind, base_dir, field="fallback.kind")
+    fb_gains = _gains(fb_cls, dict(raw.fallback.model_extra or {}), "fallback")
+
+    overrides: dict[int, tuple[int, VehicleOverride]] = {}
+    for k, entry in enumerate(raw.vehicles):
+        where = f"vehicles[{k}].index"
+        if entry.index >= n:
+            raise ConfigError(f"{where}: must be < platoon.vehicles ({n}), got {entry.index}")
+        if entry.index in overrides:
+            raise ConfigError(f"{where}: vehicle {entry.index} is given twice")
+        overrides[entry.index] = (k, entry)
+
+    vehicles = []
+    for i in range(n):
+        k, ov = overrides.get(i, (-1, None))
+        gains = base_gains
+        if ov is not None and ov.model_extra:
+            gains = _gains(ctrl_cls, {**extra, **ov.model_extra}, f"vehicles[{k}]")
+        vehicles.append(
+            VehicleParams(
+                index=i,
+                tau=ov.tau if ov is not None and ov.tau is not None else raw.vehicle.tau,
+                length=ov.length
+                if ov is not None and ov.length is not None
+                else raw.vehicle.length,
+                headway=ov.headway
+                if ov is not None and ov.headway is not None
+                else raw.spacing.headway,
+                standstill=ov.standstill
+                if ov is not None and ov.standstill is not None
+                else raw.spacing.standstill,
+                gains=gains,
+                accel_limits=raw.vehicle.accel_limits,
+                max_speed=raw.vehicle.max_speed,
+                allow_reverse=raw.vehicle.allow_reverse,
+            )
+        )
+
+    _check_rates(raw)
+    _check_links(raw, topology)
+    _check_initial(raw)
+    for k, seg in enumerate(raw.leader.segments):
+        if isinstance(seg, TrajectorySegment):
+            path = Path(seg.file)
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            if not path.is_file():
+                raise ConfigError(f"leader.segments[{k}].file: no such file {str(path)!r}")
+    return Config(
+        raw=raw,
+        topology=topology,
+        vehicles=tuple(vehicles),
+        controller_cls=ctrl_cls,
+        fallback_cls=fb_cls,
+        fallback_gains=fb_gains,
+        source=source,
+    )
+
+
+def _check_rates(raw: RawConfig) -> None:
+    limit = 1.0 / raw.sim.dt
+    rates = {
+        "controller.rate": raw.controller.rate,
+        "lowlevel.rate": raw.lowlevel.rate if raw.controller.rate is not None else None,
+        "comms.rate": raw.comms.rate,
+    }
+    rates.update({f"comms.links[{k}].rate": ln.rate for k, ln in enumerate(raw.comms.links)})
+    for name, rate in rates.items():
+        if rate is not None and rate > limit * (1 + 1e-9):
+            raise ConfigError(f"{name}: must be <= 1/sim.dt ({limit:g} Hz), got {rate:g}")
+    if raw.controller.rate is not None and raw.controller.rate > raw.lowlevel.rate:
+        raise ConfigError(
+            f"controller.rate: must be <= lowlevel.rate ({raw.lowlevel.rate:g} Hz),"
+            f" got {raw.controller.rate:g}"
+        )
+
+
+def _check_links(raw: RawConfig, topology: topo.Topology) -> None:
+    links = set(topology.links())
+    for k, link in enumerate(raw.comms.links):
+        if (link.sender, link.receiver) not in links:
+            raise ConfigError(
+                f"comms.links[{k}]: {link.sender} -> {link.receiver} is not a link of the topology"
+            )
+
+
+def _check_initial(raw: RawConfig) -> None:
+    init = raw.sim.initial
+    if init is None:
+        return
+    n = raw.platoon.vehicles
+    for name in ("positions", "speeds"):
+        values = getattr(init, name)
+        if values is None:
+            continue
+        if len(values) != n:
+            raise ConfigError(f"sim.initial.{name}: needs {n} values, got {len(values)}")
+        if not all(math.isfinite(x) for x in values):
+            raise ConfigError(f"sim.initial.{name}: values must be finite")
+    if init.positions is not None:
+        p = init.positions
+        for i in range(1, n):
+            if p[i] >= p[i - 1]:
+                raise ConfigError(
+                    f"sim.initial.positions: vehicle {i} must be behind vehicle {i - 1}"
+                    f" ({p[i]} >= {p[i - 1]})"
+                )
+
+
+def loads(text: str, source: Path | None = None) -> Config:
+    """Parse TOML text into a :class:`Config`."""
+    where = f"{source}: " if source is not None else ""
+    if not text.strip():
+        raise ConfigError(f"{where}the config is empty")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where}not valid TOML: {exc}") from None
+    return parse(data, source=source)
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a TOML config file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such config file")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read: {exc}") from None
+    return loads(text, source=p.resolve())

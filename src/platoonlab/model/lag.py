@@ -1,0 +1,73 @@
+"""Third-order vehicle with powertrain lag (eq. ``vehicel_model``), exact under zero-order hold.
+
+``p' = v``, ``v' = a``, ``tau a' + a = u``. With ``u`` held constant over a step ``dt`` and
+``e = exp(-dt / tau)`` the exact solution is::
+
+    a(t+dt) = e a + (1 - e) u
+    v(t+dt) = v + tau (1 - e) a + (dt - tau (1 - e)) u
+    p(t+dt) = p + dt v + (tau dt - tau^2 (1 - e)) a + (dt^2 / 2 - tau dt + tau^2 (1 - e)) u
+
+(the double integrals of the lag's impulse response ``exp(-t/tau)/tau``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+
+class LagCoefficients(NamedTuple):
+    """Per-vehicle coefficients of the exact ZOH step (arrays of the vehicles' shape)."""
+
+    a_a: npt.NDArray[np.float64]
+    a_u: npt.NDArray[np.float64]
+    v_a: npt.NDArray[np.float64]
+    v_u: npt.NDArray[np.float64]
+    p_v: npt.NDArray[np.float64]
+    p_a: npt.NDArray[np.float64]
+    p_u: npt.NDArray[np.float64]
+
+
+def zoh_coefficients(tau: npt.ArrayLike, dt: float) -> LagCoefficients:
+    """Exact ZOH coefficients for lags ``tau`` [s] and step ``dt`` [s]."""
+    t = np.asarray(tau, dtype=np.float64)
+    if np.any(t <= 0) or dt <= 0:
+        raise ValueError("tau and dt must be > 0")
+    # 1 - e computed without cancellation for dt << tau.
+    one_minus_e = -np.expm1(-dt / t)
+    e = 1.0 - one_minus_e
+    tail = t * dt - t * t * one_minus_e  # ∫0^dt tau (1 - exp(-s/tau)) ds
+    return LagCoefficients(
+        a_a=e,
+        a_u=one_minus_e,
+        v_a=t * one_minus_e,
+        v_u=dt - t * one_minus_e,
+        p_v=np.full_like(t, dt),
+        p_a=tail,
+        p_u=0.5 * dt * dt - tail,
+    )
+
+
+@njit(cache=True)
+def lag_step(
+    p: float,
+    v: float,
+    a: float,
+    u: float,
+    a_a: float,
+    a_u: float,
+    v_a: float,
+    v_u: float,
+    p_v: float,
+    p_a: float,
+    p_u: float,
+) -> tuple[float, float, float]:
+    """One exact step of one vehicle; returns the new ``(p, v, a)``."""
+    return (
+        p + p_v * v + p_a * a + p_u * u,
+        v + v_a * a + v_u * u,
+        a_a * a + a_u * u,
+    )

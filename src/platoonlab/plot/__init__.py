@@ -1,0 +1,1 @@
+"""Matplotlib figures of result objects; library code never calls ``plt.show()``."""
