@@ -44,6 +44,11 @@ class PlatoonSection(Section):
     def _check(self) -> PlatoonSection:
         if self.topology is None and self.neighbors is None:
             raise ValueError("topology: required (or give 'neighbors')")
+        known = (*topo.NAMED, "mpf", "explicit")
+        if self.topology is not None and self.topology not in known:
+            raise ValueError(
+                f"topology: unknown topology {self.topology!r} (known: {', '.join(known)})"
+            )
         if self.neighbors is not None and self.topology not in (None, "explicit"):
             raise ValueError(f"neighbors: only with topology 'explicit', got {self.topology!r}")
         if self.predecessors is not None and self.predecessors >= self.vehicles:
