@@ -286,6 +286,70 @@ class SimSection(Section):
         return self
 
 
+# --------------------------------------------------------------------------- experiment
+class SignalSection(Section):
+    """Where one recorded signal of every vehicle is in a bag."""
+
+    topic: str = Field(
+        min_length=1, description="topic; '{ns}' is the vehicle's namespace, '{i}' its index"
+    )
+    field: str = Field(
+        min_length=1,
+        description="dotted path in the message ('twist.twist.linear.x'; 'forward' for the"
+        " front beam of a LaserScan); unit of the message (m, m/s, m/s^2)",
+    )
+
+
+class V2VSection(Section):
+    """Where the V2V messages vehicle ``i`` received are (one topic per sender or shared)."""
+
+    topic: str = Field(
+        min_length=1,
+        description="topic; '{ns}', '{i}' the receiver, '{sender_ns}', '{sender}' the sender",
+    )
+    sender: str | None = Field(
+        default=None, description="field holding the sender's index if the topic is shared"
+    )
+    seq: str = Field(default="header.seq", description="field holding the sequence number")
+    stamp: str = Field(default="header.stamp", description="field holding the send stamp [s]")
+
+
+class ExperimentSection(Section):
+    """``[experiment]``: how to read a recorded run (``platoonlab compare`` / ``identify``)."""
+
+    preset: Literal["auto", "platoonlab", "ros"] = Field(
+        default="auto",
+        description="topic defaults: our own bags, a typical ROS robot, or detect from the bag",
+    )
+    namespaces: tuple[str, ...] | None = Field(
+        default=None,
+        strict=False,
+        description="namespace of each vehicle, leader first (ros preset: /robot1, /robot2, ...)",
+    )
+    position: SignalSection | None = Field(default=None, description="position [m]")
+    speed: SignalSection | None = Field(default=None, description="speed [m/s]")
+    acceleration: SignalSection | None = Field(default=None, description="acceleration [m/s^2]")
+    command: SignalSection | None = Field(default=None, description="command [m/s^2 or m/s]")
+    range: SignalSection | None = Field(default=None, description="range sensor [m]")
+    v2v: V2VSection | None = Field(default=None, description="received V2V messages")
+    command_kind: Literal["acceleration", "speed"] | None = Field(
+        default=None, description="the command is u [m/s^2] or a speed set-point [m/s]"
+    )
+    stamps: Literal["header", "log"] = Field(
+        default="header", description="time of a sample: header.stamp if present, or log time"
+    )
+    range_offset: NonNeg = Field(
+        default=0.0, description="range sensor mounted this far behind the front bumper [m]"
+    )
+    clock_offsets: (
+        Annotated[tuple[float, ...], Field(strict=False)] | Literal["estimate"] | None
+    ) = Field(
+        default=None,
+        description="each vehicle's clock minus the leader's [s]; 'estimate' from the data",
+    )
+    rate: Pos = Field(default=50.0, description="resampling rate [Hz]")
+
+
 class VehicleOverride(BaseModel):
     """One ``[[vehicles]]`` table: overrides for vehicle ``index``."""
 
@@ -311,6 +375,7 @@ class RawConfig(Section):
     lowlevel: LowlevelSection = LowlevelSection()
     leader: LeaderSection = LeaderSection()
     sim: SimSection
+    experiment: ExperimentSection = ExperimentSection()
     vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
 
 
@@ -370,6 +435,10 @@ class Config:
     @property
     def sim(self) -> SimSection:
         return self.raw.sim
+
+    @property
+    def experiment(self) -> ExperimentSection:
+        return self.raw.experiment
 
     @property
     def spacing(self) -> SpacingSection:
