@@ -298,6 +298,11 @@ class SignalSection(Section):
         description="dotted path in the message ('twist.twist.linear.x'; 'forward' for the"
         " front beam of a LaserScan); unit of the message (m, m/s, m/s^2)",
     )
+    stamp: str | None = Field(
+        default=None,
+        description="field holding the sample time [s] (a Time, seconds, or '*_ns' in ns);"
+        " default header.stamp if the message has one, else the log time",
+    )
 
 
 class V2VSection(Section):
@@ -350,6 +355,61 @@ class ExperimentSection(Section):
     rate: Pos = Field(default=50.0, description="resampling rate [Hz]")
 
 
+# --------------------------------------------------------------------------- runtime
+class RuntimeSection(Section):
+    """``[runtime]``: the real-time platform (``platoonlab launch``): bus, clock, keys, GCS.
+
+    Platform time runs ``time_scale`` times faster than the wall clock; every rate and delay
+    of the other sections is in platform time. Liveness (heartbeats) and bag segments are
+    in wall-clock time.
+    """
+
+    platoon_id: str = Field(
+        default="platoon",
+        pattern=r"^[A-Za-z][A-Za-z0-9_]*$",
+        description="name of the platoon in the Zenoh key expressions platoon/<id>/...",
+    )
+    gcs_listen: str | None = Field(
+        default=None,
+        description="Zenoh endpoint of the GCS backend (tcp/127.0.0.1:7447);"
+        " none: launch picks a free loopback port",
+    )
+    vehicle_listen: tuple[str, ...] | None = Field(
+        default=None,
+        strict=False,
+        description="Zenoh endpoint of each vehicle, leader first; none: free loopback ports",
+    )
+    connect: tuple[str, ...] = Field(
+        default=(), strict=False, description="extra endpoints every process connects to"
+    )
+    multicast_scouting: bool = Field(default=False, description="Zenoh multicast discovery")
+    time_scale: Pos = Field(
+        default=1.0, description="platform seconds per wall-clock second [-]; > 1 compresses"
+    )
+    key: str | None = Field(default=None, min_length=16, description="HMAC-SHA256 key")
+    key_env: str = Field(
+        default="PLATOONLAB_KEY", description="environment variable holding the key"
+    )
+    gcs_host: str = Field(default="127.0.0.1", description="address the GCS web page binds")
+    gcs_port: int = Field(default=8765, ge=0, le=65535, description="port of the GCS page")
+    heartbeat_period: Pos = Field(default=0.2, description="heartbeat period [s, wall clock]")
+    heartbeat_timeout: Pos = Field(
+        default=1.0, description="silence after which a vehicle is lost [s, wall clock]"
+    )
+    gap_timeout: Pos = Field(
+        default=0.5, description="age after which the range sensor counts as lost [s]"
+    )
+    brake_decel: Pos = Field(default=1.0, description="deceleration of a safe stop [m/s^2]")
+    estop_decel: Pos = Field(default=3.0, description="deceleration of an e-stop [m/s^2]")
+    bag_segment: Pos = Field(
+        default=2.0, description="length of one closed bag segment [s, wall clock]"
+    )
+    adapter: str = Field(default="sim", description="hardware adapter of every vehicle")
+    adapters: dict[str, str] = Field(
+        default_factory=dict, description="per-vehicle adapter, keyed by vehicle index"
+    )
+
+
 class VehicleOverride(BaseModel):
     """One ``[[vehicles]]`` table: overrides for vehicle ``index``."""
 
@@ -376,6 +436,7 @@ class RawConfig(Section):
     leader: LeaderSection = LeaderSection()
     sim: SimSection
     experiment: ExperimentSection = ExperimentSection()
+    runtime: RuntimeSection = RuntimeSection()
     vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
 
 
@@ -427,6 +488,10 @@ class Config:
     @property
     def lowlevel(self) -> LowlevelSection:
         return self.raw.lowlevel
+
+    @property
+    def runtime(self) -> RuntimeSection:
+        return self.raw.runtime
 
     @property
     def leader(self) -> LeaderSection:

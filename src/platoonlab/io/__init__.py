@@ -1,0 +1,1 @@
+"""Input and output: message definitions, bags, results."""

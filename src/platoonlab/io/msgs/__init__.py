@@ -1,0 +1,75 @@
+"""The ``platoonlab_msgs`` ROS 2 message package: definitions, typestore, CDR codec.
+
+The ``.msg`` files in ``platoonlab_msgs/msg/`` are the one schema of the platform: the
+vehicle processes put exactly these CDR bytes on the Zenoh bus and the recorder writes
+the same bytes into rosbag2 (MCAP) bags, so ``ros2 bag``, Foxglove and rosbags read them.
+
+>>> from platoonlab.io import msgs
+>>> data = msgs.encode(msgs.make("Heartbeat", vehicle=1, seq=1, stamp_ns=0, t=0.0,
+...                               mode=0, started=False, recording=False))
+>>> msgs.decode(data, "Heartbeat").vehicle
+1
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from importlib import resources
+from typing import Any
+
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from platoonlab.errors import InputError
+
+PACKAGE = "platoonlab_msgs"
+NAMES = ("Link", "VehicleState", "ControlCommand", "LinkStats", "Heartbeat", "GcsCommand")
+"""Our message types (``Link`` first: ``LinkStats`` holds an array of it)."""
+
+
+def msgtype(name: str) -> str:
+    """Full ROS 2 type name, ``"VehicleState"`` -> ``"platoonlab_msgs/msg/VehicleState"``."""
+    return name if "/" in name else f"{PACKAGE}/msg/{name}"
+
+
+def definition(name: str) -> str:
+    """The text of ``platoonlab_msgs/msg/<name>.msg``."""
+    files = resources.files(__package__).joinpath(PACKAGE, "msg")
+    return files.joinpath(f"{name}.msg").read_text(encoding="utf-8")
+
+
+@cache
+def typestore() -> Typestore:
+    """A ROS 2 Humble typestore (standard types) with ``platoonlab_msgs`` registered."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types: dict[str, Any] = {}
+    for name in NAMES:
+        types.update(get_types_from_msg(definition(name), msgtype(name)))
+    store.register(types)
+    return store
+
+
+def make(name: str, **fields: Any) -> Any:
+    """A message object of type ``name`` (every field must be given)."""
+    cls = typestore().types[msgtype(name)]
+    return cls(**fields)
+
+
+def encode(message: Any) -> bytes:
+    """CDR bytes of a message object (little endian, as ROS 2 writes them)."""
+    return bytes(typestore().serialize_cdr(message, message.__msgtype__))
+
+
+def decode(data: bytes | memoryview, name: str) -> Any:
+    """The message object of type ``name`` in CDR ``data``; :class:`InputError` if malformed."""
+    try:
+        return typestore().deserialize_cdr(data, msgtype(name))
+    except (SerdeError, ValueError, IndexError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{msgtype(name)}: malformed CDR message ({exc})") from None
+
+
+def constant(name: str, const: str) -> int:
+    """The value of a constant of a message type (``constant("GcsCommand", "ESTOP")``)."""
+    value: int = getattr(typestore().types[msgtype(name)], const)
+    return value
