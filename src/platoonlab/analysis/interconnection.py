@@ -1,0 +1,400 @@
+"""The whole platoon's linear loop, for any topology and heterogeneous vehicles.
+
+Built from the same law as :mod:`platoonlab.control.linear` (eq.
+``control_input_with_uniform_delay`` with the sign of DESIGN.md): for every neighbour j of
+follower i, ahead or behind,
+
+    u_i = - Σ_j [ kp_i (p_i - p_j + σ_ij Σ_k h_k v_k) + kv_i (v_i - v_j) + ka_i (a_i - a_j) ]
+
+with σ_ij = +1 and k = j+1..i for j < i, σ_ij = -1 and k = i+1..j for j > i; a speed v_k
+that i does not receive (k neither i nor a neighbour) is replaced by its own v_i. Standstill
+gaps and lengths only shift constants and drop out of the linearised loop. Each vehicle is
+``tau_i s^3 P_i + s^2 P_i = U_i`` (eq. ``vehicel_model``). Neighbour states arrive delayed
+by Δ; the vehicle's own states too unless ``controller.delay_own_state = false``.
+
+In the Laplace domain the followers' positions P = [P_1 .. P_{N-1}] obey
+
+    M(s) P = b(s) P_0,      M(s) = A(s) + e^{-Δs} B(s),   b(s) = a_0(s) + e^{-Δs} b_0(s)
+
+where A, B, a_0, b_0 are polynomial (degree <= 3) and A is diagonal. Everything exact
+follows from this: frequency responses (no Padé), the coupling transfer functions
+``-M_ij / M_ii`` (the paper's ``H_l`` on homogeneous MPF), and internal stability from the
+retarded quasi-polynomial ``det M(s)``: roots at Δ = 0 from the block companion matrix of
+the polynomial matrix, imaginary-axis crossings from the ω at which the pencil
+``A(jω) + z B(jω)`` has an eigenvalue on |z| = 1, crossing delays ``Δ_k = (θ + 2πk)/ω``
+with ``z = e^{-jθ}``, and crossing directions from the left and right null vectors u, v::
+
+    sign Re ds/dΔ = sign Re[ u^H (A'(s) + z B'(s)) v / (s z u^H B(s) v) ]   at s = jω
+
+(the Δ-dependent part of (ds/dΔ)^{-1}, -Δ/s, is imaginary on the axis, so the direction is
+the same for every k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.analysis.params import require_linear
+from platoonlab.analysis.peaks import FloatArray, Peak, hinf, log_grid
+from platoonlab.config import Config
+from platoonlab.control.params import LinearGains
+from platoonlab.errors import AnalysisError
+
+ComplexArray = npt.NDArray[np.complex128]
+
+DEGREE = 3  # the highest power of s in M(s) (tau s^3)
+SCAN_OMEGA_MIN = 1e-5  # lowest frequency scanned for axis crossings [rad/s]
+SCAN_POINTS = 4000  # log-spaced scan points for axis crossings
+BISECTIONS = 60  # bisection steps refining each crossing frequency
+_ZERO_ROOT_TOL = 1e-9  # |λ| below which a root counts as s = 0 [1/s]
+_RHP_TOL = 1e-9  # relative Re λ above which a root is in the right half-plane
+
+
+def _jw(omega: npt.ArrayLike) -> ComplexArray:
+    """``s = jω`` as a complex128 array."""
+    return (1j * np.asarray(omega, dtype=np.float64)).astype(np.complex128)
+
+
+@dataclass(frozen=True)
+class Interconnection:
+    """Polynomial coefficients of the platoon loop (ascending powers of s, index ``[..., k]``).
+
+    ``a`` and ``b`` are the followers' undelayed and delayed parts of M, shape (n, n, 4);
+    ``a0`` and ``b0`` the leader's column of the right side b(s), shape (n, 4); ``headway``
+    the followers' h [s]; ``delay`` the uniform Δ [s]. Row/column m is vehicle m + 1.
+    """
+
+    a: FloatArray
+    b: FloatArray
+    a0: FloatArray
+    b0: FloatArray
+    headway: FloatArray
+    delay: float
+
+    @property
+    def n(self) -> int:
+        """Number of followers."""
+        return int(self.a.shape[0])
+
+    def sub(self, rows: list[int]) -> Interconnection:
+        """The loop of followers ``rows`` (0-based follower indices), the others held fixed."""
+        idx = np.asarray(rows)
+        return Interconnection(
+            a=self.a[np.ix_(idx, idx)],
+            b=self.b[np.ix_(idx, idx)],
+            a0=self.a0[idx],
+            b0=self.b0[idx],
+            headway=self.headway[idx],
+            delay=self.delay,
+        )
+
+    # ------------------------------------------------------------------ evaluation
+    @staticmethod
+    def _poly(coef: FloatArray, s: ComplexArray) -> ComplexArray:
+        """Evaluate coefficient arrays ``(..., 4)`` at every s: shape ``s.shape + coef[...]``."""
+        powers = s[..., None] ** np.arange(coef.shape[-1])
+        out: ComplexArray = np.tensordot(powers, np.moveaxis(coef, -1, 0), axes=(-1, 0))
+        return out
+
+    def parts(self, omega: FloatArray) -> tuple[ComplexArray, ComplexArray]:
+        """``A(jω)`` and ``B(jω)``, shape ``omega.shape + (n, n)``."""
+        s = _jw(omega)
+        return self._poly(self.a, s), self._poly(self.b, s)
+
+    def matrix(self, omega: FloatArray, delay: float | None = None) -> ComplexArray:
+        """``M(jω) = A(jω) + e^{-jωΔ} B(jω)``."""
+        dl = self.delay if delay is None else delay
+        a, b = self.parts(omega)
+        e = np.exp(-1j * np.asarray(omega) * dl)[..., None, None]
+        out: ComplexArray = a + e * b
+        return out
+
+    def rhs(self, omega: FloatArray) -> ComplexArray:
+        """``b(jω)``, shape ``omega.shape + (n,)``."""
+        s = _jw(omega)
+        e = np.exp(-1j * s.imag * self.delay)[..., None]
+        out: ComplexArray = self._poly(self.a0, s) + e * self._poly(self.b0, s)
+        return out
+
+    def positions(self, omega: FloatArray) -> ComplexArray:
+        """``P_i(jω) / P_0(jω)`` for every follower, shape ``omega.shape + (n,)``."""
+        m = self.matrix(omega)
+        out: ComplexArray = np.linalg.solve(m, self.rhs(omega)[..., None])[..., 0].astype(
+            np.complex128
+        )
+        return out
+
+    def spacing_errors(self, omega: FloatArray) -> ComplexArray:
+        """``E_i / P_0`` with ``E_i = P_{i-1} - P_i - h_i s P_i``, shape ``omega.shape + (n,)``."""
+        p = self.positions(omega)
+        ahead = np.concatenate([np.ones((*p.shape[:-1], 1)), p[..., :-1]], axis=-1)
+        s = 1j * np.asarray(omega)[..., None]
+        out: ComplexArray = ahead - p - self.headway * s * p
+        return out
+
+    def coupling(self, omega: FloatArray) -> ComplexArray:
+        """``-M_ij(jω) / M_ii(jω)`` with full vehicle indices, shape ``omega.shape + (N, N)``.
+
+        Row i is follower i; column 0 is the leader (``b_i / M_ii``); the diagonal and row 0
+        are zero. On homogeneous MPF, ``coupling[..., i, i - l]`` is the paper's ``H_l``.
+        """
+        m = self.matrix(omega)
+        diag = np.diagonal(m, axis1=-2, axis2=-1)
+        n = self.n
+        out = np.zeros((*np.shape(omega), n + 1, n + 1), dtype=np.complex128)
+        out[..., 1:, 1:] = -m / diag[..., :, None]
+        idx = np.arange(1, n + 1)
+        out[..., idx, idx] = 0.0
+        out[..., 1:, 0] = self.rhs(omega) / diag
+        return out
+
+
+def build(config: Config) -> Interconnection:
+    """The linearised platoon loop of ``config`` (linear law, any topology)."""
+    require_linear(config)
+    n_all = config.n
+    a = np.zeros((n_all, n_all, DEGREE + 1))
+    b = np.zeros((n_all, n_all, DEGREE + 1))
+    own = a if not config.controller.delay_own_state else b
+    for i in range(1, n_all):
+        veh = config.vehicles[i]
+        gains = veh.gains
+        if not isinstance(gains, LinearGains):
+            raise AnalysisError(f"vehicles[{i}]: gains are not the linear law's (kp, kv, ka)")
+        a[i, i, 3] += veh.tau  # eq. vehicel_model: tau s^3 P + s^2 P = U
+        a[i, i, 2] += 1.0
+        nbrs = set(config.topology.neighbors[i])
+        g = np.array([gains.kp, gains.kv, gains.ka, 0.0])
+        for j in nbrs:
+            own[i, i] += g
+            b[i, j] -= g
+            sigma, ks = (1.0, range(j + 1, i + 1)) if j < i else (-1.0, range(i + 1, j + 1))
+            for k in ks:
+                term = np.array([0.0, sigma * gains.kp * config.vehicles[k].headway, 0.0, 0.0])
+                if k == i or k not in nbrs:  # own speed, or unknown v_k replaced by v_i
+                    own[i, i] += term
+                else:
+                    b[i, k] += term
+    headway = np.array([config.vehicles[i].headway for i in range(1, n_all)])
+    return Interconnection(
+        a=a[1:, 1:].copy(),
+        b=b[1:, 1:].copy(),
+        a0=-a[1:, 0].copy(),
+        b0=-b[1:, 0].copy(),
+        headway=headway,
+        delay=config.delay,
+    )
+
+
+# ---------------------------------------------------------------------- frequency domain
+@dataclass(frozen=True)
+class FrequencyResponse:
+    """Exact responses to the leader's position at frequencies ``omega`` [rad/s].
+
+    ``positions[w, m]`` is ``P_{m+1}/P_0`` and ``spacing[w, m]`` is ``E_{m+1}/P_0``.
+    """
+
+    omega: FloatArray
+    positions: ComplexArray
+    spacing: ComplexArray
+
+    @property
+    def position_ratio(self) -> ComplexArray:
+        """``P_i / P_{i-1}`` for i = 1..N-1 (column m is vehicle m + 1)."""
+        ahead = np.concatenate([np.ones((self.omega.size, 1)), self.positions[:, :-1]], axis=1)
+        out: ComplexArray = self.positions / ahead
+        return out
+
+    @property
+    def spacing_ratio(self) -> ComplexArray:
+        """``E_i / E_{i-1}`` for i = 2..N-1 (column m is vehicle m + 2)."""
+        out: ComplexArray = self.spacing[:, 1:] / self.spacing[:, :-1]
+        return out
+
+
+def frequency_response(config: Config, omega: npt.ArrayLike) -> FrequencyResponse:
+    """Positions and spacing errors of every follower relative to P_0, exact in Δ."""
+    w = np.atleast_1d(np.asarray(omega, dtype=np.float64))
+    ic = build(config)
+    return FrequencyResponse(omega=w, positions=ic.positions(w), spacing=ic.spacing_errors(w))
+
+
+@dataclass(frozen=True)
+class StringNorms:
+    """``||P_i/P_{i-1}||∞`` for i >= 1 and ``||E_i/E_{i-1}||∞`` for i >= 2, with peak ω."""
+
+    position: Peak  # arrays of length N-1 (vehicle m + 1)
+    spacing: Peak  # arrays of length N-2 (vehicle m + 2)
+
+
+def string_norms(ic: Interconnection) -> StringNorms:
+    """The ratio norms along the string, dense grid then golden refinement of peaks."""
+    n = ic.n
+
+    def ratios(w: FloatArray) -> tuple[ComplexArray, ComplexArray]:
+        p = ic.positions(w)
+        e = ic.spacing_errors(w)
+        ahead = np.concatenate([np.ones((*p.shape[:-1], 1)), p[..., :-1]], axis=-1)
+        return p / ahead, e[..., 1:] / e[..., :-1]
+
+    def pick(w: FloatArray, which: int, count: int) -> FloatArray:
+        # w has shape (count, K): row m is the ratio of vehicle m.
+        vals = ratios(w.T)[which]  # (K, count, count)
+        mags: FloatArray = np.abs(np.diagonal(vals, axis1=-2, axis2=-1)).T
+        return mags[:count]
+
+    position = hinf(lambda w: pick(w, 0, n), (n,), grid=log_grid(), n_peaks=3)
+    if n >= 2:
+        spacing = hinf(lambda w: pick(w, 1, n - 1), (n - 1,), grid=log_grid(), n_peaks=3)
+    else:
+        spacing = Peak(norm=np.zeros(0), omega=np.zeros(0))
+    return StringNorms(position=position, spacing=spacing)
+
+
+# ---------------------------------------------------------------------- stability
+@dataclass(frozen=True)
+class Crossing:
+    """Roots ``±jω`` of det M at the delays ``delay0 + 2πk/ω``, k = 0, 1, ..."""
+
+    omega: float  # [rad/s]
+    delay0: float  # smallest crossing delay [s]
+    direction: int  # +1: into the right half-plane as Δ grows; -1: back
+    multiplicity: int = 1  # pairs crossing together (identical loops of several vehicles)
+
+    @property
+    def period(self) -> float:
+        """Spacing of the crossing delays, ``2π/ω`` [s]."""
+        return 2 * np.pi / self.omega
+
+    def passed(self, delay: float) -> int:
+        """How many crossing delays lie strictly below ``delay``."""
+        if delay <= self.delay0:
+            return 0
+        return int(np.ceil((delay - self.delay0) / self.period))
+
+
+@dataclass(frozen=True)
+class PlatoonStability:
+    """Exact internal stability of the whole loop ``det M(s) = 0``."""
+
+    stable: bool  # at the configured Δ
+    delay_margin: float  # [s]: stable for every Δ in [0, margin)
+    rhp_at_zero: int  # right-half-plane roots at Δ = 0
+    rhp: int  # right-half-plane roots at the configured Δ
+    root_at_origin: bool  # det M(0) = 0: a root at s = 0 for every Δ
+    rightmost_at_zero: float  # largest Re of the roots at Δ = 0 [1/s]
+    crossings: tuple[Crossing, ...]
+
+
+def roots_delay_free(ic: Interconnection) -> ComplexArray:
+    """Roots of ``det(A(s) + B(s))`` (Δ = 0) from the block companion matrix."""
+    n = ic.n
+    c = ic.a + ic.b
+    lead = np.diagonal(c[:, :, DEGREE])
+    if np.any(lead == 0) or np.any(c[:, :, DEGREE] - np.diag(lead)):
+        raise AnalysisError("interconnection: the s^3 coefficient must be diag(tau)")
+    comp = np.zeros((DEGREE * n, DEGREE * n))
+    for k in range(DEGREE - 1):
+        comp[k * n : (k + 1) * n, (k + 1) * n : (k + 2) * n] = np.eye(n)
+    for k in range(DEGREE):
+        comp[(DEGREE - 1) * n :, k * n : (k + 1) * n] = -c[:, :, k] / lead[:, None]
+    roots: ComplexArray = np.linalg.eigvals(comp).astype(np.complex128)
+    return roots
+
+
+def _scan_upper(ic: Interconnection) -> float:
+    """A frequency above which ``A(jω) + z B(jω)`` cannot be singular for |z| = 1 [rad/s].
+
+    A is diagonal: ``|a_ii(jω)| >= tau_i ω^3 - Σ_{k<3} |a_ii,k| ω^k`` and
+    ``||B(jω)||_2 <= Σ_k ||B_k||_2 ω^k``; beyond the largest root of the difference the
+    pencil has no eigenvalue on the unit circle.
+    """
+    diag = np.diagonal(ic.a, axis1=0, axis2=1).T  # (n, 4)
+    tau_min = float(diag[:, DEGREE].min())
+    cs = [float(np.abs(diag[:, k]).max() + np.linalg.norm(ic.b[:, :, k], 2)) for k in range(3)]
+    b3 = float(np.linalg.norm(ic.b[:, :, DEGREE], 2))
+    if b3 >= tau_min:
+        raise AnalysisError("interconnection: delayed s^3 terms are not supported")
+    roots = np.roots([tau_min - b3, -cs[2], -cs[1], -cs[0]])
+    real = roots[np.abs(roots.imag) < 1e-9 * np.maximum(1, np.abs(roots))].real
+    top = float(real.max()) if real.size else 1.0
+    return max(1.0, 1.05 * top)
+
+
+def _inside_count(ic: Interconnection, omega: FloatArray) -> npt.NDArray[np.int64]:
+    """Eigenvalues z of ``A + z B`` with |z| < 1, i.e. of ``-A^{-1} B`` with modulus > 1."""
+    a, b = ic.parts(omega)
+    w = np.linalg.eigvals(-np.linalg.solve(a, b))
+    count: npt.NDArray[np.int64] = np.sum(np.abs(w) > 1.0, axis=-1).astype(np.int64)
+    return count
+
+
+def _crossings(ic: Interconnection) -> tuple[Crossing, ...]:
+    top = _scan_upper(ic)
+    grid = np.geomspace(SCAN_OMEGA_MIN, top, SCAN_POINTS)
+    count = _inside_count(ic, grid)
+    k = np.nonzero(np.diff(count))[0]
+    lo, hi = grid[k], grid[k + 1]
+    c_lo = count[k]
+    mult = np.abs(count[k + 1] - c_lo)
+    for _ in range(BISECTIONS):
+        mid = np.sqrt(lo * hi)
+        same = _inside_count(ic, mid) == c_lo
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    out = []
+    for w, m in zip(np.sqrt(lo * hi), mult, strict=True):
+        a, b = ic.parts(np.asarray(w))
+        eig = np.linalg.eigvals(-np.linalg.solve(a, b))
+        best = eig[np.argmin(np.abs(np.abs(eig) - 1.0))]
+        z = 1.0 / best  # e^{-jωΔ} at the crossing
+        delay0 = float(np.mod(-np.angle(z), 2 * np.pi) / w)
+        out.append(
+            Crossing(
+                omega=float(w),
+                delay0=delay0,
+                direction=_direction(ic, w, z),
+                multiplicity=int(m),
+            )
+        )
+    return tuple(out)
+
+
+def _direction(ic: Interconnection, w: float, z: complex) -> int:
+    s = 1j * w
+    a, b = ic.parts(np.asarray(w))
+    u_mat, _, vh = np.linalg.svd(a + z * b)
+    u = u_mat[:, -1]
+    v = vh[-1].conj()
+    powers = np.arange(DEGREE + 1)
+    dpow = powers[1:] * s ** (powers[1:] - 1)
+    da = np.tensordot(ic.a[:, :, 1:], dpow, axes=(-1, 0))
+    db = np.tensordot(ic.b[:, :, 1:], dpow, axes=(-1, 0))
+    num = u.conj() @ (da + z * db) @ v
+    den = s * z * (u.conj() @ b @ v)
+    return int(np.sign((num / den).real))
+
+
+def stability(ic: Interconnection, delay: float | None = None) -> PlatoonStability:
+    """Exact internal stability of ``det(A(s) + e^{-Δs} B(s)) = 0`` at Δ and its margin."""
+    dl = ic.delay if delay is None else delay
+    roots = roots_delay_free(ic)
+    at_origin = bool(np.any(np.abs(roots) < _ZERO_ROOT_TOL))
+    moving = roots[np.abs(roots) >= _ZERO_ROOT_TOL]
+    n0 = int(np.sum(moving.real > _RHP_TOL * np.maximum(1.0, np.abs(moving))))
+    crossings = _crossings(ic) if np.any(ic.b) else ()
+    rhp = n0 + 2 * sum(c.direction * c.multiplicity * c.passed(dl) for c in crossings)
+    first = min((c.delay0 for c in crossings), default=float("inf"))
+    margin = 0.0 if (n0 > 0 or at_origin) else first
+    return PlatoonStability(
+        stable=rhp <= 0 and not at_origin,
+        delay_margin=margin,
+        rhp_at_zero=n0,
+        rhp=max(rhp, 0),
+        root_at_origin=at_origin,
+        rightmost_at_zero=float(roots.real.max()),
+        crossings=crossings,
+    )
