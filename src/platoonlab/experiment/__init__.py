@@ -1,0 +1,18 @@
+"""Experiments: import recorded runs, put them on one clock, identify the real platoon and
+compare it with the simulation of the same config (``platoonlab identify``/``compare``).
+
+- :mod:`~platoonlab.experiment.recording`: the format-free :class:`Recording` model;
+- :mod:`~platoonlab.experiment.topics`: which topic/field is which signal (presets);
+- :mod:`~platoonlab.experiment.align`: clock offsets and resampling on one grid;
+- :mod:`~platoonlab.experiment.identify`: tau, V2V delay/loss, sensor noise;
+- :mod:`~platoonlab.experiment.compare`: replay the leader in the simulator, errors per vehicle;
+- :mod:`~platoonlab.experiment.stability`: empirical string stability |E_i/E_{i-1}|(jω).
+
+File reading is in :mod:`platoonlab.io.recording`, figures in :mod:`platoonlab.plot.experiment`.
+"""
+
+from __future__ import annotations
+
+from platoonlab.experiment.recording import LinkTrack, Recording, Series, VehicleTrack
+
+__all__ = ["LinkTrack", "Recording", "Series", "VehicleTrack"]

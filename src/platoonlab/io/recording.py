@@ -1,0 +1,500 @@
+"""Read a recorded run -- ROS 1 ``.bag``, rosbag2 (sqlite3 or MCAP, folder or file), CSV --
+into one :class:`~platoonlab.experiment.recording.Recording`.
+
+Which topic and field holds which signal comes from ``[experiment]``
+(:mod:`platoonlab.experiment.topics`). Accepted paths:
+
+- a ROS 1 ``.bag`` file, a rosbag2 folder (with ``metadata.yaml``), a ``.mcap`` or ``.db3`` file;
+- a folder of such bags (one per robot, or the per-process segment folders that
+  ``platoonlab launch --bag`` writes): every bag in it is read and the messages merged;
+- a ``.csv`` file with columns ``t, vehicle`` and any of ``p, v, a, u, gap`` (SI units,
+  one row per sample; empty cells are missing samples), and optionally next to it
+  ``<name>_links.csv`` with columns ``sender, receiver, seq, sent, received`` [s].
+
+Every failure -- missing file, corrupt or truncated bag, a topic map naming a topic the bag
+does not have -- is one :class:`~platoonlab.errors.InputError` line.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import sqlite3
+import struct
+from collections import defaultdict
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from platoonlab.config import ExperimentSection
+from platoonlab.errors import InputError
+from platoonlab.experiment.recording import SIGNALS, LinkTrack, Recording, Series, VehicleTrack
+from platoonlab.experiment.topics import TopicMap, count_vehicles, resolve
+
+BAG_SUFFIXES = (".bag", ".mcap", ".db3")
+
+# What a damaged bag makes rosbags (and the storage libraries under it) raise.
+_BAG_ERRORS: tuple[type[BaseException], ...] = (
+    OSError,
+    EOFError,
+    ValueError,
+    KeyError,
+    IndexError,
+    TypeError,
+    AttributeError,
+    struct.error,
+    sqlite3.Error,
+    UnicodeDecodeError,
+)
+
+
+def _rosbags_errors() -> tuple[type[BaseException], ...]:
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Reader1Error
+    from rosbags.rosbag2 import ReaderError as Reader2Error
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+
+    return (AnyReaderError, Reader1Error, Reader2Error, SerdeError, TypesysError, *_BAG_ERRORS)
+
+
+def read_recording(
+    path: str | Path, section: ExperimentSection | None = None, n: int | None = None
+) -> Recording:
+    """The recording at ``path`` with ``n`` vehicles (None: as many as the bag holds)."""
+    sec = section if section is not None else ExperimentSection()
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: no such recording")
+    if p.is_file() and p.suffix.lower() == ".csv":
+        return read_csv(p, sec, n)
+    bags = find_bags(p)
+    if not bags:
+        raise InputError(
+            f"{p}: not a recording (expected a .bag, .mcap, .db3 or .csv file, or a rosbag2 folder)"
+        )
+    return read_bags(bags, sec, n, source=str(p))
+
+
+def find_bags(path: Path) -> list[Path]:
+    """The bags at ``path``: itself, or every bag below a folder (sorted)."""
+    if path.is_file():
+        return [path] if path.suffix.lower() in BAG_SUFFIXES else []
+    if (path / "metadata.yaml").is_file():
+        return [path]
+    found: list[Path] = []
+    for child in sorted(path.iterdir()):
+        if child.name.startswith("."):
+            continue  # e.g. the recorder's .open/ segment still being written
+        if child.is_dir():
+            found.extend(find_bags(child))
+        elif child.suffix.lower() == ".bag":
+            found.append(child)
+    if any(b.is_dir() for b in found):
+        return found
+    # A folder holding only storage files: each .mcap/.db3 is a bag of its own.
+    return found + [c for c in sorted(path.iterdir()) if c.suffix.lower() in (".mcap", ".db3")]
+
+
+# --------------------------------------------------------------------------- bags
+def _open(paths: Sequence[Path]) -> Any:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    ros1 = all(p.suffix == ".bag" for p in paths)
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if not ros1:
+        from platoonlab.io import msgs
+
+        store = msgs.typestore()
+    reader = AnyReader(list(paths), default_typestore=store)
+    reader.open()
+    return reader
+
+
+def _readers(bags: Sequence[Path]) -> list[list[Path]]:
+    """Groups that one AnyReader can open together (all ROS 1 bags, or one rosbag2 each)."""
+    ros1 = [b for b in bags if b.suffix == ".bag"]
+    return ([ros1] if ros1 else []) + [[b] for b in bags if b.suffix != ".bag"]
+
+
+def _guard(where: str, fn: Callable[[], Any]) -> Any:
+    try:
+        return fn()
+    except InputError:
+        raise
+    except _rosbags_errors() as exc:
+        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"{where}: corrupt or truncated bag ({detail})") from None
+
+
+def read_bags(
+    bags: Sequence[Path], section: ExperimentSection, n: int | None, source: str = ""
+) -> Recording:
+    """Merge the messages of ``bags`` into one :class:`Recording` (see the module docstring)."""
+    groups = _readers(bags)
+    readers = [_guard(str(g[0]), functools.partial(_open, g)) for g in groups]
+    try:
+        topics: dict[str, str] = {}
+        for r in readers:
+            topics.update({c.topic: c.msgtype for c in r.connections})
+        count = n if n is not None else count_vehicles(section, topics)
+        tmap = resolve(section, count, topics)
+        collected = _Collector(tmap, section)
+        for g, r in zip(groups, readers, strict=True):
+            _guard(str(g[0]), functools.partial(collected.read, r))
+    finally:
+        for r in readers:
+            _guard(source, r.close)
+    return collected.recording(source)
+
+
+class _Collector:
+    """Accumulates the samples of every signal and link while messages stream by."""
+
+    def __init__(self, tmap: TopicMap, section: ExperimentSection) -> None:
+        self.tmap = tmap
+        self.section = section
+        self.samples: dict[tuple[int, str], tuple[list[float], list[float]]] = defaultdict(
+            lambda: ([], [])
+        )
+        self.links: dict[tuple[int, int], tuple[list[int], list[float], list[float]]] = defaultdict(
+            lambda: ([], [], [])
+        )
+        self.by_topic: dict[str, list[tuple[str, Any]]] = defaultdict(list)
+        for i, specs in enumerate(tmap.signals):
+            for name, spec in specs.items():
+                self.by_topic[spec.topic].append(("signal", (i, name, spec)))
+        for link in tmap.links:
+            self.by_topic[link.topic].append(("link", link))
+
+    def read(self, reader: Any) -> None:
+        conns = [c for c in reader.connections if c.topic in self.by_topic]
+        for conn, stamp_ns, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            log_t = stamp_ns * 1e-9
+            for kind, item in self.by_topic[conn.topic]:
+                if kind == "signal":
+                    i, name, spec = item
+                    t = self._stamp(msg, spec.stamp, log_t)
+                    y = extract(msg, spec.field, conn.topic)
+                    ts, ys = self.samples[(i, name)]
+                    ts.append(t)
+                    ys.append(y)
+                else:
+                    sender = (
+                        item.sender
+                        if item.sender is not None
+                        else int(extract(msg, item.sender_field or "", conn.topic))
+                    )
+                    if sender == item.receiver:
+                        continue  # a vehicle's own message looped back
+                    seqs, sent, received = self.links[(sender, item.receiver)]
+                    seqs.append(int(extract(msg, item.seq, conn.topic)))
+                    sent.append(_seconds(field_value(msg, item.stamp, conn.topic), item.stamp))
+                    received.append(log_t)
+
+    def _stamp(self, msg: Any, stamp: str | None, log_t: float) -> float:
+        if stamp is not None:
+            return _seconds(field_value(msg, stamp, "stamp"), stamp)
+        header = getattr(msg, "header", None)
+        if self.section.stamps == "header" and header is not None:
+            return _seconds(header.stamp, "header.stamp")
+        return log_t
+
+    def recording(self, source: str) -> Recording:
+        tracks = []
+        for i in range(self.tmap.n):
+            sigs = {
+                name: Series.build(*self.samples[(i, name)])
+                for name in SIGNALS
+                if (i, name) in self.samples
+            }
+            tracks.append(VehicleTrack(i, sigs))
+        links = {
+            key: LinkTrack.build(key[0], key[1], *vals)
+            for key, vals in sorted(self.links.items())
+            if key[0] < self.tmap.n
+        }
+        return Recording(tuple(tracks), links, self.tmap.command_kind, source)
+
+
+# --------------------------------------------------------------------------- fields
+def field_value(msg: Any, path: str, where: str) -> Any:
+    """``msg.a.b[2].c`` for ``path = "a.b[2].c"``; InputError naming the path if absent."""
+    node = msg
+    for part in path.split("."):
+        name, _, idx = part.partition("[")
+        if not hasattr(node, name):
+            kind = getattr(msg, "__msgtype__", type(msg).__name__)
+            raise InputError(f"{where}: {kind} has no field {path!r}")
+        node = getattr(node, name)
+        if idx:
+            node = node[int(idx.rstrip("]"))]
+    return node
+
+
+def _forward_beam(msg: Any) -> float:
+    """The range of a LaserScan straight ahead: the smallest valid range within ±5° of 0."""
+    ranges = np.asarray(msg.ranges, dtype=np.float64)
+    if ranges.size == 0:
+        return float("nan")
+    angles = msg.angle_min + msg.angle_increment * np.arange(ranges.size)
+    wrapped = np.angle(np.exp(1j * angles))
+    valid = (ranges >= msg.range_min) & (ranges <= msg.range_max) & np.isfinite(ranges)
+    window = valid & (np.abs(wrapped) <= np.deg2rad(5.0))
+    return float(ranges[window].min()) if window.any() else float("nan")
+
+
+def extract(msg: Any, path: str, where: str) -> float:
+    """A float from ``msg`` at ``path``; ``forward`` means the front beam of a LaserScan."""
+    if path == "forward" and hasattr(msg, "ranges"):
+        return _forward_beam(msg)
+    value = field_value(msg, path, where)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: field {path!r} is not a number") from None
+
+
+def _seconds(value: Any, name: str) -> float:
+    """A time stamp as seconds: a ROS Time (sec, nanosec), '*_ns' nanoseconds, or seconds."""
+    if hasattr(value, "sec"):
+        nsec = getattr(value, "nanosec", getattr(value, "nsec", 0))
+        return float(value.sec) + float(nsec) * 1e-9
+    if name.endswith("_ns"):
+        return float(value) * 1e-9
+    return float(value)
+
+
+# --------------------------------------------------------------------------- csv
+def read_csv(path: Path, section: ExperimentSection, n: int | None) -> Recording:
+    """A CSV recording (see the module docstring)."""
+    rows = _csv_rows(path, required=("t", "vehicle"))
+    samples: dict[tuple[int, str], tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
+    top = -1
+    for line, row in rows:
+        i = _csv_int(row, "vehicle", path, line)
+        top = max(top, i)
+        t = _csv_float(row, "t", path, line)
+        for name in SIGNALS:
+            cell = (row.get(name) or "").strip()
+            if cell:
+                ts, ys = samples[(i, name)]
+                ts.append(t)
+                ys.append(_csv_float(row, name, path, line))
+    count = n if n is not None else top + 1
+    if count <= 0:
+        raise InputError(f"{path}: no samples")
+    tracks = tuple(
+        VehicleTrack(
+            i, {nm: Series.build(*samples[(i, nm)]) for nm in SIGNALS if (i, nm) in samples}
+        )
+        for i in range(count)
+    )
+    links: dict[tuple[int, int], LinkTrack] = {}
+    link_path = path.with_name(f"{path.stem}_links.csv")
+    if link_path.is_file():
+        cols: dict[tuple[int, int], tuple[list[int], list[float], list[float]]] = defaultdict(
+            lambda: ([], [], [])
+        )
+        for line, row in _csv_rows(link_path, ("sender", "receiver", "seq", "sent", "received")):
+            key = (
+                _csv_int(row, "sender", link_path, line),
+                _csv_int(row, "receiver", link_path, line),
+            )
+            seqs, sent, recv = cols[key]
+            seqs.append(_csv_int(row, "seq", link_path, line))
+            sent.append(_csv_float(row, "sent", link_path, line))
+            recv.append(_csv_float(row, "received", link_path, line))
+        links = {k: LinkTrack.build(k[0], k[1], *v) for k, v in sorted(cols.items())}
+    kind = section.command_kind or "acceleration"
+    return Recording(tracks, links, kind, str(path))
+
+
+def _csv_rows(path: Path, required: Sequence[str]) -> Iterator[tuple[int, dict[str, str]]]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read: {exc}") from None
+    reader = csv.DictReader(text.splitlines())
+    fields = [f.strip() for f in reader.fieldnames or []]
+    missing = [c for c in required if c not in fields]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)} (has {fields})")
+    for k, row in enumerate(reader, start=2):
+        yield k, {(key or "").strip(): val for key, val in row.items()}
+
+
+def _csv_float(row: dict[str, str], name: str, path: Path, line: int) -> float:
+    try:
+        return float(row[name])
+    except (TypeError, ValueError):
+        raise InputError(f"{path}:{line}: {name} must be a number, got {row[name]!r}") from None
+
+
+def _csv_int(row: dict[str, str], name: str, path: Path, line: int) -> int:
+    value = _csv_float(row, name, path, line)
+    if not value.is_integer() or value < 0:
+        raise InputError(f"{path}:{line}: {name} must be an index >= 0, got {row[name]!r}")
+    return int(value)
+
+
+# --------------------------------------------------------------------------- writing
+BAG_FORMATS = ("ros1", "sqlite3", "mcap")
+"""Storage formats of :func:`write_bag`."""
+
+
+def write_bag(
+    recording: Recording, path: str | Path, storage: str = "mcap", namespace: str = "/robot{k}"
+) -> Path:
+    """Write ``recording`` as a bag a typical ROS robot would record (the ``ros`` preset).
+
+    Per vehicle ``ns = namespace.format(i=i, k=i + 1)``: ``{ns}/odom`` nav_msgs/Odometry
+    (p, v at the speed's stamps), ``{ns}/imu`` sensor_msgs/Imu (a), ``{ns}/cmd_vel``
+    geometry_msgs/Twist (u; log time only), ``{ns}/range`` sensor_msgs/Range (gap). V2V
+    links: ROS 1 ``{ns}/v2v/{sender}`` std_msgs/Header (seq, send stamp); rosbag2
+    ``{ns}/v2v`` platoonlab_msgs/VehicleState (vehicle, seq, stamp_ns). Log time of a sample
+    is its stamp; of a V2V message its receive stamp. ``storage``: one of :data:`BAG_FORMATS`.
+    """
+    if storage not in BAG_FORMATS:
+        raise InputError(f"storage: must be one of {', '.join(BAG_FORMATS)}, got {storage!r}")
+    out = Path(path)
+    if out.exists():
+        raise InputError(f"{out}: exists already, not overwriting")
+    ros1 = storage == "ros1"
+    entries = sorted(_bag_entries(recording, namespace, ros1), key=lambda e: e[2])
+    if ros1:
+        from rosbags.rosbag1 import Writer as Writer1
+        from rosbags.typesys import Stores, get_typestore
+
+        store = get_typestore(Stores.ROS1_NOETIC)
+        w1 = Writer1(out)
+        with w1:
+            conns1: dict[str, Any] = {}
+            for topic, msgtype, stamp_ns, msg in entries:
+                if topic not in conns1:
+                    conns1[topic] = w1.add_connection(topic, msgtype, typestore=store)
+                w1.write(conns1[topic], stamp_ns, store.serialize_ros1(msg, msgtype))
+        return out
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+
+    from platoonlab.io import msgs
+
+    store2 = msgs.typestore()
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    w2 = Writer2(out, version=9, storage_plugin=plugin)
+    with w2:
+        conns2: dict[str, Any] = {}
+        for topic, msgtype, stamp_ns, msg in entries:
+            if topic not in conns2:
+                conns2[topic] = w2.add_connection(topic, msgtype, typestore=store2)
+            w2.write(conns2[topic], stamp_ns, store2.serialize_cdr(msg, msgtype))
+    return out
+
+
+def _bag_entries(rec: Recording, namespace: str, ros1: bool) -> Iterator[tuple[str, str, int, Any]]:
+    """(topic, msgtype, log time [ns], message object) of every message to write."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC) if ros1 else None
+    if store is None:
+        from platoonlab.io import msgs
+
+        store = msgs.typestore()
+    T = store.types
+    std = "std_msgs/msg/"
+    geo = "geometry_msgs/msg/"
+    seq = [0]
+
+    def time(t: float) -> Any:
+        ns = round(t * 1e9)
+        return T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+
+    def header(t: float) -> Any:
+        seq[0] += 1
+        if ros1:
+            return T[std + "Header"](seq=seq[0], stamp=time(t), frame_id="")
+        return T[std + "Header"](stamp=time(t), frame_id="")
+
+    def vec(x: float = 0.0) -> Any:
+        return T[geo + "Vector3"](x=x, y=0.0, z=0.0)
+
+    quat = T[geo + "Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    cov = np.zeros(36)
+    cov9 = np.zeros(9)
+    for tr in rec.vehicles:
+        ns = namespace.format(i=tr.index, k=tr.index + 1)
+        v, p_ = tr.get("v"), tr.get("p")
+        base = v if v is not None else p_
+        if base is not None:
+            pv = np.interp(base.t, p_.t, p_.y) if p_ is not None else np.zeros(len(base))
+            vv = np.interp(base.t, v.t, v.y) if v is not None else np.zeros(len(base))
+            for t, px, vx in zip(base.t, pv, vv, strict=True):
+                pose = T[geo + "Pose"](
+                    position=T[geo + "Point"](x=float(px), y=0.0, z=0.0), orientation=quat
+                )
+                msg = T["nav_msgs/msg/Odometry"](
+                    header=header(t),
+                    child_frame_id="base_link",
+                    pose=T[geo + "PoseWithCovariance"](pose=pose, covariance=cov),
+                    twist=T[geo + "TwistWithCovariance"](
+                        twist=T[geo + "Twist"](linear=vec(float(vx)), angular=vec()),
+                        covariance=cov,
+                    ),
+                )
+                yield f"{ns}/odom", "nav_msgs/msg/Odometry", _ns(t), msg
+        if (a := tr.get("a")) is not None:
+            for t, ax in zip(a.t, a.y, strict=True):
+                msg = T["sensor_msgs/msg/Imu"](
+                    header=header(t),
+                    orientation=quat,
+                    orientation_covariance=cov9,
+                    angular_velocity=vec(),
+                    angular_velocity_covariance=cov9,
+                    linear_acceleration=vec(float(ax)),
+                    linear_acceleration_covariance=cov9,
+                )
+                yield f"{ns}/imu", "sensor_msgs/msg/Imu", _ns(t), msg
+        if (u := tr.get("u")) is not None:
+            for t, ux in zip(u.t, u.y, strict=True):
+                msg = T[geo + "Twist"](linear=vec(float(ux)), angular=vec())
+                yield f"{ns}/cmd_vel", geo + "Twist", _ns(t), msg
+        if (g := tr.get("gap")) is not None:
+            for t, gx in zip(g.t, g.y, strict=True):
+                msg = T["sensor_msgs/msg/Range"](
+                    header=header(t),
+                    radiation_type=1,
+                    field_of_view=0.05,
+                    min_range=0.0,
+                    max_range=100.0,
+                    range=float(gx),
+                )
+                yield f"{ns}/range", "sensor_msgs/msg/Range", _ns(t), msg
+    for (j, i), link in rec.links.items():
+        ns = namespace.format(i=i, k=i + 1)
+        for s, tx, rx in zip(link.seq, link.sent, link.received, strict=True):
+            if ros1:
+                msg = T[std + "Header"](seq=int(s), stamp=time(tx), frame_id=str(j))
+                yield f"{ns}/v2v/{j}", std + "Header", _ns(rx), msg
+            else:
+                msg = T["platoonlab_msgs/msg/VehicleState"](
+                    vehicle=j,
+                    seq=int(s),
+                    stamp_ns=_ns(tx),
+                    t=float(tx),
+                    p=0.0,
+                    v=0.0,
+                    a=0.0,
+                    u=0.0,
+                    gap=float("nan"),
+                    mode=0,
+                )
+                yield f"{ns}/v2v", "platoonlab_msgs/msg/VehicleState", _ns(rx), msg
+
+
+def _ns(t: float) -> int:
+    return round(t * 1e9)
