@@ -1,0 +1,30 @@
+"""Stability analysis: the paper's sufficient conditions next to exact verdicts.
+
+``analyze(config) -> AnalysisReport``; the parts are usable on their own:
+:mod:`~platoonlab.analysis.conditions` (Theorem 1/2, h_min),
+:mod:`~platoonlab.analysis.frequency` (exact H_l(jω), vectorised H∞),
+:mod:`~platoonlab.analysis.margins` (exact delay margin of the scalar loop, vectorised),
+:mod:`~platoonlab.analysis.interconnection` (any topology, heterogeneous, whole platoon).
+"""
+
+from __future__ import annotations
+
+from platoonlab.analysis.conditions import Condition, h_min
+from platoonlab.analysis.frequency import h_l, hinf_h_l
+from platoonlab.analysis.interconnection import frequency_response
+from platoonlab.analysis.margins import LoopStability, loop_stability
+from platoonlab.analysis.report import AnalysisReport, HinfEntry, VehicleReport, analyze
+
+__all__ = [
+    "AnalysisReport",
+    "Condition",
+    "HinfEntry",
+    "LoopStability",
+    "VehicleReport",
+    "analyze",
+    "frequency_response",
+    "h_l",
+    "h_min",
+    "hinf_h_l",
+    "loop_stability",
+]

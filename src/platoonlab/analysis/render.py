@@ -1,0 +1,192 @@
+"""The readable analysis report: rich tables rendered to plain text."""
+
+from __future__ import annotations
+
+import io
+import math
+from typing import TYPE_CHECKING
+
+from rich import box
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+if TYPE_CHECKING:
+    from platoonlab.analysis.report import AnalysisReport, VehicleReport
+
+
+def _yes(flag: bool | None) -> str:
+    return "n/a" if flag is None else ("yes" if flag else "NO")
+
+
+def _sec(x: float | None) -> str:
+    if x is None:
+        return "n/a"
+    return "inf" if math.isinf(x) else f"{x:.4f} s"
+
+
+def _verdicts(rep: AnalysisReport) -> Table:
+    t = Table(title="Verdicts (whole platoon)", box=box.SIMPLE_HEAD, title_justify="left")
+    t.add_column("question", max_width=26)
+    t.add_column("kind", max_width=16)
+    t.add_column("answer")
+    t.add_column("why")
+    st = rep.platoon
+    t.add_row(
+        "internally stable",
+        "EXACT",
+        _yes(rep.internally_stable),
+        f"{st.rhp} roots of det M(s) in Re s >= 0 at Δ = {rep.delay:g} s"
+        + ("; a root at s = 0" if st.root_at_origin else ""),
+    )
+    t.add_row(
+        "delay margin",
+        "EXACT",
+        _sec(rep.delay_margin),
+        "stable for every Δ below it" if rep.delay_margin > 0 else "unstable at Δ = 0",
+    )
+    worst = max(
+        (v.spacing_ratio for v in rep.vehicles if v.spacing_ratio is not None),
+        key=lambda x: x.norm,
+        default=None,
+    )
+    why = (
+        "no follower i >= 2"
+        if worst is None
+        else (f"max ||E_i/E_(i-1)||∞ = {worst.norm:.4f} ({worst.name}) vs 1")
+    )
+    if not rep.internally_stable:
+        why = "not internally stable; " + why
+    t.add_row("string stable", "EXACT", _yes(rep.string_stable), why)
+    spec_bad = [
+        f"veh {v.index} l={e.l}: {e.norm:.4f} > {e.bound:.4f}"
+        for v in rep.vehicles
+        for e in v.hinf
+        if not e.holds
+    ]
+    t.add_row(
+        "paper's spec ||H_l||∞ <= 1/r_i",
+        "exact norm, sufficient spec",
+        _yes(rep.specification_holds),
+        "; ".join(spec_bad) if spec_bad else "every l of every MPF vehicle",
+    )
+    cond_bad = [
+        f"veh {v.index} {c.name}"
+        for v in rep.vehicles
+        for c in v.conditions
+        if not c.holds and c.name.startswith("theorem")
+    ]
+    t.add_row(
+        "Theorem 1 + delay bound, Theorem 2",
+        "SUFFICIENT",
+        _yes(rep.sufficient_conditions_hold),
+        ", ".join(cond_bad) if cond_bad else "all hold",
+    )
+    t.add_row(
+        "h_min (eq. hmin_criteria)",
+        "SUFFICIENT",
+        _sec(rep.h_min),
+        f"for the vehicles with r = {rep.r}",
+    )
+    return t
+
+
+def _vehicles(rep: AnalysisReport) -> Table:
+    t = Table(title="Per vehicle", box=box.SIMPLE_HEAD, title_justify="left")
+    for name in (
+        "i",
+        "r_i",
+        "listens to",
+        "own loop stable",
+        "exact Δ margin",
+        "Thm 1 Δ bound",
+        "Thm 1",
+        "Thm 2",
+        "||P_i/P_(i-1)||∞",
+        "||E_i/E_(i-1)||∞",
+    ):
+        t.add_column(name, overflow="fold")
+    for v in rep.vehicles:
+        sr = v.spacing_ratio
+        thm1 = [c.holds for c in v.conditions if c.name.startswith("theorem1")]
+        thm2 = [c.holds for c in v.conditions if c.name.startswith("theorem2")]
+        t.add_row(
+            str(v.index),
+            str(v.r),
+            ",".join(map(str, v.neighbors)),
+            _yes(v.internally_stable),
+            _sec(v.delay_margin),
+            _sec(v.sufficient_delay),
+            _yes(all(thm1) if thm1 else None),
+            _yes(all(thm2) if thm2 else None),
+            f"{v.position_ratio.norm:.4f}",
+            "n/a (i = 1)" if sr is None else f"{sr.norm:.4f} {'ok' if sr.holds else 'AMPLIFIES'}",
+        )
+    return t
+
+
+def _hinf(rep: AnalysisReport) -> Table:
+    t = Table(
+        title="Paper's specification ||H_l||∞ <= 1/r_i (exact norms, eq. transfer_function_H)",
+        box=box.SIMPLE_HEAD,
+        title_justify="left",
+    )
+    for name in ("i", "l", "||H_l||∞", "peak ω [rad/s]", "1/r_i", "margin", "holds"):
+        t.add_column(name, justify="right")
+    for v in rep.vehicles:
+        for e in v.hinf:
+            t.add_row(
+                str(v.index),
+                str(e.l),
+                f"{e.norm:.5f}",
+                "0 (limit)" if e.omega == 0 else f"{e.omega:.4g}",
+                f"{e.bound:.4f}",
+                f"{e.margin:+.5f}",
+                _yes(e.holds),
+            )
+    return t
+
+
+def _conditions(v: VehicleReport) -> Table:
+    t = Table(
+        title=f"Vehicle {v.index} (r_i = {v.r}): sufficient conditions",
+        box=box.SIMPLE_HEAD,
+        title_justify="left",
+    )
+    t.add_column("name")
+    t.add_column("condition")
+    t.add_column("value", justify="right")
+    t.add_column("holds")
+    t.add_column("eq.")
+    for c in v.conditions:
+        t.add_row(
+            escape(c.name),
+            escape(f"{c.expression} {c.relation}"),
+            f"{c.value:.6g}",
+            _yes(c.holds),
+            c.equation,
+        )
+    return t
+
+
+def render(rep: AnalysisReport, width: int = 110) -> str:
+    """Render ``rep`` as plain text (no colour codes)."""
+    buf = io.StringIO()
+    con = Console(file=buf, width=width, color_system=None, force_terminal=False)
+    cfg = rep.config
+    con.print(
+        f"platoonlab analyze: {rep.name} - {cfg.n} vehicles, topology {cfg.topology.name},"
+        f" r = {rep.r}, Δ = {rep.delay:g} s, own states"
+        f" {'delayed' if cfg.controller.delay_own_state else 'undelayed'}"
+    )
+    con.print(_verdicts(rep))
+    con.print(_vehicles(rep))
+    if any(v.hinf for v in rep.vehicles):
+        con.print(_hinf(rep))
+    for v in rep.vehicles:
+        if v.conditions:
+            con.print(_conditions(v))
+    con.print("Notes:")
+    for note in rep.notes:
+        con.print(f"  - {escape(note)}")
+    return buf.getvalue()

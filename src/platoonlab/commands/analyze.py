@@ -1,0 +1,44 @@
+"""``platoonlab analyze CONFIG [--json] [--plot FILE] [--strict]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+HELP = "Stability analysis: the paper's sufficient conditions next to exact verdicts."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="platoon config (TOML)")
+    parser.add_argument(
+        "--json", action="store_true", help="print only the JSON document to stdout"
+    )
+    parser.add_argument(
+        "--plot", type=Path, metavar="FILE", help="write the magnitude-frequency figure"
+    )
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 unless exactly string stable and internally stable",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from platoonlab.analysis import analyze
+    from platoonlab.config import load_config
+
+    report = analyze(load_config(args.config))
+    if args.plot is not None:
+        report.plot(args.plot)
+    if args.json:
+        json.dump(report.to_dict(), sys.stdout, indent=2, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(report.render())
+        if args.plot is not None:
+            sys.stdout.write(f"figure: {args.plot}\n")
+    if args.strict and not (report.string_stable and report.internally_stable):
+        return 1
+    return 0
