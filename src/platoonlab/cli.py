@@ -19,6 +19,8 @@ from platoonlab.errors import PlatoonlabError
 COMMANDS: dict[str, str] = {
     "analyze": "platoonlab.commands.analyze",
     "simulate": "platoonlab.commands.simulate",
+    "map": "platoonlab.commands.map",
+    "sweep": "platoonlab.commands.sweep",
 }
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""
 

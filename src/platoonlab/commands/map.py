@@ -1,0 +1,45 @@
+"""``platoonlab map CONFIG --x PATH=A:B:N --y PATH=A:B:N [-o FILE]``: exact stability maps."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HELP = "exact string/internal stability over a grid of two parameters, with Theorem 1/2's region"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="platoon config (TOML)")
+    parser.add_argument(
+        "--x", required=True, help="x axis, PATH=START:STOP:NUM (e.g. controller.kp=0.01:0.5:101)"
+    )
+    parser.add_argument(
+        "--y", required=True, help="y axis, PATH=START:STOP:NUM (e.g. controller.kv=0:2:101)"
+    )
+    parser.add_argument(
+        "-o", "--out", type=Path, default=Path("out/map.png"), help="figure (PNG); JSON beside it"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from platoonlab.analysis.maps import parse_axis, stability_map
+    from platoonlab.config import load_config
+
+    config = load_config(args.config)
+    x = parse_axis(args.x, "--x")
+    y = parse_axis(args.y, "--y")
+    smap = stability_map(config, x, y)
+    smap.plot(args.out)
+    data = smap.to_dict()
+    json_path = args.out.with_suffix(".json")
+    tmp = json_path.with_name(f".{json_path.name}.tmp")
+    tmp.write_text(json.dumps(data) + "\n", encoding="utf-8")
+    tmp.replace(json_path)
+    print(
+        f"{x.values.size * y.values.size} points ({smap.method}): "
+        f"{100 * data['fraction_string_stable']:.1f}% exactly string stable, "
+        f"{100 * data['fraction_sufficient']:.1f}% inside Theorem 1 + 2's sufficient region"
+    )
+    print(f"figure: {args.out}\ndata:   {json_path}")
+    return 0
