@@ -1,0 +1,202 @@
+"""The hardware adapter interface (plant side of a vehicle process) and the simulated plant.
+
+A vehicle process talks to its vehicle only through a :class:`HardwareAdapter`, chosen by
+``[runtime] adapter`` (or ``adapters = {"2" = "..."}`` per vehicle) from :data:`ADAPTERS`:
+
+- :meth:`~HardwareAdapter.step` — the *plant* node: advance the vehicle to platform time
+  ``t`` (the simulated plant integrates; a real robot moves by itself and does nothing);
+- :meth:`~HardwareAdapter.command` — the low-level loop's output: the commanded
+  acceleration ``u`` [m/s²] and the speed reference ``v_ref`` [m/s] it integrates to;
+- :meth:`~HardwareAdapter.read` — the *sensors* node: odometry (distance travelled [m]
+  and speed [m/s]), IMU (longitudinal acceleration [m/s²]) and the range sensor (gap to the
+  predecessor [m], NaN when it sees nothing).
+
+How a ROS robot plugs in (the paper's Magni; the ROS 1 bridge registers ``"ros1"``): the
+adapter sends ``v_ref`` as ``geometry_msgs/Twist`` (``linear.x`` = ``v_ref``, all else 0)
+on the robot's ``cmd_vel``; it reads ``nav_msgs/Odometry`` (distance travelled along the
+line from ``pose.pose.position``, speed ``twist.twist.linear.x``), ``sensor_msgs/Imu``
+(``linear_acceleration.x``) and the range to the robot ahead from the front sector of
+``sensor_msgs/LaserScan`` minus the LIDAR's offset behind the front bumper. The adapter
+stamps readings with platform time (``clock.now()``), never with ROS time. Register it with
+``register_adapter("ros1", factory)``; ``factory(config, index, bus, clock)`` returns it.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from platoonlab.config import Config
+from platoonlab.errors import ConfigError
+from platoonlab.model.lag import lag_step, zoh_coefficients
+from platoonlab.runtime import keys
+from platoonlab.runtime.bus import Bus, Received
+from platoonlab.runtime.clock import PlatformClock
+from platoonlab.sim.plan import initial_state
+
+
+@dataclass(frozen=True)
+class Readings:
+    """One reading of the sensors at platform time ``t`` [s]."""
+
+    t: float
+    odom_p: float  # distance travelled [m]
+    odom_v: float  # speed [m/s]
+    imu_a: float  # acceleration [m/s^2]
+    gap: float  # range to the predecessor [m]; NaN when lost or none
+
+
+class HardwareAdapter(Protocol):
+    """The plant side of a vehicle process (see the module docstring)."""
+
+    def step(self, t: float) -> None: ...
+
+    def command(self, t: float, u: float, v_ref: float) -> None: ...
+
+    def read(self, t: float) -> Readings: ...
+
+    def close(self) -> None: ...
+
+
+AdapterFactory = Callable[[Config, int, Bus, PlatformClock], HardwareAdapter]
+ADAPTERS: dict[str, AdapterFactory] = {}
+"""Registry: adapter name -> ``factory(config, index, bus, clock)``."""
+
+
+def register_adapter(name: str, factory: AdapterFactory) -> None:
+    """Make ``factory`` available as ``[runtime] adapter = name``."""
+    ADAPTERS[name] = factory
+
+
+def adapter_name(config: Config, index: int) -> str:
+    """The adapter vehicle ``index`` uses (``runtime.adapters`` overrides ``adapter``)."""
+    rt = config.runtime
+    for key in rt.adapters:
+        if not key.isdigit() or int(key) >= config.n:
+            raise ConfigError(f"runtime.adapters.{key}: not a vehicle index (0..{config.n - 1})")
+    return rt.adapters.get(str(index), rt.adapter)
+
+
+def open_adapter(config: Config, index: int, bus: Bus, clock: PlatformClock) -> HardwareAdapter:
+    """The adapter of vehicle ``index``, from :data:`ADAPTERS`."""
+    name = adapter_name(config, index)
+    factory = ADAPTERS.get(name)
+    if factory is None:
+        where = (
+            f"runtime.adapters.{index}"
+            if str(index) in config.runtime.adapters
+            else ("runtime.adapter")
+        )
+        raise ConfigError(f"{where}: unknown adapter {name!r} (known: {', '.join(ADAPTERS)})")
+    return factory(config, index, bus, clock)
+
+
+class SimAdapter:
+    """A simulated vehicle: the exact ZOH lag (eq. ``vehicel_model``) stepped in real time.
+
+    Publishes its ground truth on ``vehicle/<i>/truth`` and measures the gap from the
+    predecessor's truth (extrapolated to now with its speed); the range is lost when that
+    truth is older than ``[runtime] gap_timeout``. Sensor noise and bias from ``[sensors]``.
+    """
+
+    def __init__(self, config: Config, index: int, bus: Bus, clock: PlatformClock) -> None:
+        self.config = config
+        self.index = index
+        self.bus = bus
+        self.clock = clock
+        veh = config.vehicles[index]
+        self.tau = veh.tau
+        self.length_ahead = config.vehicles[index - 1].length if index > 0 else 0.0
+        pos, speeds = initial_state(config)
+        self.p0 = float(pos[index])
+        self.p, self.v, self.a, self.u = self.p0, float(speeds[index]), 0.0, 0.0
+        self.t = 0.0
+        self.rng = np.random.default_rng([config.comms.seed, 7919, index])
+        self.key = keys.vehicle(config.runtime.platoon_id, index, "truth")
+        self._ahead: tuple[float, float, float] | None = None  # (t, p, v) of i-1
+        self._lock = threading.Lock()
+        if index > 0:
+            bus.subscribe(keys.vehicle(config.runtime.platoon_id, index - 1, "truth"), self._rx)
+
+    def _rx(self, rec: Received) -> None:
+        with self._lock:
+            self._ahead = (float(rec.msg.t), float(rec.msg.p), float(rec.msg.v))
+
+    def step(self, t: float) -> None:
+        """Advance the exact ZOH solution from the previous step to ``t`` and send truth."""
+        dt = t - self.t
+        if dt > 0:
+            c = zoh_coefficients(np.array([self.tau]), dt)
+            self.p, self.v, self.a = lag_step(
+                self.p, self.v, self.a, self.u, *(float(x[0]) for x in c)
+            )
+            self._limits()
+            self.t = t
+        self.bus.send(
+            self.key,
+            "VehicleState",
+            vehicle=self.index,
+            t=self.t,
+            p=self.p,
+            v=self.v,
+            a=self.a,
+            u=self.u,
+            gap=self._true_gap(self.t),
+            mode=0,
+        )
+
+    def _limits(self) -> None:
+        veh = self.config.vehicles[self.index]
+        if not veh.allow_reverse and self.v < 0.0:
+            self.v = 0.0
+            self.a = max(self.a, 0.0)
+        if veh.max_speed is not None and self.v > veh.max_speed:
+            self.v = veh.max_speed
+            self.a = min(self.a, 0.0)
+
+    def command(self, t: float, u: float, v_ref: float) -> None:  # noqa: ARG002
+        self.u = u  # the simulated powertrain takes the acceleration; v_ref is for robots
+
+    def _true_gap(self, t: float) -> float:
+        with self._lock:
+            ahead = self._ahead
+        if ahead is None or t - ahead[0] > self.config.runtime.gap_timeout:
+            return math.nan
+        t_a, p_a, v_a = ahead
+        return p_a + v_a * max(0.0, t - t_a) - self.p - self.length_ahead
+
+    def read(self, t: float) -> Readings:
+        s = self.config.sensors
+        n = self.rng.standard_normal(3)
+        gap = self._true_gap(t)
+        return Readings(
+            t=t,
+            odom_p=self.p - self.p0,
+            odom_v=self.v + s.speed_bias + s.speed_noise * float(n[0]),
+            imu_a=self.a + s.accel_bias + s.accel_noise * float(n[1]),
+            gap=gap + s.gap_bias + s.gap_noise * float(n[2]) if math.isfinite(gap) else gap,
+        )
+
+    def close(self) -> None:
+        return None
+
+
+def _sim(config: Config, index: int, bus: Bus, clock: PlatformClock) -> HardwareAdapter:
+    return SimAdapter(config, index, bus, clock)
+
+
+register_adapter("sim", _sim)
+
+__all__ = [
+    "ADAPTERS",
+    "HardwareAdapter",
+    "Readings",
+    "SimAdapter",
+    "open_adapter",
+    "register_adapter",
+]

@@ -1,0 +1,251 @@
+"""The GCS backend: the platoon's live snapshot and the commands to it, as a Python API.
+
+:class:`GcsBackend` subscribes to every vehicle's state, command, link statistics and
+heartbeat, keeps the newest :class:`PlatoonSnapshot`, notices a vehicle whose heartbeats
+stop for ``[runtime] heartbeat_timeout`` (mode ``lost``) and sends signed GCS commands.
+A web front end wraps it::
+
+    backend = GcsBackend(config, bus)
+    backend.snapshot()                    # PlatoonSnapshot (to_dict() is JSON-ready)
+    backend.command("estop")              # or start, stop, record_start, record_stop
+    backend.set_gains({"kp": 0.2}, target=2)   # validated first: ConfigError, nothing sent
+    remove = backend.on_update(callback)  # callback(snapshot) from the bus thread
+    queue = backend.queue(loop)           # an asyncio.Queue fed with snapshots
+
+Updates are throttled to ``update_rate`` [Hz, wall clock].
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+from pydantic import ValidationError
+
+from platoonlab.config import Config, _validation
+from platoonlab.errors import ConfigError
+from platoonlab.io import msgs
+from platoonlab.runtime import keys
+from platoonlab.runtime.bus import Bus, Received
+from platoonlab.runtime.clock import wall_ns
+
+MODES = {
+    msgs.constant("VehicleState", f"MODE_{name}"): name.lower()
+    for name in ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP")
+}
+COMMANDS = {
+    name.lower(): msgs.constant("GcsCommand", name)
+    for name in ("START", "STOP", "ESTOP", "RECORD_START", "RECORD_STOP", "SET_GAINS")
+}
+START_LEAD = 0.5
+"""START puts platform time zero this far in the future [s, wall clock]."""
+
+
+@dataclass(frozen=True)
+class LinkView:
+    """One link ``sender -> receiver`` as its receiver reports it."""
+
+    sender: int
+    receiver: int
+    delay: float  # newest send-to-receive delay [s, wall clock]
+    delay_mean: float  # [s]
+    loss: float  # [-]
+    age: float  # data age at the receiver [s, platform time]
+    stale: bool
+
+
+@dataclass(frozen=True)
+class VehicleView:
+    """The newest known state of one vehicle."""
+
+    index: int
+    t: float = math.nan  # platform time of the newest state [s]
+    p: float = math.nan  # [m]
+    v: float = math.nan  # [m/s]
+    a: float = math.nan  # [m/s^2]
+    u: float = math.nan  # commanded acceleration [m/s^2]
+    gap: float = math.nan  # measured gap [m]
+    spacing_error: float = math.nan  # gap - (h v + d) [m]
+    mode: str = "lost"  # idle, leader, cacc, acc, stop, estop, lost
+    alive: bool = False
+    heartbeat_age: float = math.inf  # [s, wall clock]
+    recording: bool = False
+    dropped: int = 0  # forged + replayed + malformed messages this vehicle dropped
+
+
+@dataclass(frozen=True)
+class PlatoonSnapshot:
+    """The platoon as the GCS sees it at wall-clock time ``stamp_ns``."""
+
+    stamp_ns: int
+    vehicles: tuple[VehicleView, ...]
+    links: tuple[LinkView, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        def clean(x: Any) -> Any:
+            if isinstance(x, float) and not math.isfinite(x):
+                return None
+            if isinstance(x, dict):
+                return {k: clean(v) for k, v in x.items()}
+            if isinstance(x, list | tuple):
+                return [clean(v) for v in x]
+            return x
+
+        out: dict[str, Any] = clean(asdict(self))
+        return out
+
+
+@dataclass
+class _State:
+    vehicles: list[VehicleView]
+    heartbeat_ns: list[int | None]
+    links: dict[tuple[int, int], LinkView] = field(default_factory=dict)
+
+
+class GcsBackend:
+    """The GCS core over a :class:`~platoonlab.runtime.bus.Bus` (see the module docstring)."""
+
+    def __init__(self, config: Config, bus: Bus, update_rate: float = 10.0) -> None:
+        self.config = config
+        self.bus = bus
+        self.pid = config.runtime.platoon_id
+        self.timeout_ns = round(config.runtime.heartbeat_timeout * 1e9)
+        n = config.n
+        self._lock = threading.Lock()
+        self._state = _State([VehicleView(i) for i in range(n)], [None] * n)
+        self._listeners: list[Callable[[PlatoonSnapshot], None]] = []
+        self._period_ns = round(1e9 / update_rate)
+        self._last_push = 0
+        self.gains = [v.gains for v in config.vehicles]
+        for topic in ("state", "cmd", "links", "heartbeat"):
+            bus.subscribe(keys.vehicles(self.pid, topic), self._rx)
+
+    # ------------------------------------------------------------------ in
+    def _rx(self, rec: Received) -> None:
+        i = rec.vehicle
+        if i is None or not 0 <= i < self.config.n:
+            return
+        m = rec.msg
+        with self._lock:
+            st = self._state
+            view = st.vehicles[i]
+            if rec.topic == "heartbeat":
+                st.heartbeat_ns[i] = rec.rx_ns
+                view = replace(view, recording=bool(m.recording), mode=MODES.get(m.mode, "?"))
+            elif rec.topic == "state":
+                view = replace(view, t=m.t, p=m.p, v=m.v, a=m.a, u=m.u, mode=MODES.get(m.mode, "?"))
+            elif rec.topic == "cmd":
+                view = replace(view, gap=m.gap, spacing_error=m.spacing_error)
+            elif rec.topic == "links":
+                view = replace(view, dropped=int(m.forged + m.replayed + m.malformed))
+                for ln in m.links:
+                    st.links[(int(ln.sender), i)] = LinkView(
+                        int(ln.sender), i, ln.delay_last, ln.delay_mean, ln.loss, ln.age, ln.stale
+                    )
+            st.vehicles[i] = view
+        now = wall_ns()
+        if self._listeners and now - self._last_push >= self._period_ns:
+            self._last_push = now
+            snap = self.snapshot()
+            for cb in list(self._listeners):
+                cb(snap)
+
+    # ------------------------------------------------------------------ out
+    def snapshot(self) -> PlatoonSnapshot:
+        """The newest platoon state; vehicles silent for ``heartbeat_timeout`` are lost."""
+        now = wall_ns()
+        with self._lock:
+            views = []
+            for view, hb in zip(self._state.vehicles, self._state.heartbeat_ns, strict=True):
+                age = (now - hb) * 1e-9 if hb is not None else math.inf
+                alive = hb is not None and now - hb <= self.timeout_ns
+                views.append(
+                    replace(
+                        view, heartbeat_age=age, alive=alive, mode=view.mode if alive else "lost"
+                    )
+                )
+            links = tuple(sorted(self._state.links.values(), key=lambda x: (x.receiver, x.sender)))
+        return PlatoonSnapshot(now, tuple(views), links)
+
+    def alive(self) -> list[bool]:
+        """Which vehicles sent a heartbeat within ``heartbeat_timeout``."""
+        return [v.alive for v in self.snapshot().vehicles]
+
+    def wait_alive(self, timeout: float) -> bool:
+        """Wait until every vehicle is alive (wall-clock ``timeout`` [s])."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if all(self.alive()):
+                return True
+            time.sleep(0.05)
+        return False
+
+    def on_update(self, callback: Callable[[PlatoonSnapshot], None]) -> Callable[[], None]:
+        """Call ``callback(snapshot)`` on updates (from the bus thread); returns a remover."""
+        self._listeners.append(callback)
+        return lambda: self._listeners.remove(callback)
+
+    def queue(self, loop: asyncio.AbstractEventLoop, maxsize: int = 16) -> asyncio.Queue[Any]:
+        """An asyncio queue of snapshots for ``loop`` (the oldest is dropped when full)."""
+        q: asyncio.Queue[Any] = asyncio.Queue(maxsize=maxsize)
+
+        def put(snap: PlatoonSnapshot) -> None:
+            if q.full():
+                q.get_nowait()
+            q.put_nowait(snap)
+
+        def push(snap: PlatoonSnapshot) -> None:
+            loop.call_soon_threadsafe(put, snap)
+
+        self.on_update(push)
+        return q
+
+    def command(self, name: str, target: int = -1, *, t0_ns: int | None = None) -> Any:
+        """Send ``start``, ``stop``, ``estop``, ``record_start`` or ``record_stop``."""
+        if name not in COMMANDS or name == "set_gains":
+            known = ", ".join(k for k in COMMANDS if k != "set_gains")
+            raise ConfigError(f"command: unknown GCS command {name!r} (known: {known})")
+        self._check_target(target)
+        if name == "start" and t0_ns is None:
+            t0_ns = wall_ns() + round(START_LEAD * 1e9)
+        return self._send(COMMANDS[name], target, t0_ns or 0, "")
+
+    def set_gains(self, gains: dict[str, Any], target: int = -1) -> Any:
+        """Validate ``gains`` against the controller's ``Params`` and send them.
+
+        Raises :class:`ConfigError` naming the bad gain, and sends nothing, when any
+        targeted vehicle's merged gains do not validate.
+        """
+        self._check_target(target)
+        cls = self.config.controller_cls
+        targets = range(self.config.n) if target == -1 else (target,)
+        checked = {}
+        for i in targets:
+            try:
+                checked[i] = cls.Params.model_validate({**self.gains[i].model_dump(), **gains})
+            except ValidationError as exc:
+                raise _validation(exc, "controller") from None
+        msg = self._send(COMMANDS["set_gains"], target, 0, json.dumps(gains))
+        for i, g in checked.items():
+            self.gains[i] = g
+        return msg
+
+    def _check_target(self, target: int) -> None:
+        if target != -1 and not 0 <= target < self.config.n:
+            raise ConfigError(f"target: must be -1 or 0..{self.config.n - 1}, got {target}")
+
+    def _send(self, command: int, target: int, t0_ns: int, gains_json: str) -> Any:
+        return self.bus.send(
+            keys.gcs_command(self.pid),
+            "GcsCommand",
+            command=command,
+            target=target,
+            t0_ns=t0_ns,
+            gains_json=gains_json,
+        )

@@ -1,0 +1,534 @@
+"""A vehicle process: the nodes of one vehicle, each at its own rate, over one Zenoh session.
+
+Nodes (fig. ``system_achitecture_diagram``), run by one :class:`~.scheduler.Scheduler`:
+
+``lowlevel`` (``lowlevel.rate``, 50 Hz)
+    *plant* (``adapter.step``), *sensors* (``adapter.read``), *fusion* (Kalman filter), then
+    the low-level loop proper: the controller's command, or the stop / e-stop override, with
+    the jerk and acceleration limits, out to the adapter.
+``controller`` (``controller.rate``, 10 Hz when unset)
+    builds the view arrays exactly as the simulator does (own entries from fusion, delayed
+    by Δ when ``controller.delay_own_state``; neighbours' from their newest delivered
+    beacon) and calls the controller's Numba ``law``; the leader follows ``u_0(t)``.
+``v2v`` (``comms.rate``, the controller rate when unset)
+    sends the beacon; arriving beacons pass the link's emulated loss and delay
+    (:mod:`~.netem`) and are measured per link; ``links`` sends the statistics at 1 Hz.
+``heartbeat`` (``runtime.heartbeat_period``); the *recorder* is a thread (:mod:`~.recorder`).
+
+Modes and faults: a follower whose neighbour data is older than ``comms.timeout`` (or
+missing) falls back to the ``[fallback]`` controller (ACC) on its range sensor; with the
+range sensor lost too it brakes to a stop (``runtime.brake_decel``). GCS STOP brakes to a
+stop, ESTOP brakes with ``runtime.estop_decel`` from the next low-level tick (well within one
+control period) and is latched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import math
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from platoonlab.config import Config, load_config
+from platoonlab.io import msgs
+from platoonlab.runtime import keys
+from platoonlab.runtime.adapter import HardwareAdapter, open_adapter
+from platoonlab.runtime.auth import resolve_key
+from platoonlab.runtime.bus import Bus, Received
+from platoonlab.runtime.clock import PlatformClock
+from platoonlab.runtime.fusion import Estimate, Fusion
+from platoonlab.runtime.netem import LinkModel, LinkMonitor, Netem
+from platoonlab.runtime.recorder import Recorder
+from platoonlab.runtime.scheduler import LoopStats, Scheduler, loop_stats
+from platoonlab.scenario import leader_profile
+from platoonlab.sim.plan import initial_state
+
+MODE = {
+    name: msgs.constant("VehicleState", f"MODE_{name}")
+    for name in ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP")
+}
+MODE_NAME = {v: k.lower() for k, v in MODE.items()}
+CMD = {
+    name: msgs.constant("GcsCommand", name)
+    for name in ("START", "STOP", "ESTOP", "RECORD_START", "RECORD_STOP", "SET_GAINS")
+}
+DEFAULT_CONTROL_RATE = 10.0
+"""Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
+LINKS_PERIOD = 1.0
+"""Period of the link statistics [s, platform time]."""
+STOPPED_SPEED = 0.01
+"""Below this estimated speed a braking vehicle counts as stopped [m/s]."""
+
+
+def control_rate(config: Config) -> float:
+    """The controller rate of the platform [Hz]."""
+    return config.controller.rate or DEFAULT_CONTROL_RATE
+
+
+def beacon_rate(config: Config) -> float:
+    """The V2V beacon rate [Hz]."""
+    return config.comms.rate or control_rate(config)
+
+
+def neighbor_timeout(config: Config) -> float:
+    """Age after which neighbour data is stale [s]: ``comms.timeout``, else 5 beacons."""
+    return config.comms.timeout or 5.0 / beacon_rate(config)
+
+
+class LeaderCommand:
+    """u_0(t) of ``[[leader.segments]]`` (held per ``sim.dt``), brake-to-stop applied."""
+
+    def __init__(self, config: Config) -> None:
+        self.profile = leader_profile(config)
+        self.dt = config.sim.dt
+        self.at_rest = False
+
+    def __call__(self, t: float, v: float) -> float:
+        prof = self.profile
+        if t >= prof.brake_start:
+            self.at_rest = self.at_rest or v <= STOPPED_SPEED
+            return 0.0 if self.at_rest else prof.brake_value
+        k = int(t / self.dt + 1e-9)
+        return float(prof.u[k]) if k < prof.u.size else 0.0
+
+
+@dataclass
+class Beacon:
+    """A neighbour's state as delivered to the controller."""
+
+    t: float
+    p: float
+    v: float
+    a: float
+    u: float
+
+
+class Vehicle:
+    """The nodes of vehicle ``index`` (see the module docstring)."""
+
+    def __init__(
+        self,
+        config: Config,
+        index: int,
+        bus: Bus,
+        recorder: Recorder,
+        adapter_factory: Callable[[Config, int, Bus, PlatformClock], HardwareAdapter] | None = None,
+    ) -> None:
+        self.config = config
+        self.i = index
+        self.n = config.n
+        self.bus = bus
+        self.recorder = recorder
+        rt = config.runtime
+        self.pid = rt.platoon_id
+        self.clock = PlatformClock(scale=rt.time_scale)
+        factory = adapter_factory or open_adapter
+        self.adapter = factory(config, index, bus, self.clock)
+        veh = config.vehicles[index]
+        self.veh = veh
+        pos, _ = initial_state(config)
+        self.p0 = float(pos[index])
+        s = config.sensors
+        self.fusion = Fusion(s.speed_noise, s.accel_noise, s.gap_noise)
+        self.estimate = Estimate(0.0, self.p0, 0.0, 0.0, math.nan, math.nan)
+        self.history: collections.deque[Estimate] = collections.deque(maxlen=4096)
+        self.nbrs = np.array(config.topology.neighbors[index], dtype=np.int64)
+        self.timeout = neighbor_timeout(config)
+        self.leader = LeaderCommand(config) if index == 0 else None
+        # Controller and fallback, exactly as the simulator packs them.
+        self.cls = config.controller_cls
+        self.gains = veh.gains
+        self.params = self.cls.pack(veh.gains, veh, config)
+        self.mem = np.zeros(max(1, int(getattr(self.cls, "memory", 0))))
+        self.fb_cls = config.fallback_cls
+        self.fb_params = self.fb_cls.pack(config.fallback_gains, veh, config)
+        self.fb_mem = np.zeros(max(1, int(getattr(self.fb_cls, "memory", 0))))
+        self.headway = np.array([v.headway for v in config.vehicles])
+        self.standstill = np.array([v.standstill for v in config.vehicles])
+        self.length = np.array([v.length for v in config.vehicles])
+        # V2V.
+        rng = np.random.default_rng([config.comms.seed, 104729, index])
+        self.netem = {
+            int(j): Netem(LinkModel.of(config.comms, int(j), index), rng) for j in self.nbrs
+        }
+        self.monitors = {int(j): LinkMonitor(int(j)) for j in self.nbrs}
+        self.newest: dict[int, Beacon] = {}
+        self.last_used: dict[int, float] = {}
+        self._inbox: collections.deque[Received] = collections.deque()
+        # Mode and commands.
+        self.mode = MODE["IDLE"]
+        self.stopping = False
+        self.estop = False
+        self.u_ctrl = 0.0
+        self.u_applied = 0.0
+        self.v_ref = 0.0
+        self._t_ctrl: float | None = None
+        self._t_low: float | None = None
+        self.events: list[dict[str, Any]] = []
+        self._warm_up()
+        for j in self.nbrs:
+            bus.subscribe(keys.vehicle(self.pid, int(j), "state"), self._inbox.append)
+        bus.subscribe(keys.gcs_command(self.pid), self._inbox.append)
+
+    def _warm_up(self) -> None:
+        # Load the compiled laws now, not at the first control tick.
+        n = self.n
+        z, known = np.zeros(n), np.zeros(n, dtype=np.bool_)
+        for cls, params, mem in (
+            (self.cls, self.params, self.mem.copy()),
+            (self.fb_cls, self.fb_params, self.fb_mem.copy()),
+        ):
+            cls.law(self.i, self.nbrs, z, z, z, z, known, 1.0, 0.0,
+                    self.headway, self.standstill, self.length, params, mem, 0.1)  # fmt: skip
+
+    # ------------------------------------------------------------------ inbox
+    def drain(self) -> None:
+        """Handle what arrived since the previous tick (called before every tick)."""
+        while self._inbox:
+            rec = self._inbox.popleft()
+            if rec.topic == "state":
+                self._beacon(rec)
+            elif rec.topic == "command":
+                self._command(rec.msg)
+        t = self.clock.now()
+        for j, link in self.netem.items():
+            for b in link.release(t):
+                if j not in self.newest or b.t >= self.newest[j].t:
+                    self.newest[j] = b
+
+    def _beacon(self, rec: Received) -> None:
+        m = rec.msg
+        j = int(m.vehicle)
+        if j not in self.monitors or rec.vehicle != j:
+            return
+        self.monitors[j].arrived(int(m.seq), (rec.rx_ns - int(m.stamp_ns)) * 1e-9)
+        beacon = Beacon(float(m.t), float(m.p), float(m.v), float(m.a), float(m.u))
+        if not self.netem[j].offer(beacon.t, beacon):
+            self.monitors[j].dropped()
+
+    def _command(self, m: Any) -> None:
+        if int(m.target) not in (-1, self.i):
+            return
+        cmd = int(m.command)
+        self.events.append({"command": cmd, "rx_t": self.clock.now(), "stamp_ns": m.stamp_ns})
+        if cmd == CMD["START"] and not self.clock.started:
+            self.clock.start(int(m.t0_ns))
+        elif cmd == CMD["STOP"]:
+            self.stopping = True
+        elif cmd == CMD["ESTOP"]:
+            self.estop = True
+        elif cmd == CMD["RECORD_START"]:
+            self.recorder.start()
+        elif cmd == CMD["RECORD_STOP"]:
+            self.recorder.stop()
+        elif cmd == CMD["SET_GAINS"]:
+            self._set_gains(str(m.gains_json))
+
+    def _set_gains(self, text: str) -> None:
+        try:
+            update = json.loads(text)
+            gains = self.cls.Params.model_validate({**self.gains.model_dump(), **update})
+        except (ValueError, TypeError, ValidationError) as exc:
+            print(f"vehicle {self.i}: SET_GAINS rejected: {exc}", file=sys.stderr)
+            return
+        self.gains = gains
+        self.params = self.cls.pack(gains, self.veh, self.config)
+
+    # ------------------------------------------------------------------ lowlevel
+    def tick_lowlevel(self, now_ns: int) -> None:
+        """Plant, sensors, fusion and the 50 Hz low-level loop."""
+        t = self.clock.at(now_ns)
+        dt = t - self._t_low if self._t_low is not None else 0.0
+        self._t_low = t
+        self.adapter.step(t)
+        r = self.adapter.read(t)
+        est = self.fusion.step(t, r.odom_p + self.p0, r.odom_v, r.imu_a, r.gap)
+        self.estimate = est
+        self.history.append(est)
+        target = self._target(est.v)
+        jerk = self.config.lowlevel.jerk_limit
+        if jerk is not None and not self.estop and dt > 0:
+            step = jerk * dt
+            target = min(max(target, self.u_applied - step), self.u_applied + step)
+        limits = self.veh.accel_limits
+        if limits is not None:
+            target = min(max(target, limits[0]), limits[1])
+        self.u_applied = target
+        if not self.clock.started:
+            self.v_ref = est.v
+        else:
+            self.v_ref = max(0.0, self.v_ref + target * dt)
+        self.adapter.command(t, target, self.v_ref)
+
+    def _target(self, v: float) -> float:
+        if self.estop:
+            return -self.config.runtime.estop_decel if v > STOPPED_SPEED else 0.0
+        if self.mode == MODE["STOP"] or self.stopping:
+            return -self.config.runtime.brake_decel if v > STOPPED_SPEED else 0.0
+        if not self.clock.started:
+            return 0.0
+        return self.u_ctrl
+
+    # ------------------------------------------------------------------ controller
+    def _own_delayed(self, t: float) -> Estimate:
+        if not self.config.controller.delay_own_state or self.config.delay <= 0:
+            return self.estimate
+        target = t - self.config.delay
+        chosen = self.history[0] if self.history else self.estimate
+        for est in reversed(self.history):
+            if est.t <= target + 1e-9:
+                chosen = est
+                break
+        return chosen
+
+    def tick_controller(self, now_ns: int) -> None:
+        """The high-level controller (or the leader's profile); sends the command."""
+        t = self.clock.at(now_ns)
+        period = t - self._t_ctrl if self._t_ctrl is not None else 0.0
+        self._t_ctrl = t
+        est = self.estimate
+        n = self.n
+        p, v, a, u = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        known = np.zeros(n, dtype=np.bool_)
+        own = self._own_delayed(t)
+        p[self.i], v[self.i], a[self.i], u[self.i] = own.p, own.v, own.a, self.u_ctrl
+        known[self.i] = True
+        stale = False
+        predict = self.config.comms.stale == "predict"
+        for j in self.nbrs:
+            b = self.newest.get(int(j))
+            if b is None or t - b.t > self.timeout:
+                stale = True
+                continue
+            self.last_used[int(j)] = b.t
+            dt_b = max(0.0, (t - self.config.delay) - b.t) if predict else 0.0
+            p[j] = b.p + b.v * dt_b + 0.5 * b.a * dt_b * dt_b
+            v[j] = b.v + b.a * dt_b
+            a[j] = b.a
+            u[j] = b.u
+            known[j] = True
+        if self.estop:
+            mode = MODE["ESTOP"]
+        elif self.stopping:
+            mode = MODE["STOP"]
+        elif not self.clock.started:
+            mode = MODE["IDLE"]
+        elif self.leader is not None:
+            mode = MODE["LEADER"]
+            self.u_ctrl = self.leader(t, est.v)
+        elif not stale:
+            mode = MODE["CACC"]
+            self.u_ctrl = float(
+                self.cls.law(
+                    self.i, self.nbrs, p, v, a, u, known, est.gap, est.gap_rate,
+                    self.headway, self.standstill, self.length, self.params, self.mem, period,
+                )
+            )  # fmt: skip
+        elif math.isfinite(est.gap):
+            mode = MODE["ACC"]
+            known[:] = False
+            known[self.i] = True
+            v[self.i] = est.v
+            self.u_ctrl = float(
+                self.fb_cls.law(
+                    self.i, self.nbrs, p, v, a, u, known, est.gap, est.gap_rate,
+                    self.headway, self.standstill, self.length, self.fb_params, self.fb_mem,
+                    period,
+                )
+            )  # fmt: skip
+        else:
+            mode = MODE["STOP"]
+        if mode != self.mode:
+            self.events.append({"mode": MODE_NAME[mode], "t": t})
+        self.mode = mode
+        gap = est.gap
+        desired = self.veh.headway * est.v + self.veh.standstill
+        self.bus.send(
+            keys.vehicle(self.pid, self.i, "cmd"),
+            "ControlCommand",
+            vehicle=self.i,
+            t=t,
+            u=self.u_ctrl,
+            u_applied=self.u_applied,
+            v_ref=self.v_ref,
+            p_est=est.p,
+            v_est=est.v,
+            a_est=est.a,
+            gap=gap,
+            spacing_error=gap - desired if math.isfinite(gap) else math.nan,
+            mode=mode,
+            period=period,
+        )
+
+    # ------------------------------------------------------------------ v2v, liveness
+    def tick_beacon(self, now_ns: int) -> None:
+        """The V2V beacon: the fused state with a sequence number and a send stamp."""
+        est = self.estimate
+        self.bus.send(
+            keys.vehicle(self.pid, self.i, "state"),
+            "VehicleState",
+            vehicle=self.i,
+            t=self.clock.at(now_ns),
+            p=est.p,
+            v=est.v,
+            a=est.a,
+            u=self.u_applied,
+            gap=est.gap,
+            mode=self.mode,
+        )
+
+    def tick_links(self, now_ns: int) -> None:
+        """Per-link statistics and the dropped-message counters."""
+        t = self.clock.at(now_ns)
+        links = []
+        for j, mon in self.monitors.items():
+            newest = self.newest.get(j)
+            age = t - newest.t if newest is not None else math.inf
+            links.append(
+                msgs.make(
+                    "Link",
+                    sender=j,
+                    received=max(0, mon.received),
+                    lost=mon.lost,
+                    loss=mon.loss,
+                    delay_last=mon.delay_last,
+                    delay_mean=mon.delay_mean,
+                    delay_max=mon.delay_max,
+                    age=age,
+                    stale=age > self.timeout,
+                )
+            )
+        dropped = self.bus.dropped()
+        self.bus.send(
+            keys.vehicle(self.pid, self.i, "links"),
+            "LinkStats",
+            vehicle=self.i,
+            t=t,
+            links=links,
+            **dropped,
+        )
+
+    def tick_heartbeat(self, now_ns: int) -> None:
+        self.bus.send(
+            keys.vehicle(self.pid, self.i, "heartbeat"),
+            "Heartbeat",
+            vehicle=self.i,
+            t=self.clock.at(now_ns),
+            mode=self.mode,
+            started=self.clock.started,
+            recording=self.recorder.recording,
+        )
+
+    # ------------------------------------------------------------------ run
+    def run(self, stop: threading.Event) -> dict[str, LoopStats]:
+        """Run every node until ``stop`` is set; return the loops' measured periods."""
+        scale = self.config.runtime.time_scale
+        sched = Scheduler(idle=self.drain, measure=self.clock.running)
+        rates = {
+            "lowlevel": self.config.lowlevel.rate,
+            "controller": control_rate(self.config),
+            "v2v": beacon_rate(self.config),
+        }
+        sched.add("lowlevel", 1.0 / rates["lowlevel"] / scale, self.tick_lowlevel)
+        sched.add("controller", 1.0 / rates["controller"] / scale, self.tick_controller)
+        sched.add("v2v", 1.0 / rates["v2v"] / scale, self.tick_beacon)
+        sched.add("links", LINKS_PERIOD / scale, self.tick_links)
+        sched.add("heartbeat", self.config.runtime.heartbeat_period, self.tick_heartbeat)
+        sched.run(stop)
+        # Platform-time periods (wall periods times the scale).
+        return {
+            name: loop_stats(name, 1.0 / rates[name], [x * scale for x in task.periods])
+            for task in sched.tasks
+            if (name := task.name) in rates
+        }
+
+
+def main(
+    config_path: str | Path,
+    vehicle_index: int,
+    *,
+    listen: Sequence[str],
+    connect: Sequence[str],
+    bag: str | Path | None = None,
+    record: bool = False,
+    stop: threading.Event | None = None,
+) -> int:
+    """Run vehicle ``vehicle_index`` until SIGINT/SIGTERM (or ``stop``); 0 on a clean exit.
+
+    With ``bag`` the recording goes to ``bag/vehicle<i>/`` (started at once with ``record``,
+    or by the GCS), with a ``summary.json`` of loop periods, links and events at the end.
+    """
+    config = load_config(config_path)
+    rt = config.runtime
+    if not 0 <= vehicle_index < config.n:
+        raise SystemExit(f"vehicle index {vehicle_index} not in 0..{config.n - 1}")
+    key = resolve_key(rt.key, rt.key_env)
+    root = Path(bag) / f"vehicle{vehicle_index}" if bag is not None else None
+    recorder = Recorder(root, rt.bag_segment)
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+    with Bus(listen, connect, key, multicast=rt.multicast_scouting, record=recorder.write) as bus:
+        vehicle = Vehicle(config, vehicle_index, bus, recorder)
+        if record:
+            recorder.start()
+        stats = vehicle.run(stop)
+        vehicle.adapter.close()
+        dropped = bus.dropped()
+    recorder.stop()
+    summary = {
+        "vehicle": vehicle_index,
+        "loops": {k: s.to_dict() for k, s in stats.items()},
+        "dropped": dropped,
+        "links": {
+            str(j): {
+                "received": m.received,
+                "lost": m.lost,
+                "delay_mean": m.delay_mean,
+                "delay_max": m.delay_max,
+            }
+            for j, m in vehicle.monitors.items()
+        },
+        "events": vehicle.events,
+        "written": recorder.count,
+    }
+    if root is not None:
+        root.mkdir(parents=True, exist_ok=True)
+        (root / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    for s in stats.values():
+        print(f"vehicle {vehicle_index} {s}", flush=True)
+    return 0
+
+
+def _cli(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m platoonlab.runtime.vehicle")
+    parser.add_argument("config")
+    parser.add_argument("index", type=int)
+    parser.add_argument("--listen", action="append", default=[])
+    parser.add_argument("--connect", action="append", default=[])
+    parser.add_argument("--bag", default=None)
+    parser.add_argument("--record", action="store_true")
+    args = parser.parse_args(argv)
+    return main(
+        args.config,
+        args.index,
+        listen=args.listen,
+        connect=args.connect,
+        bag=args.bag,
+        record=args.record,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(_cli())
