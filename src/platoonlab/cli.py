@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "simulate": "platoonlab.commands.simulate",
     "map": "platoonlab.commands.map",
     "sweep": "platoonlab.commands.sweep",
+    "launch": "platoonlab.commands.launch",
 }
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""
 

@@ -104,32 +104,42 @@ class Interconnection:
         s = _jw(omega)
         return self._poly(self.a, s), self._poly(self.b, s)
 
-    def matrix(self, omega: FloatArray, delay: float | None = None) -> ComplexArray:
-        """``M(jω) = A(jω) + e^{-jωΔ} B(jω)``."""
+    def phase(self, omega: FloatArray, delay: float | None = None) -> ComplexArray:
+        """The delay factor ``e^{-jωΔ}``."""
         dl = self.delay if delay is None else delay
+        out: ComplexArray = np.exp(-1j * np.asarray(omega, dtype=np.float64) * dl)
+        return out
+
+    def matrix(self, omega: FloatArray, phase: ComplexArray | None = None) -> ComplexArray:
+        """``M(jω) = A(jω) + e^{-jωΔ} B(jω)``; ``phase`` overrides ``e^{-jωΔ}``."""
         a, b = self.parts(omega)
-        e = np.exp(-1j * np.asarray(omega) * dl)[..., None, None]
+        e = (self.phase(omega) if phase is None else phase)[..., None, None]
         out: ComplexArray = a + e * b
         return out
 
-    def rhs(self, omega: FloatArray) -> ComplexArray:
+    def rhs(self, omega: FloatArray, phase: ComplexArray | None = None) -> ComplexArray:
         """``b(jω)``, shape ``omega.shape + (n,)``."""
         s = _jw(omega)
-        e = np.exp(-1j * s.imag * self.delay)[..., None]
+        e = (self.phase(omega) if phase is None else phase)[..., None]
         out: ComplexArray = self._poly(self.a0, s) + e * self._poly(self.b0, s)
         return out
 
-    def positions(self, omega: FloatArray) -> ComplexArray:
+    def positions(self, omega: FloatArray, phase: ComplexArray | None = None) -> ComplexArray:
         """``P_i(jω) / P_0(jω)`` for every follower, shape ``omega.shape + (n,)``."""
-        m = self.matrix(omega)
-        out: ComplexArray = np.linalg.solve(m, self.rhs(omega)[..., None])[..., 0].astype(
-            np.complex128
-        )
+        m = self.matrix(omega, phase)
+        rhs = self.rhs(omega, phase)[..., None]
+        out: ComplexArray = np.linalg.solve(m, rhs)[..., 0].astype(np.complex128)
         return out
 
-    def spacing_errors(self, omega: FloatArray) -> ComplexArray:
-        """``E_i / P_0`` with ``E_i = P_{i-1} - P_i - h_i s P_i``, shape ``omega.shape + (n,)``."""
-        p = self.positions(omega)
+    def spacing_errors(
+        self, omega: FloatArray, phase: ComplexArray | None = None, p: ComplexArray | None = None
+    ) -> ComplexArray:
+        """``E_i / P_0`` with ``E_i = P_{i-1} - P_i - h_i s P_i``, shape ``omega.shape + (n,)``.
+
+        ``p`` reuses positions already computed at the same ``omega`` and ``phase``.
+        """
+        if p is None:
+            p = self.positions(omega, phase)
         ahead = np.concatenate([np.ones((*p.shape[:-1], 1)), p[..., :-1]], axis=-1)
         s = 1j * np.asarray(omega)[..., None]
         out: ComplexArray = ahead - p - self.headway * s * p
@@ -230,25 +240,49 @@ class StringNorms:
     spacing: Peak  # arrays of length N-2 (vehicle m + 2)
 
 
+OMEGA_LIMIT = 1e6  # "infinite" frequency for the high-frequency limit [rad/s]
+LIMIT_PHASES = 720  # samples of the delay factor on the unit circle at OMEGA_LIMIT
+
+
 def string_norms(ic: Interconnection) -> StringNorms:
-    """The ratio norms along the string, dense grid then golden refinement of peaks."""
+    """The ratio norms along the string: dense grid, golden refinement of peaks, and ω -> ∞.
+
+    Spacing-error ratios need not vanish at high frequency (``h s P_i`` tends to a finite
+    value); there, ``e^{-jωΔ}`` sweeps the unit circle, so the sup of the limit is taken
+    over the delay factor at ``OMEGA_LIMIT``; a norm reached there is reported as
+    ``omega = inf``.
+    """
     n = ic.n
 
-    def ratios(w: FloatArray) -> tuple[ComplexArray, ComplexArray]:
-        p = ic.positions(w)
-        e = ic.spacing_errors(w)
+    def ratios(
+        w: FloatArray, phase: ComplexArray | None = None
+    ) -> tuple[ComplexArray, ComplexArray]:
+        p = ic.positions(w, phase)
+        e = ic.spacing_errors(w, phase, p)
         ahead = np.concatenate([np.ones((*p.shape[:-1], 1)), p[..., :-1]], axis=-1)
         return p / ahead, e[..., 1:] / e[..., :-1]
 
-    def pick(w: FloatArray, which: int, count: int) -> FloatArray:
-        # w has shape (count, K): row m is the ratio of vehicle m.
-        vals = ratios(w.T)[which]  # (K, count, count)
-        mags: FloatArray = np.abs(np.diagonal(vals, axis1=-2, axis2=-1)).T
-        return mags[:count]
+    def pick(w: FloatArray, which: int) -> FloatArray:
+        # w has shape (count, K): row m holds the frequencies for the ratio of vehicle m.
+        if np.all(w == w[:1]):  # the common grid: one solve per frequency
+            mags: FloatArray = np.abs(ratios(w[0])[which]).T
+            return mags
+        vals = ratios(w.T)[which]  # (K, count, count): every ratio at every row's ω
+        out: FloatArray = np.abs(np.diagonal(vals, axis1=-2, axis2=-1)).T
+        return out
 
-    position = hinf(lambda w: pick(w, 0, n), (n,), grid=log_grid(), n_peaks=3)
+    theta = np.linspace(0.0, 2 * np.pi, LIMIT_PHASES, endpoint=False)
+    limit = ratios(np.full(LIMIT_PHASES, OMEGA_LIMIT), np.exp(-1j * theta))
+
+    def with_limit(peak: Peak, lim: ComplexArray) -> Peak:
+        top = np.abs(lim).max(axis=0)
+        use = top > peak.norm
+        return Peak(norm=np.where(use, top, peak.norm), omega=np.where(use, np.inf, peak.omega))
+
+    position = with_limit(hinf(lambda w: pick(w, 0), (n,), grid=log_grid()), limit[0])
     if n >= 2:
-        spacing = hinf(lambda w: pick(w, 1, n - 1), (n - 1,), grid=log_grid(), n_peaks=3)
+        spacing = hinf(lambda w: pick(w, 1), (n - 1,), grid=log_grid())
+        spacing = with_limit(spacing, limit[1])
     else:
         spacing = Peak(norm=np.zeros(0), omega=np.zeros(0))
     return StringNorms(position=position, spacing=spacing)

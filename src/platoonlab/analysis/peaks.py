@@ -23,6 +23,7 @@ OMEGA_MIN = 1e-4  # lowest grid frequency [rad/s]
 OMEGA_MAX = 1e3  # highest grid frequency [rad/s]
 PER_DECADE = 100  # grid density [points/decade]
 GOLDEN_STEPS = 40  # bracket shrinks by 0.618**40 ~ 4e-9
+LIMIT_RTOL = 1e-9  # relative closeness to the lowest grid value that means "ω -> 0"
 INV_PHI = (np.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -52,8 +53,8 @@ def hinf(
 ) -> Peak:
     """The H∞ norm of every system of batch shape ``shape``.
 
-    A sup reached at the lowest grid frequency is the ω -> 0 limit; it is reported with
-    ``omega = 0``.
+    A sup found in the first two grid cells, or within ``LIMIT_RTOL`` of the value at the
+    lowest grid frequency, is the ω -> 0 limit; it is reported with ``omega = 0``.
     ``at_zero``, when given, is ``|G(0)|`` (shape ``shape``): the sup also considers ω = 0,
     and a norm reached there is reported with ``omega = 0``.
     """
@@ -81,8 +82,10 @@ def hinf(
     best = np.argmax(fx, axis=-1)[..., None]
     norm = np.take_along_axis(fx, best, axis=-1)[..., 0]
     omega = np.exp(np.take_along_axis(x, best, axis=-1)[..., 0])
-    # A peak at the lowest grid frequency is the ω -> 0 limit of a decreasing magnitude.
-    omega = np.where(omega <= w[0] * (1 + 1e-6), 0.0, omega)
+    # A sup within the first grid cells (or equal to the lowest grid value to LIMIT_RTOL)
+    # is the ω -> 0 limit of a magnitude flat there to rounding: reported at ω = 0.
+    low = (omega <= w[min(2, w.size - 1)]) | (norm <= mag[..., 0] * (1 + LIMIT_RTOL))
+    omega = np.where(low, 0.0, omega)
     if at_zero is not None:
         z = np.broadcast_to(np.asarray(at_zero, dtype=np.float64), shape)
         use_zero = z >= norm
