@@ -1,14 +1,64 @@
-"""Adaptive cruise control on the vehicle's own sensors (also the CACC fallback)."""
+"""Adaptive cruise control on the vehicle's own sensors (also the CACC fallback).
+
+The constant-time-headway ACC of Rajamani, *Vehicle Dynamics and Control* (2nd ed., 2012),
+§5.3, as used for degraded CACC by Ploeg et al., "Graceful degradation of cooperative
+adaptive cruise control", IEEE T-ITS 16(1), 2015::
+
+    u_i = kp (gap - h v_i - d) + kv (v_{i-1} - v_i),     v_{i-1} - v_i = gap_rate
+
+on the range sensor (``gap``, ``gap_rate``) and the own speed only: no communication.
+``h`` is ``AccGains.headway`` (default: the vehicle's ``spacing.headway``), ``d`` the
+vehicle's standstill gap.
+"""
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
+import numpy as np
+from numba import njit
+from pydantic import BaseModel
+
+from platoonlab.control.base import FloatArray
 from platoonlab.control.params import AccGains
 from platoonlab.control.registry import register
 
 
+@njit(cache=True)
+def acc_law(
+    i: int,
+    nbrs: Any,
+    p: Any,
+    v: Any,
+    a: Any,
+    u: Any,
+    known: Any,
+    gap: float,
+    gap_rate: float,
+    headway: Any,
+    standstill: Any,
+    length: Any,
+    params: Any,
+    mem: Any,
+    dt: float,
+) -> float:
+    kp = params[0]
+    kv = params[1]
+    h = params[2]
+    return float(kp * (gap - h * v[i] - standstill[i]) + kv * gap_rate)
+
+
 @register
 class AccController:
+    """ACC: ``params = [kp, kv, h]``; needs only the range sensor and the own speed."""
+
     kind: ClassVar[str] = "acc"
     Params: ClassVar[type[AccGains]] = AccGains
+    memory: ClassVar[int] = 0
+    law: ClassVar[Any] = acc_law
+
+    @classmethod
+    def pack(cls, gains: BaseModel, vehicle: Any, config: Any) -> FloatArray:
+        assert isinstance(gains, AccGains)
+        h = vehicle.headway if gains.headway is None else gains.headway
+        return np.array([gains.kp, gains.kv, h], dtype=np.float64)

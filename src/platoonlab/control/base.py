@@ -71,3 +71,24 @@ class Controller(Protocol):
 
     @classmethod
     def pack(cls, gains: BaseModel, vehicle: Any, config: Any) -> FloatArray: ...
+
+
+def believed_tau(vehicle: Any, config: Any) -> float:
+    """The lag τ [s] a controller of ``vehicle`` assumes: ``controller.assumed_tau`` when set
+    (model mismatch), else the vehicle's own (plant) τ. For ``pack`` of τ-aware laws."""
+    assumed = getattr(config.controller, "assumed_tau", None)
+    return float(vehicle.tau if assumed is None else assumed)
+
+
+def pack_vehicles(cls: Any, gains: Any, config: Any) -> FloatArray:
+    """Parameter vectors of every vehicle, stacked ``(N, P)``: ``cls.pack`` per vehicle with
+    its own gains (``gains=None``) or the given ``gains`` for all (the fallback's)."""
+    rows = [
+        np.asarray(cls.pack(v.gains if gains is None else gains, v, config), dtype=np.float64)
+        for v in config.vehicles
+    ]
+    width = max([1, *(r.size for r in rows)])
+    out = np.zeros((len(rows), width))
+    for i, r in enumerate(rows):
+        out[i, : r.size] = r
+    return out

@@ -71,3 +71,29 @@ def lag_step(
         v + v_a * a + v_u * u,
         a_a * a + a_u * u,
     )
+
+
+def coefficient_vector(tau: npt.ArrayLike, s: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """The seven ZOH coefficients for lags ``tau`` [s] over spans ``s >= 0`` [s], stacked
+    on a last axis in the order of :class:`LagCoefficients`; ``s = 0`` gives the identity.
+
+    Advancing a stored sample by a fraction of a step with these is how a state delayed by
+    any Δ (not only a multiple of dt) is obtained exactly from the sampled history.
+    """
+    t, span = np.broadcast_arrays(np.asarray(tau, dtype=np.float64), np.asarray(s, np.float64))
+    if np.any(t <= 0) or np.any(span < 0):
+        raise ValueError("tau must be > 0 and s >= 0")
+    one_minus_e = -np.expm1(-span / t)
+    tail = t * span - t * t * one_minus_e
+    return np.stack(
+        [
+            1.0 - one_minus_e,
+            one_minus_e,
+            t * one_minus_e,
+            span - t * one_minus_e,
+            span.copy(),
+            tail,
+            0.5 * span * span - tail,
+        ],
+        axis=-1,
+    )

@@ -1,0 +1,127 @@
+"""``platoonlab simulate CONFIG -o DIR``: run a config, write trajectory, summary and figures."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from platoonlab.config import load_config
+from platoonlab.io.results import FORMATS
+
+HELP = "simulate a platoon config; write trajectory, summary.json and figures"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="platoon config (TOML)")
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="output folder (created if needed)",
+    )
+    parser.add_argument(
+        "--format",
+        choices=tuple(FORMATS),
+        default="parquet",
+        help="trajectory table format (default: parquet)",
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+
+class _Progress:
+    """A rich progress bar on stderr that appears only once the work takes > ``after`` s."""
+
+    def __init__(self, total: int, after: float = 1.0) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self._bar = Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TimeElapsedColumn(),
+            console=Console(stderr=True),
+            transient=True,
+        )
+        self._task = self._bar.add_task("simulating", total=total)
+        self._timer = threading.Timer(after, self._bar.start)
+        self._timer.daemon = True
+
+    def step(self, description: str) -> None:
+        self._bar.update(self._task, advance=1, description=description)
+
+    @contextmanager
+    def shown(self) -> Iterator[_Progress]:
+        self._timer.start()
+        try:
+            yield self
+        finally:
+            self._timer.cancel()
+            self._bar.stop()
+
+
+def run(args: argparse.Namespace) -> int:
+    from platoonlab.io.results import atomic_dir, write_json, write_table
+    from platoonlab.sim import simulate
+
+    config = load_config(args.config)
+    started = time.perf_counter()
+    progress = _Progress(total=3)
+    with progress.shown():
+        result = simulate(config)
+        progress.step("writing trajectory")
+        suffix, _ = FORMATS[args.format]
+        with atomic_dir(args.output) as out:
+            write_table(result.to_frame(), out.path(f"trajectory{suffix}"), args.format)
+            write_json(result.summary(), out.path("summary.json"))
+            progress.step("drawing figures")
+            figures: list[Path] = []
+            if not args.no_plots:
+                from platoonlab.plot.sim import FIGURES
+
+                for name, draw in FIGURES.items():
+                    draw(result).savefig(out.path(f"{name}.png"), dpi=120, format="png")
+                    figures.append(args.output / f"{name}.png")
+            progress.step("done")
+    _report(result, args.output, suffix, figures, time.perf_counter() - started)
+    return 0
+
+
+def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: float) -> None:
+    print(f"simulated {result.n} vehicles for {result.t[-1]:g} s in {elapsed:.2f} s")
+    print(
+        f"{'vehicle':>8} {'max|e| [m]':>11} {'rms e [m]':>10} {'min gap [m]':>12}"
+        f" {'max|jerk| [m/s3]':>18}"
+    )
+    for m in result.vehicle_metrics[1:]:
+        print(
+            f"{m['vehicle']:>8} {m['max_abs_spacing_error']:>11.4f}"
+            f" {m['rms_spacing_error']:>10.4f} {m['min_gap']:>12.4f}"
+            f" {m['max_abs_jerk']:>18.4f}"
+        )
+    amp = result.amplification()
+    if amp["l2"]:
+        fmt = ", ".join("-" if x is None else f"{x:.3f}" for x in amp["l2"])
+        print(f"string amplification ||e_i||_2/||e_(i-1)||_2 (i >= 2): {fmt}")
+    for ev in result.collisions:
+        print(
+            f"COLLISION at t = {ev['t']:g} s: vehicle {ev['vehicle']} hit vehicle"
+            f" {ev['predecessor']} (gap {ev['gap']:.3f} m)"
+        )
+    if result.stopped_early:
+        print("the run stopped at the first collision (sim.stop_on_collision = true)")
+    for ep in result.fallback:
+        end = "end" if ep["end"] is None else f"{ep['end']:g} s"
+        print(f"fallback: vehicle {ep['vehicle']} from {ep['start']:g} s to {end}")
+    print(f"trajectory: {out / ('trajectory' + suffix)}")
+    print(f"summary:    {out / 'summary.json'}")
+    for path in figures:
+        print(f"figure:     {path}")
+    sys.stdout.flush()

@@ -1,0 +1,103 @@
+"""Result writers: trajectories (Parquet or CSV), summaries (JSON), all written atomically.
+
+:class:`AtomicDir` gives each output file a temporary name in the target folder and
+renames them all at the end; if anything fails on the way, the temporaries are removed
+and files already in the folder are left as they were.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import uuid
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from platoonlab.errors import InputError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+FrameWriter = Callable[["pd.DataFrame", Path], None]
+
+
+def _parquet(frame: pd.DataFrame, path: Path) -> None:
+    frame.to_parquet(path, index=False)
+
+
+def _csv(frame: pd.DataFrame, path: Path) -> None:
+    frame.to_csv(path, index=False, float_format="%.9g")
+
+
+FORMATS: dict[str, tuple[str, FrameWriter]] = {
+    "parquet": (".parquet", _parquet),
+    "csv": (".csv", _csv),
+}
+"""Registry of table formats: name -> (file suffix, writer)."""
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with non-finite floats replaced by None (strict JSON has no NaN or inf)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    return value
+
+
+def write_json(data: Any, path: Path) -> None:
+    path.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n", "utf-8")
+
+
+def write_table(frame: pd.DataFrame, path: Path, fmt: str) -> None:
+    """Write ``frame`` in format ``fmt`` (a key of :data:`FORMATS`) to ``path``."""
+    try:
+        _, writer = FORMATS[fmt]
+    except KeyError:
+        raise InputError(f"--format: must be one of {', '.join(FORMATS)}, got {fmt!r}") from None
+    writer(frame, path)
+
+
+class AtomicDir:
+    """Collects files written under temporary names; :meth:`commit` renames them."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+        self._pending: list[tuple[Path, Path]] = []
+
+    def path(self, name: str) -> Path:
+        """A temporary path to write the file ``name`` to."""
+        final = self.directory / name
+        tmp = self.directory / f".{name}.{uuid.uuid4().hex[:8]}.tmp"
+        self._pending.append((tmp, final))
+        return tmp
+
+    def commit(self) -> list[Path]:
+        out = []
+        for tmp, final in self._pending:
+            tmp.replace(final)
+            out.append(final)
+        self._pending.clear()
+        return out
+
+    def discard(self) -> None:
+        for tmp, _ in self._pending:
+            tmp.unlink(missing_ok=True)
+        self._pending.clear()
+
+
+@contextmanager
+def atomic_dir(directory: Path) -> Iterator[AtomicDir]:
+    """``with atomic_dir(d) as out: write to out.path(name)``; renamed on success only."""
+    directory.mkdir(parents=True, exist_ok=True)
+    out = AtomicDir(directory)
+    try:
+        yield out
+    except BaseException:
+        out.discard()
+        raise
+    out.commit()

@@ -1,0 +1,71 @@
+"""Actuation limits and the stopped state of one vehicle, around the exact lag step.
+
+The low-level loop turns a commanded acceleration into the one the plant receives:
+
+* jerk limit: the output moves by at most ``du_max`` [m/s^2] per low-level tick
+  (``lowlevel.jerk_limit`` [m/s^3] times the tick period);
+* acceleration limits: the output is clipped to ``vehicle.accel_limits = [lo, hi]``
+  [m/s^2]; since ``tau a' + a = u`` is a first-order lag, ``a`` then stays within them too.
+
+The plant step (:func:`advance`) adds two state constraints:
+
+* ``vehicle.max_speed``: at or above it a positive command is replaced by 0 (a speed
+  governor) and the speed is clipped to it;
+* no reverse (``vehicle.allow_reverse = false``): a vehicle whose speed would go below 0
+  stops (``v = a = 0``) and stays at rest, ignoring commands ``u <= 0``, until it is
+  commanded forward.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numba import njit
+
+
+@njit(cache=True)
+def limit_command(u: float, u_prev: float, lo: float, hi: float, du_max: float) -> float:
+    """The low-level output for command ``u`` given the previous output ``u_prev`` [m/s^2]."""
+    out = u
+    if out > u_prev + du_max:
+        out = u_prev + du_max
+    elif out < u_prev - du_max:
+        out = u_prev - du_max
+    if out > hi:
+        out = hi
+    elif out < lo:
+        out = lo
+    return out
+
+
+@njit(cache=True)
+def advance(
+    p: float,
+    v: float,
+    a: float,
+    u: float,
+    c: Any,
+    vmax: float,
+    allow_reverse: bool,
+    stopped: bool,
+) -> tuple[float, float, float, float, bool]:
+    """One exact ZOH step (coefficients ``c`` from :func:`~platoonlab.model.lag.coefficient_vector`)
+    under the speed limit and the no-reverse rule.
+
+    Returns ``(p, v, a, u_applied, stopped)``: the new state, the command the plant actually
+    received over the step [m/s^2] and whether the vehicle is now at rest.
+    """
+    if v >= vmax and u > 0.0:
+        u = 0.0
+    if stopped and not allow_reverse and u <= 0.0:
+        return p, 0.0, 0.0, u, True
+    p_new = p + c[4] * v + c[5] * a + c[6] * u
+    v_new = v + c[2] * a + c[3] * u
+    a_new = c[0] * a + c[1] * u
+    if v_new > vmax:
+        v_new = vmax
+        a_new = min(a_new, 0.0)
+    if not allow_reverse and v_new < 0.0:
+        # Stops within the step: it never moves backwards.
+        return max(p_new, p), 0.0, 0.0, u, True
+    return p_new, v_new, a_new, u, False

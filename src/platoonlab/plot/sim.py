@@ -1,0 +1,124 @@
+"""Figures of a :class:`~platoonlab.sim.result.SimulationResult`, as in the paper.
+
+* ``distance_travelled.png``: p_i(t) - p_i(0) (fig. ``two_pf_sim_distance_travelled``);
+* ``states.png``: position relative to the leader, speed and acceleration
+  (fig. ``two_pf_states`` (a));
+* ``spacing_error.png``: e_i = gap - (h v_i + d) of the followers (fig. ``two_pf_spacing_error``
+  (a)), collisions marked;
+* ``leader_input_command.png``: the leader's commanded acceleration u_0
+  (fig. ``leader_input_command``).
+
+Uses matplotlib's Agg backend through a :class:`~matplotlib.figure.Figure` of its own;
+never touches pyplot's global state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from platoonlab.sim.result import SimulationResult
+
+FIGURES: dict[str, Callable[[SimulationResult], Figure]] = {}
+"""Registry: file stem -> function drawing that figure."""
+
+
+def figure(name: str) -> Callable[[Callable[[SimulationResult], Figure]], Any]:
+    def deco(fn: Callable[[SimulationResult], Figure]) -> Callable[[SimulationResult], Figure]:
+        FIGURES[name] = fn
+        return fn
+
+    return deco
+
+
+def _label(i: int) -> str:
+    return "leader" if i == 0 else f"vehicle {i}"
+
+
+def _new(rows: int = 1) -> tuple[Figure, Any]:
+    fig = Figure(figsize=(8.0, 2.6 + 2.2 * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    return fig, axes
+
+
+def _finish(ax: Any, ylabel: str) -> None:
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+
+
+def _legend(fig: Figure, ax: Any) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right upper", frameon=False)
+
+
+@figure("distance_travelled")
+def distance_travelled(res: SimulationResult) -> Figure:
+    fig, (ax,) = _new()
+    for i in range(res.n):
+        ax.plot(res.t, res.p[:, i] - res.p[0, i], label=_label(i))
+    _finish(ax, "distance travelled [m]")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("Distance travelled by each vehicle")
+    _legend(fig, ax)
+    return fig
+
+
+@figure("states")
+def states(res: SimulationResult) -> Figure:
+    fig, axes = _new(3)
+    for i in range(res.n):
+        axes[0].plot(res.t, res.p[:, i] - res.p[:, 0], label=_label(i))
+        axes[1].plot(res.t, res.v[:, i], label=_label(i))
+        axes[2].plot(res.t, res.a[:, i], label=_label(i))
+    _finish(axes[0], "p_i − p_0 [m]")
+    _finish(axes[1], "speed v [m/s]")
+    _finish(axes[2], "acceleration a [m/s²]")
+    axes[2].set_xlabel("time t [s]")
+    axes[0].set_title("States relative to the leader")
+    _legend(fig, axes[0])
+    return fig
+
+
+@figure("spacing_error")
+def spacing_error(res: SimulationResult) -> Figure:
+    fig, (ax,) = _new()
+    for i in range(1, res.n):
+        ax.plot(res.t, res.spacing_error[:, i], label=_label(i), color=f"C{i}")
+    for ev in res.collisions:
+        ax.axvline(ev["t"], color="red", linestyle=":", linewidth=1.0)
+    if res.collisions:
+        ax.plot([], [], color="red", linestyle=":", label="collision")
+    ax.axhline(0.0, color="black", linewidth=0.6)
+    _finish(ax, "spacing error e_i [m]")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("Spacing errors e_i = gap − (h v_i + d)")
+    _legend(fig, ax)
+    return fig
+
+
+@figure("leader_input_command")
+def leader_input_command(res: SimulationResult) -> Figure:
+    fig, (ax,) = _new()
+    ax.plot(res.t, res.leader_command, label="leader u_0", color="C0")
+    _finish(ax, "commanded acceleration u_0 [m/s²]")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("Leader input command")
+    _legend(fig, ax)
+    return fig
+
+
+def plot_all(res: SimulationResult, directory: Path) -> list[Path]:
+    """Draw every registered figure into ``directory/<name>.png``."""
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, draw in FIGURES.items():
+        path = directory / f"{name}.png"
+        draw(res).savefig(path, dpi=120)
+        paths.append(path)
+    return paths

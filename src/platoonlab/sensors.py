@@ -1,0 +1,38 @@
+"""On-board sensors: range (gap), odometry (speed) and IMU (acceleration) with noise and bias.
+
+A measurement is ``true + bias + std * n`` with ``n`` a standard normal draw of the
+run's counter-based generator (:mod:`platoonlab.comms.rng`). The measured speed and
+acceleration are what a vehicle uses for itself *and* what it broadcasts; the gap rate of
+the range sensor is taken noise-free (a Doppler radar's relative speed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from platoonlab.comms import rng
+from platoonlab.config import SensorsSection
+
+# Order of the packed vector.
+COLUMNS = ("gap_bias", "gap_noise", "speed_bias", "speed_noise", "accel_bias", "accel_noise")
+GAP, SPEED, ACCEL = 0, 2, 4
+
+
+def pack(section: SensorsSection) -> npt.NDArray[np.float64]:
+    """``[sensors]`` as the float64 vector the engine reads (order of :data:`COLUMNS`)."""
+    return np.array([float(getattr(section, name)) for name in COLUMNS])
+
+
+@njit(cache=True)
+def measure(
+    true: float, sens: npt.NDArray[np.float64], which: int, seed: np.uint64, index: int, k: int
+) -> float:
+    """Measurement ``which`` (GAP, SPEED or ACCEL) of vehicle ``index`` at step ``k``."""
+    value = true + sens[which]
+    std = sens[which + 1]
+    if std > 0.0:
+        kind = rng.GAP_NOISE + which // 2
+        value += std * rng.normal(seed, kind * rng.STREAM_STRIDE + index, k)
+    return float(value)

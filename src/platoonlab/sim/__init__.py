@@ -1,0 +1,61 @@
+"""Simulation: the compiled, batched engine, its result object and metrics.
+
+``simulate(config) -> SimulationResult`` runs one config; ``engine.run_batch(configs)``
+steps many runs of one platoon structure at once and accumulates their metrics on the fly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from platoonlab.config import Config
+from platoonlab.sim import metrics
+from platoonlab.sim.engine import BatchResult, run_batch, run_plan
+from platoonlab.sim.plan import build
+from platoonlab.sim.result import MODE_NAMES, SimulationResult
+
+__all__ = ["MODE_NAMES", "BatchResult", "SimulationResult", "run_batch", "simulate"]
+
+
+def simulate(config: Config) -> SimulationResult:
+    """Simulate ``config`` (a batch of one) and return its :class:`SimulationResult`."""
+    structure, plan, _ = build([config])
+    batch = run_plan(structure, plan, keep=True)
+    return from_batch(config, batch, 0)
+
+
+def from_batch(config: Config, batch: BatchResult, run: int) -> SimulationResult:
+    """The :class:`SimulationResult` of run ``run`` of a batch that kept trajectories."""
+    if (
+        batch.p is None
+        or batch.v is None
+        or batch.a is None
+        or batch.u is None
+        or batch.mode is None
+    ):
+        raise ValueError("the batch did not keep trajectories (run_batch(..., keep=True))")
+    samples = int(batch.samples[run])
+    t = batch.t[:samples]
+    p, v = batch.p[run, :samples], batch.v[run, :samples]
+    length = np.array([veh.length for veh in config.vehicles])
+    h = np.array([veh.headway for veh in config.vehicles])
+    d = np.array([veh.standstill for veh in config.vehicles])
+    gap = np.full_like(p, np.nan)
+    gap[:, 1:] = p[:, :-1] - p[:, 1:] - length[:-1]
+    err = gap - (h * v + d)
+    mode = batch.mode[run, :samples]
+    return SimulationResult(
+        config=config,
+        t=t,
+        p=p,
+        v=v,
+        a=batch.a[run, :samples],
+        u=batch.u[run, :samples],
+        gap=gap,
+        spacing_error=err,
+        mode=mode,
+        collisions=metrics.collisions(t, gap),
+        fallback=metrics.fallback_episodes(t, mode),
+        stopped_early=samples < len(batch.t),
+        vehicle_metrics=metrics.vehicle_metrics(batch.metrics[run], samples, batch.dt),
+    )

@@ -1,0 +1,136 @@
+"""The simulation engine: configs in, trajectories and metrics out.
+
+Model (eq. ``vehicel_model``): each vehicle ``tau a' + a = u``, advanced exactly under
+zero-order hold over each step dt (:mod:`platoonlab.model.lag`), with its acceleration
+limits, top speed and no-reverse rule (:mod:`platoonlab.model.limits`). Communication,
+sensors and the leader profile are described in :mod:`platoonlab.comms`,
+:mod:`platoonlab.sensors` and :mod:`platoonlab.scenario`; the step order in
+:mod:`platoonlab.sim.kernel`.
+
+Two-rate control. With ``controller.rate`` unset (the default, the paper's theory) the law
+runs every step and the low-level loop passes its command to the plant every step (with
+the acceleration limits, and the jerk limit as a change of at most ``jerk_limit * dt`` per
+step). With ``controller.rate = f_c`` the law runs at ``f_c`` and its command is held
+(ZOH); a low-level loop at ``lowlevel.rate = f_l`` samples the held command, moves its
+output towards it by at most ``jerk_limit / f_l`` per tick, clips it to
+``vehicle.accel_limits`` and holds that output for the plant until its next tick, as the
+motor controller of the experimental platform does. The leader's profile goes through the
+same low-level loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from numba.core.errors import NumbaError
+
+from platoonlab.config import Config
+from platoonlab.errors import SimulationError
+from platoonlab.sim.kernel import METRICS, KernelOut, KernelPlan, compiled
+from platoonlab.sim.plan import Structure, build
+
+F = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Results of :func:`run_batch` for R runs of N vehicles.
+
+    ``metrics[r, i, m]`` holds metric ``METRICS[m]`` of vehicle ``i`` in run ``r`` (see
+    :data:`platoonlab.sim.kernel.METRICS`; spacing-error metrics are 0 and min gap inf for
+    the leader); ``samples[r]`` how many samples were simulated (fewer than ``T + 1`` when a
+    collision stopped the run); ``collision_time[r]`` [s] and ``collision_vehicle[r]`` the
+    first collision (NaN and -1 if none). ``t, p, v, a, u, mode`` are the trajectories,
+    shape ``(R, T + 1, N)`` (``t``: ``(T + 1,)``), only when kept.
+    """
+
+    structure: Structure
+    metrics: F
+    samples: npt.NDArray[np.int64]
+    collision_time: F
+    collision_vehicle: npt.NDArray[np.int64]
+    t: F
+    p: F | None
+    v: F | None
+    a: F | None
+    u: F | None
+    mode: npt.NDArray[np.int8] | None
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        return METRICS
+
+    def metric(self, name: str) -> F:
+        """Metric ``name`` as an ``(R, N)`` array."""
+        return self.metrics[:, :, METRICS.index(name)]
+
+    @property
+    def dt(self) -> float:
+        return self.structure.dt
+
+    def l2_spacing_error(self) -> F:
+        """||e_i||_2 = sqrt(Σ e_i(t_k)^2 dt) per run and vehicle [m s^0.5]."""
+        return np.sqrt(self.metric("sum_sq_spacing_error") * self.dt)
+
+
+def run_plan(structure: Structure, plan: KernelPlan, keep: bool = True) -> BatchResult:
+    """Run prepared kernel arrays (see :func:`run_batch`)."""
+    runs, n = plan.p_init.shape
+    samples = plan.n_steps + 1 if keep else 1
+    shape = (runs, samples, n)
+    out = KernelOut(
+        p=np.full(shape, np.nan),
+        v=np.full(shape, np.nan),
+        a=np.full(shape, np.nan),
+        u=np.full(shape, np.nan),
+        mode=np.zeros(shape, dtype=np.int8),
+        metrics=np.zeros((runs, n, len(METRICS))),
+        done=np.zeros(runs, dtype=np.int64),
+        coll_t=np.full(runs, np.nan),
+        coll_i=np.full(runs, -1, dtype=np.int64),
+        keep=keep,
+    )
+    kernel = compiled(plan, out)
+    try:
+        kernel(structure.law, structure.fb_law, plan, out)
+    except NumbaError as exc:
+        first = str(exc).strip().splitlines()[0]
+        raise SimulationError(
+            f"controller law does not compile with the law signature"
+            f" (platoonlab.control.base.law_signature): {first}"
+        ) from None
+    return BatchResult(
+        structure=structure,
+        metrics=out.metrics,
+        samples=out.done,
+        collision_time=out.coll_t,
+        collision_vehicle=out.coll_i,
+        t=np.arange(plan.n_steps + 1, dtype=np.float64) * plan.dt,
+        p=out.p if keep else None,
+        v=out.v if keep else None,
+        a=out.a if keep else None,
+        u=out.u if keep else None,
+        mode=out.mode if keep else None,
+    )
+
+
+def run_batch(
+    configs: Sequence[Config], *, keep: bool = False, seeds: Sequence[int] | None = None
+) -> BatchResult:
+    """Simulate many runs of one platoon structure at once.
+
+    ``configs``: one :class:`~platoonlab.config.Config` per run (build variants with
+    ``Config.replace({"controller.kp": ...})``); they must share the structure listed in
+    :mod:`platoonlab.sim.plan` and may differ in every numeric parameter. ``seeds``: the
+    random seed of each run (default: each config's ``comms.seed``); give distinct seeds
+    for Monte-Carlo repetitions, every run then draws from its own independent streams.
+    ``keep``: also return the trajectories (memory ``5 R (T+1) N`` floats); metrics are
+    always accumulated on the fly. A batch of one equals :func:`platoonlab.simulate` to the
+    last bit. Runs are stepped one after the other in one thread; split a large batch
+    across processes to use more cores.
+    """
+    structure, plan, _ = build(configs, seeds)
+    return run_plan(structure, plan, keep=keep)

@@ -1,0 +1,224 @@
+"""From configs to the arrays of the compiled engine (:class:`~platoonlab.sim.kernel.KernelPlan`).
+
+Runs in one batch share the platoon's structure (vehicles, topology, controller and
+fallback kinds, dt, duration, staleness rule, ``delay_own_state``, ``stop_on_collision``)
+and may differ in everything numeric: gains, headways, τ, delays, jitter, loss, rates,
+limits, noise, leader profile, initial state and seed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab import sensors
+from platoonlab.comms import channel
+from platoonlab.comms.rng import run_seed
+from platoonlab.config import Config
+from platoonlab.control.base import pack_vehicles
+from platoonlab.errors import SimulationError
+from platoonlab.model.lag import coefficient_vector
+from platoonlab.scenario import LeaderProfile, leader_profile
+from platoonlab.sim.kernel import KernelPlan
+
+F = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What every run of a batch must share."""
+
+    n: int
+    links: tuple[tuple[int, int], ...]  # (sender, receiver), sorted by receiver
+    law: Any
+    fb_law: Any
+    n_steps: int
+    dt: float
+    stop_on_collision: bool
+    delay_own: bool
+    predict: bool
+    mem_c: int
+    mem_f: int
+
+
+def structure(config: Config) -> Structure:
+    """The shared part of ``config`` (see the module docstring)."""
+    topo = config.topology
+    links = tuple((j, i) for i in range(topo.vehicles) for j in topo.neighbors[i])
+    for cls, field in ((config.controller_cls, "controller"), (config.fallback_cls, "fallback")):
+        if not hasattr(cls, "law") or not hasattr(cls, "pack"):
+            raise SimulationError(
+                f"{field}.kind: controller {cls.kind!r} has no compiled 'law' and 'pack'"
+            )
+    return Structure(
+        n=config.n,
+        links=links,
+        law=config.controller_cls.law,
+        fb_law=config.fallback_cls.law,
+        n_steps=round(config.sim.duration / config.sim.dt),
+        dt=config.sim.dt,
+        stop_on_collision=config.sim.stop_on_collision,
+        delay_own=config.controller.delay_own_state,
+        predict=config.comms.stale == "predict",
+        mem_c=max(1, int(getattr(config.controller_cls, "memory", 0))),
+        mem_f=max(1, int(getattr(config.fallback_cls, "memory", 0))),
+    )
+
+
+def initial_state(config: Config) -> tuple[F, F]:
+    """Initial positions and speeds: ``[sim.initial]``, else at rest with zero spacing error
+    (gap = h v + d behind a vehicle of the given length), the leader's front at 0 m."""
+    n = config.n
+    init = config.sim.initial
+    v = np.zeros(n) if init is None or init.speeds is None else np.array(init.speeds, float)
+    if init is not None and init.positions is not None:
+        return np.array(init.positions, dtype=float), v
+    p = np.zeros(n)
+    for i in range(1, n):
+        veh = config.vehicles[i]
+        p[i] = p[i - 1] - config.vehicles[i - 1].length - (veh.headway * v[i] + veh.standstill)
+    return p, v
+
+
+def _split_delay(delay: F, dt: float) -> tuple[npt.NDArray[np.int64], F]:
+    """Δ = q dt - s with q = ceil(Δ / dt) and 0 <= s < dt (s = 0 on the grid)."""
+    q = np.ceil(delay / dt - 1e-9).astype(np.int64)
+    s = np.clip(q * dt - delay, 0.0, None)
+    return q, s
+
+
+def build(
+    configs: Sequence[Config], seeds: Sequence[int] | None = None
+) -> tuple[Structure, KernelPlan, tuple[LeaderProfile, ...]]:
+    """Kernel arrays for the runs ``configs`` (engine seeds: ``run_seed(comms.seed)`` unless
+    ``seeds`` are given)."""
+    if not configs:
+        raise SimulationError("a batch needs at least one run")
+    st = structure(configs[0])
+    for k, cfg in enumerate(configs[1:], start=1):
+        other = structure(cfg)
+        if other != st:
+            raise SimulationError(
+                f"run {k}: differs from run 0 in its structure (vehicles, topology,"
+                " controller kinds, dt, duration, comms.stale, delay_own_state)"
+            )
+    r_count, n, n_links = len(configs), st.n, len(st.links)
+    dt = st.dt
+    src = np.array([j for j, _ in st.links], dtype=np.int64)
+    dst = np.array([i for _, i in st.links], dtype=np.int64)
+    rx_start = np.searchsorted(dst, np.arange(n + 1)).astype(np.int64)
+
+    tau = np.array([[v.tau for v in c.vehicles] for c in configs])
+    coef = coefficient_vector(tau, dt)
+    own_delay = np.array([c.comms.delay for c in configs])
+    own_q, own_s = _split_delay(own_delay, dt)
+    own_coef = coefficient_vector(tau, own_s[:, None])
+    rows = np.stack([channel.link_table(c.comms, st.links, dt) for c in configs]).reshape(
+        r_count, n_links, len(channel.COLUMNS)
+    )
+    l_delay = rows[:, :, channel.COL["delay"]]
+    l_q, l_s = _split_delay(l_delay, dt)
+    l_q = np.where(rows[:, :, channel.COL["beacon"]] > 0, 0, l_q)
+    l_coef = coefficient_vector(tau[:, src] if n_links else np.ones((r_count, 0)), l_s)
+
+    params = _stack([pack_vehicles(c.controller_cls, None, c) for c in configs])
+    fb_params = _stack([pack_vehicles(c.fallback_cls, c.fallback_gains, c) for c in configs])
+
+    def per_vehicle(name: str) -> F:
+        return np.array([[float(getattr(v, name)) for v in c.vehicles] for c in configs])
+
+    lo = np.array(
+        [[(v.accel_limits or (-math.inf, math.inf))[0] for v in c.vehicles] for c in configs]
+    )
+    hi = np.array(
+        [[(v.accel_limits or (-math.inf, math.inf))[1] for v in c.vehicles] for c in configs]
+    )
+    vmax = np.array([[v.max_speed or math.inf for v in c.vehicles] for c in configs])
+    allow = np.array([[v.allow_reverse for v in c.vehicles] for c in configs], dtype=np.bool_)
+
+    ctrl_period = np.array([1.0 / c.controller.rate if c.controller.rate else 0.0 for c in configs])
+    ll_period = np.array([1.0 / c.lowlevel.rate if c.controller.rate else 0.0 for c in configs])
+    du_max = np.array(
+        [
+            c.lowlevel.jerk_limit * (llp if llp > 0 else dt) if c.lowlevel.jerk_limit else math.inf
+            for c, llp in zip(configs, ll_period, strict=True)
+        ]
+    )
+
+    profiles = tuple(leader_profile(c) for c in configs)
+    u0_rows: list[F] = []
+    u0_row = np.zeros(r_count, dtype=np.int64)
+    for k, prof in enumerate(profiles):
+        for m, existing in enumerate(u0_rows):
+            if np.array_equal(existing, prof.u):
+                u0_row[k] = m
+                break
+        else:
+            u0_row[k] = len(u0_rows)
+            u0_rows.append(prof.u)
+
+    inits = [initial_state(c) for c in configs]
+    engine_seeds = np.array(
+        [run_seed(c.comms.seed) for c in configs]
+        if seeds is None
+        else [run_seed(s) for s in seeds],
+        dtype=np.uint64,
+    )
+    ring = int(max(own_q.max(), l_q.max() if n_links else 0)) + 2
+    plan = KernelPlan(
+        link_src=src,
+        rx_start=rx_start,
+        nbr_idx=src.copy(),
+        fb_nbr=np.maximum(np.arange(n, dtype=np.int64) - 1, 0),
+        coef=coef,
+        own_delay=own_delay,
+        own_q=own_q,
+        own_coef=own_coef,
+        links=rows,
+        l_q=l_q.astype(np.int64),
+        l_coef=l_coef.reshape(r_count, n_links, 7),
+        params=params,
+        fb_params=fb_params,
+        headway=per_vehicle("headway"),
+        standstill=per_vehicle("standstill"),
+        length=per_vehicle("length"),
+        acc_lo=lo,
+        acc_hi=hi,
+        vmax=vmax,
+        allow_rev=allow,
+        du_max=du_max,
+        sensors=np.stack([sensors.pack(c.sensors) for c in configs]),
+        timeout=np.array([c.comms.timeout or math.inf for c in configs]),
+        u0=np.stack(u0_rows),
+        u0_row=u0_row,
+        brake_t=np.array([p.brake_start for p in profiles]),
+        brake_u=np.array([p.brake_value for p in profiles]),
+        p_init=np.stack([p for p, _ in inits]),
+        v_init=np.stack([v for _, v in inits]),
+        seeds=engine_seeds,
+        ctrl_period=ctrl_period,
+        ll_period=ll_period,
+        dt=float(dt),
+        n_steps=int(st.n_steps),
+        stop_on_collision=bool(st.stop_on_collision),
+        delay_own=bool(st.delay_own),
+        predict=bool(st.predict),
+        mem_c=int(st.mem_c),
+        mem_f=int(st.mem_f),
+        ring=ring,
+        cap=channel.flight_capacity(rows.reshape(-1, len(channel.COLUMNS))),
+    )
+    return st, plan, profiles
+
+
+def _stack(mats: Sequence[F]) -> F:
+    width = max(m.shape[1] for m in mats)
+    out = np.zeros((len(mats), mats[0].shape[0], width))
+    for k, m in enumerate(mats):
+        out[k, :, : m.shape[1]] = m
+    return out

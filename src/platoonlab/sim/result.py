@@ -1,0 +1,105 @@
+"""The result of one simulation: trajectories, events and metrics, with its config."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.config import Config
+from platoonlab.sim import metrics as mx
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+F = npt.NDArray[np.float64]
+
+MODE_NAMES = {0: "cacc", 1: "fallback", 2: "stopped", 3: "leader"}
+"""Codes of :attr:`SimulationResult.mode`."""
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One simulated run, SI units.
+
+    ``t`` (T,) [s]; ``p, v, a, u`` (T, N) position of the front bumper [m], speed [m/s],
+    acceleration [m/s^2] and the command the plant received over ``[t_k, t_{k+1})``
+    [m/s^2]; ``gap`` and ``spacing_error`` (T, N) [m], NaN for the leader; ``mode`` (T, N)
+    codes of :data:`MODE_NAMES`; ``collisions`` every onset of gap <= 0 as
+    ``{t, vehicle, predecessor, gap}``; ``fallback`` the episodes ``{vehicle, start, end}``
+    in the fallback controller; ``stopped_early`` true when a collision ended the run before
+    ``sim.duration`` (then T is shorter); ``vehicle_metrics`` per vehicle (see
+    :mod:`platoonlab.sim.metrics`).
+    """
+
+    config: Config
+    t: F
+    p: F
+    v: F
+    a: F
+    u: F
+    gap: F
+    spacing_error: F
+    mode: npt.NDArray[np.int8]
+    collisions: list[dict[str, Any]]
+    fallback: list[dict[str, Any]]
+    stopped_early: bool
+    vehicle_metrics: list[dict[str, Any]] = field(repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles, leader included."""
+        return int(self.p.shape[1])
+
+    @property
+    def leader_command(self) -> F:
+        """The leader's command u_0 as applied [m/s^2] (fig. ``leader_input_command``)."""
+        return self.u[:, 0]
+
+    def to_frame(self) -> pd.DataFrame:
+        """Long form: one row per sample and vehicle, columns ``t, vehicle, p, v, a, u, gap,
+        spacing_error, mode`` (gap and spacing_error NaN for the leader)."""
+        import pandas as pd
+
+        steps, n = self.p.shape
+        return pd.DataFrame(
+            {
+                "t": np.repeat(self.t, n),
+                "vehicle": np.tile(np.arange(n, dtype=np.int64), steps),
+                "p": self.p.ravel(),
+                "v": self.v.ravel(),
+                "a": self.a.ravel(),
+                "u": self.u.ravel(),
+                "gap": self.gap.ravel(),
+                "spacing_error": self.spacing_error.ravel(),
+                "mode": self.mode.ravel().astype(np.int64),
+            }
+        )
+
+    def amplification(self) -> dict[str, list[float | None]]:
+        """String amplification ||e_i|| / ||e_{i-1}|| for i = 2..N-1, in L2 and L∞."""
+        l2 = np.array([m.get("l2_spacing_error", 0.0) for m in self.vehicle_metrics])
+        linf = np.array([m.get("max_abs_spacing_error", 0.0) for m in self.vehicle_metrics])
+        return {"l2": mx.amplification(l2), "linf": mx.amplification(linf)}
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-serialisable summary: per-vehicle metrics, string amplification, events and
+        the config as parsed."""
+        return {
+            "vehicles": self.vehicle_metrics,
+            "string_amplification": self.amplification(),
+            "collisions": self.collisions,
+            "fallback_episodes": self.fallback,
+            "stopped_early": self.stopped_early,
+            "duration": float(self.t[-1]),
+            "config": self.config.to_dict(),
+        }
+
+    def plot(self, directory: str | Path) -> list[Path]:
+        """Write the paper's figures as PNG files into ``directory``; returns their paths."""
+        from platoonlab.plot.sim import plot_all
+
+        return plot_all(self, Path(directory))
