@@ -1,0 +1,130 @@
+"""What the page shows: one immutable picture of the platoon, serialisable to JSON.
+
+A :class:`Snapshot` holds, at platform time ``t``, every vehicle (position, speed,
+acceleration, gap, spacing error, mode, liveness), every V2V link (delay, loss, data age)
+and the alarms derived from them. Pure data: built by a
+:class:`~platoonlab.gcs.source.SnapshotSource`, pushed to the browsers by
+:mod:`~platoonlab.gcs.app`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+MODES = ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP")
+"""Page names of ``VehicleState.MODE_*`` (index = constant); a dead vehicle shows ``LOST``."""
+LOST = "LOST"
+
+
+def mode_name(mode: int) -> str:
+    """``VehicleState.MODE_*`` constant -> page name (``UNKNOWN(n)`` outside the table)."""
+    return MODES[mode] if 0 <= mode < len(MODES) else f"UNKNOWN({mode})"
+
+
+@dataclass(frozen=True)
+class VehicleView:
+    """One vehicle as the GCS sees it; NaN where nothing was received."""
+
+    index: int
+    mode: str
+    alive: bool
+    p: float  # position of the front bumper [m]
+    v: float  # speed [m/s]
+    a: float  # acceleration [m/s^2]
+    u: float  # commanded acceleration [m/s^2]
+    gap: float  # measured gap to the predecessor [m]
+    spacing_error: float  # gap - (h v + d) [m] (DESIGN.md), negative = too close
+    length: float  # vehicle length [m]
+    heartbeat_age: float  # time since the last heartbeat [s, wall clock]
+
+
+@dataclass(frozen=True)
+class LinkView:
+    """One V2V link ``sender -> receiver`` as reported by the receiver's LinkStats."""
+
+    receiver: int
+    sender: int
+    delay: float  # send-to-receive delay of the newest beacon [s]
+    delay_mean: float  # mean delay [s]
+    loss: float  # lost / (received + lost) [-]
+    age: float  # data age at the receiver [s, platform time]
+    stale: bool  # age > comms.timeout
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """Something a person must look at: ``kind`` is ``lost``, ``stale-link`` or ``gap``."""
+
+    kind: str
+    text: str
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """When the page raises alarms."""
+
+    gap_min: float = 1.0  # gaps below this [m] raise a ``gap`` alarm
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The platoon at platform time ``t`` [s]."""
+
+    t: float
+    source: str  # "live" or "replay"
+    started: bool
+    recording: bool
+    vehicles: tuple[VehicleView, ...]
+    links: tuple[LinkView, ...]
+    gains: dict[str, float] = field(default_factory=dict)
+    thresholds: Thresholds = Thresholds()
+    replay: dict[str, Any] | None = None  # ReplayState fields when replaying
+
+    @property
+    def alarms(self) -> tuple[Alarm, ...]:
+        """Lost vehicles, stale links and gaps below ``thresholds.gap_min``."""
+        out: list[Alarm] = []
+        for v in self.vehicles:
+            if not v.alive and v.mode == LOST:
+                out.append(
+                    Alarm("lost", f"vehicle {v.index}: no heartbeat for {v.heartbeat_age:.1f} s")
+                )
+        for ln in self.links:
+            if ln.stale:
+                out.append(
+                    Alarm("stale-link", f"link {ln.sender}→{ln.receiver}: data {ln.age:.2f} s old")
+                )
+        for v in self.vehicles:
+            if math.isfinite(v.gap) and v.gap < self.thresholds.gap_min:
+                out.append(
+                    Alarm(
+                        "gap",
+                        f"vehicle {v.index}: gap {v.gap:.2f} m < {self.thresholds.gap_min:.2f} m",
+                    )
+                )
+        return tuple(out)
+
+    def vehicle(self, index: int) -> VehicleView:
+        """The view of vehicle ``index``."""
+        for v in self.vehicles:
+            if v.index == index:
+                return v
+        raise KeyError(index)
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (NaN and ±inf become ``None``)."""
+        data = asdict(self)
+        data["alarms"] = [asdict(a) for a in self.alarms]
+        return _finite(data)  # type: ignore[no-any-return]
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
