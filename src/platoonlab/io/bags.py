@@ -138,6 +138,8 @@ def read(root: str | Path, topics: set[str] | None = None) -> Iterator[BagMessag
         try:
             with Reader(seg) as reader:
                 conns = [c for c in reader.connections if topics is None or c.topic in topics]
+                if not conns:  # messages(connections=[]) would mean every connection
+                    continue
                 for conn, stamp, data in reader.messages(connections=conns):
                     yield BagMessage(conn.topic, conn.msgtype, stamp, bytes(data))
         except ReaderError as exc:

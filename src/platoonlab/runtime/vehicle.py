@@ -213,7 +213,10 @@ class Vehicle:
             return
         self.monitors[j].arrived(int(m.seq), (rec.rx_ns - int(m.stamp_ns)) * 1e-9)
         beacon = Beacon(float(m.t), float(m.p), float(m.v), float(m.a), float(m.u))
-        if not self.netem[j].offer(beacon.t, beacon):
+        if not self.clock.running():
+            # Before platform time 0 nothing moves: no emulated channel, newest state wins.
+            self.newest[j] = beacon
+        elif not self.netem[j].offer(beacon.t, beacon):
             self.monitors[j].dropped()
 
     def _command(self, m: Any) -> None:
@@ -264,7 +267,7 @@ class Vehicle:
         if limits is not None:
             target = min(max(target, limits[0]), limits[1])
         self.u_applied = target
-        if not self.clock.started:
+        if not self.clock.running():
             self.v_ref = est.v
         else:
             self.v_ref = max(0.0, self.v_ref + target * dt)
@@ -275,7 +278,7 @@ class Vehicle:
             return -self.config.runtime.estop_decel if v > STOPPED_SPEED else 0.0
         if self.mode == MODE["STOP"] or self.stopping:
             return -self.config.runtime.brake_decel if v > STOPPED_SPEED else 0.0
-        if not self.clock.started:
+        if not self.clock.running():
             return 0.0
         return self.u_ctrl
 
@@ -321,7 +324,7 @@ class Vehicle:
             mode = MODE["ESTOP"]
         elif self.stopping:
             mode = MODE["STOP"]
-        elif not self.clock.started:
+        elif not self.clock.running():
             mode = MODE["IDLE"]
         elif self.leader is not None:
             mode = MODE["LEADER"]
