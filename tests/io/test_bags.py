@@ -19,8 +19,18 @@ TOPIC = "/platoon/p/vehicle/1/heartbeat"
 
 
 def _beat(seq: int) -> bytes:
-    return msgs.encode(msgs.make("Heartbeat", vehicle=1, seq=seq, stamp_ns=seq, t=0.0,
-                                 mode=0, started=True, recording=True))  # fmt: skip
+    return msgs.encode(
+        msgs.make(
+            "Heartbeat",
+            vehicle=1,
+            seq=seq,
+            stamp_ns=seq,
+            t=0.0,
+            mode=0,
+            started=True,
+            recording=True,
+        )
+    )
 
 
 def test_round_trip_over_several_segments(tmp_path: Path) -> None:

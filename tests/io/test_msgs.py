@@ -11,8 +11,8 @@ from platoonlab.io import msgs
 
 
 def _state(**over: object) -> object:
-    fields = dict(vehicle=2, seq=7, stamp_ns=123, t=1.5, p=-1.2, v=0.5, a=0.1, u=0.2,
-                  gap=0.6, mode=msgs.constant("VehicleState", "MODE_CACC"))  # fmt: skip
+    fields = {"vehicle": 2, "seq": 7, "stamp_ns": 123, "t": 1.5, "p": -1.2, "v": 0.5}
+    fields |= {"a": 0.1, "u": 0.2, "gap": 0.6, "mode": msgs.constant("VehicleState", "MODE_CACC")}
     fields.update(over)
     return msgs.make("VehicleState", **fields)
 
@@ -36,18 +36,44 @@ def test_state_round_trip_keeps_every_field_and_nan() -> None:
 
 
 def test_link_stats_round_trip_with_nested_links() -> None:
-    link = msgs.make("Link", sender=0, received=10, lost=2, loss=2 / 12, delay_last=0.001,
-                     delay_mean=0.002, delay_max=0.01, age=0.05, stale=False)  # fmt: skip
-    stats = msgs.make("LinkStats", vehicle=1, seq=1, stamp_ns=5, t=0.0, links=[link, link],
-                      forged=1, replayed=2, malformed=3)  # fmt: skip
+    link = msgs.make(
+        "Link",
+        sender=0,
+        received=10,
+        lost=2,
+        loss=2 / 12,
+        delay_last=0.001,
+        delay_mean=0.002,
+        delay_max=0.01,
+        age=0.05,
+        stale=False,
+    )
+    stats = msgs.make(
+        "LinkStats",
+        vehicle=1,
+        seq=1,
+        stamp_ns=5,
+        t=0.0,
+        links=[link, link],
+        forged=1,
+        replayed=2,
+        malformed=3,
+    )
     back = msgs.decode(msgs.encode(stats), "LinkStats")
     assert [ln.lost for ln in back.links] == [2, 2]
     assert (back.forged, back.replayed, back.malformed) == (1, 2, 3)
 
 
 def test_gcs_command_carries_its_string() -> None:
-    cmd = msgs.make("GcsCommand", seq=1, stamp_ns=0, command=msgs.constant("GcsCommand",
-                    "SET_GAINS"), target=-1, t0_ns=0, gains_json='{"kp": 0.2}')  # fmt: skip
+    cmd = msgs.make(
+        "GcsCommand",
+        seq=1,
+        stamp_ns=0,
+        command=msgs.constant("GcsCommand", "SET_GAINS"),
+        target=-1,
+        t0_ns=0,
+        gains_json='{"kp": 0.2}',
+    )
     assert msgs.decode(msgs.encode(cmd), "GcsCommand").gains_json == '{"kp": 0.2}'
 
 
