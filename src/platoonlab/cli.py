@@ -22,6 +22,8 @@ COMMANDS: dict[str, str] = {
     "map": "platoonlab.commands.map",
     "sweep": "platoonlab.commands.sweep",
     "launch": "platoonlab.commands.launch",
+    "compare": "platoonlab.commands.compare",
+    "identify": "platoonlab.commands.identify",
     "gcs": "platoonlab.commands.gcs",
 }
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""

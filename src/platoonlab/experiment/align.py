@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from platoonlab.errors import InputError
+from platoonlab.config import ExperimentSection
+from platoonlab.errors import ConfigError, InputError
 from platoonlab.experiment.recording import (
     SIGNALS,
     CommandKind,
@@ -263,7 +264,7 @@ def resample(
             out["v"][:, i] = np.gradient(out["p"][:, i], dt)
             derived.setdefault("v", []).append(i)
         if shifted.signal(i, "a") is None:
-            out["a"][:, i] = _smooth_derivative(out["v"][:, i], dt)
+            out["a"][:, i] = smooth_derivative(out["v"][:, i], dt)
             derived.setdefault("a", []).append(i)
         if shifted.signal(i, "p") is None:
             v = np.nan_to_num(out["v"][:, i])
@@ -288,7 +289,7 @@ def resample(
     )
 
 
-def _smooth_derivative(y: FloatArray, dt: float, window: float = 0.2) -> FloatArray:
+def smooth_derivative(y: FloatArray, dt: float, window: float = 0.2) -> FloatArray:
     """Derivative by a centred difference over ``window`` [s] (noise-robust, no phase lag)."""
     w = max(1, round(0.5 * window / dt))
     out = np.full(y.shape, np.nan)
@@ -297,3 +298,31 @@ def _smooth_derivative(y: FloatArray, dt: float, window: float = 0.2) -> FloatAr
         out[:w] = out[w]
         out[-w:] = out[-w - 1]
     return out
+
+
+def clock_offsets(
+    rec: Recording, given: tuple[float, ...] | str | None, rate: float = 50.0
+) -> ClockOffsets:
+    """The offsets ``[experiment] clock_offsets`` asks for: None (all 0), given, or estimated."""
+    if given is None:
+        return ClockOffsets.zero(rec.n)
+    if given == "estimate":
+        return estimate_offsets(rec, rate)
+    values = tuple(float(x) for x in given)
+    if len(values) != rec.n:
+        raise ConfigError(
+            f"experiment.clock_offsets: needs {rec.n} values (one per vehicle), got {len(values)}"
+        )
+    return ClockOffsets(np.array(values), ("given",) * rec.n)
+
+
+def align(
+    rec: Recording,
+    section: ExperimentSection,
+    lengths: FloatArray | None = None,
+    estimate: bool = False,
+) -> Aligned:
+    """``rec`` on one clock (per ``section.clock_offsets``, or estimated when ``estimate``)
+    resampled at ``section.rate`` [Hz]."""
+    given = "estimate" if estimate else section.clock_offsets
+    return resample(rec, section.rate, clock_offsets(rec, given, section.rate), lengths=lengths)

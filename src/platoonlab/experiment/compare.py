@@ -1,0 +1,292 @@
+"""Compare a recorded run with the simulation of the same config (``platoonlab compare``).
+
+The recorded leader's motion is replayed into the simulator as a ``trajectory`` leader
+segment (config.TrajectorySegment): its recorded command u_0 when there is one (the
+derivative of a speed set-point for a velocity-commanded robot), otherwise the command
+that reproduces its measured acceleration through its own lag, ``u_0 = tau a_0' + a_0``
+(eq. ``vehicel_model``). The followers start where the experiment's did (positions from
+the first range readings when recorded, speeds as measured) and run the config's own
+controller, topology and communication model. Both runs are then on the experiment's
+grid, and per vehicle the RMSE and the peak of the difference of position relative to the
+leader [m], speed [m/s], acceleration [m/s^2] and spacing error [m] are reported
+(the paper's fig. ``two_pf_states`` and ``two_pf_spacing_error``).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from platoonlab.config import Config
+from platoonlab.errors import AnalysisError, InputError
+from platoonlab.experiment.align import Aligned, smooth_derivative
+from platoonlab.experiment.recording import FloatArray
+from platoonlab.experiment.stability import EmpiricalRatios, spacing_ratios
+
+QUANTITIES = {
+    "position": "m",
+    "speed": "m/s",
+    "acceleration": "m/s^2",
+    "spacing_error": "m",
+}
+"""Compared quantities and their units (position is relative to the leader)."""
+
+HOLD_EPS = 1e-6
+"""Width of the step between held command samples in the leader's trajectory file [s]."""
+
+
+@dataclass(frozen=True)
+class Trajectories:
+    """One run on the comparison grid ``t`` [s from the start]: arrays (T, N).
+
+    ``position`` is ``p_i - p_0`` [m] (the leader's own column is its travel from the
+    start), ``spacing_error`` NaN for the leader.
+    """
+
+    t: FloatArray
+    position: FloatArray
+    speed: FloatArray
+    acceleration: FloatArray
+    spacing_error: FloatArray
+    gap: FloatArray
+
+    def get(self, name: str) -> FloatArray:
+        arr: FloatArray = getattr(self, name)
+        return arr
+
+
+@dataclass(frozen=True)
+class VehicleComparison:
+    """RMSE and peak |difference| (simulation - experiment) of each quantity of a vehicle."""
+
+    vehicle: int
+    rmse: dict[str, float]
+    peak: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"vehicle": self.vehicle, "rmse": self.rmse, "peak": self.peak}
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Experiment against simulation: metrics per vehicle and both trajectories."""
+
+    experiment: Trajectories
+    simulation: Trajectories
+    vehicles: tuple[VehicleComparison, ...]
+    leader_source: str  # how the leader was replayed
+    offsets: list[float]
+    offset_methods: list[str]
+    source: str = ""
+    notes: tuple[str, ...] = field(default=())
+    empirical: EmpiricalRatios | None = None  # |E_i/E_{i-1}| of the experiment
+    analytic_omega: FloatArray | None = None  # [rad/s]
+    analytic_ratio: FloatArray | None = None  # |E_{m+2}/E_{m+1}|(jω), columns m
+
+    def to_dict(self) -> dict[str, Any]:
+        string: dict[str, Any] | None = None
+        if self.empirical is not None:
+            string = {"empirical_peak": self.empirical.to_dict()["peak_trusted"]}
+            if self.analytic_ratio is not None:
+                string["analytic_peak"] = [float(x) for x in np.max(self.analytic_ratio, axis=0)]
+        return {
+            "source": self.source,
+            "duration": float(self.experiment.t[-1]),
+            "samples": int(self.experiment.t.size),
+            "leader_replayed_from": self.leader_source,
+            "clock_offsets": self.offsets,
+            "clock_offset_methods": self.offset_methods,
+            "units": QUANTITIES,
+            "vehicles": [v.to_dict() for v in self.vehicles],
+            "string_stability": string,
+            "notes": list(self.notes),
+        }
+
+    def __str__(self) -> str:
+        head = "vehicle" + "".join(f"  {q[:12]:>12s} rmse/peak" for q in QUANTITIES)
+        lines = [
+            f"experiment {self.source} vs simulation ({self.experiment.t[-1]:.1f} s, leader"
+            f" replayed from {self.leader_source})",
+            head,
+        ]
+        for vc in self.vehicles:
+            cells = "".join(
+                f"  {_num(vc.rmse[q]):>10s} / {_num(vc.peak[q]):<8s}" for q in QUANTITIES
+            )
+            lines.append(f"{vc.vehicle:7d}{cells}")
+        lines.append("units: " + ", ".join(f"{q} [{u}]" for q, u in QUANTITIES.items()))
+        lines.extend(f"note: {x}" for x in self.notes)
+        return "\n".join(lines)
+
+
+def _num(x: float) -> str:
+    return "–" if not math.isfinite(x) else f"{x:.4g}"
+
+
+# --------------------------------------------------------------------------- experiment
+def experiment_trajectories(
+    aligned: Aligned, config: Config, range_offset: float = 0.0
+) -> Trajectories:
+    """The experiment on its grid, positions in one frame (from the ranges when recorded)."""
+    length = np.array([v.length for v in config.vehicles])
+    h = np.array([v.headway for v in config.vehicles])
+    d = np.array([v.standstill for v in config.vehicles])
+    gap = aligned.gap - range_offset
+    p0 = initial_positions(aligned, length, range_offset)
+    p = aligned.p - _first_finite(aligned.p) + p0
+    measured = np.isfinite(gap)
+    from_pos = np.full_like(gap, np.nan)
+    from_pos[:, 1:] = p[:, :-1] - p[:, 1:] - length[:-1]
+    gap = np.where(measured, gap, from_pos)
+    gap[:, 0] = np.nan
+    err = gap - (h * aligned.v + d)
+    rel = p - p[:, :1]
+    rel[:, 0] = p[:, 0] - p0[0]
+    return Trajectories(aligned.t - aligned.t[0], rel, aligned.v, aligned.a, err, gap)
+
+
+def _first_finite(x: FloatArray) -> FloatArray:
+    out = np.zeros(x.shape[1])
+    for i in range(x.shape[1]):
+        ok = np.flatnonzero(np.isfinite(x[:, i]))
+        out[i] = x[ok[0], i] if ok.size else 0.0
+    return out
+
+
+def initial_positions(aligned: Aligned, length: FloatArray, range_offset: float) -> FloatArray:
+    """Front-bumper positions at the first sample [m]: the leader at its recorded position,
+    each follower its first range reading behind its predecessor (else as recorded)."""
+    p0 = _first_finite(aligned.p)
+    g0 = _first_finite(aligned.gap)
+    for i in range(1, aligned.n):
+        if np.isfinite(aligned.gap[:, i]).any():
+            p0[i] = p0[i - 1] - (g0[i] - range_offset) - length[i - 1]
+    return p0
+
+
+# --------------------------------------------------------------------------- replay
+def leader_command(aligned: Aligned, tau: float) -> tuple[FloatArray, str]:
+    """The leader's command u_0 [m/s^2] on the grid and where it came from."""
+    u = aligned.u[:, 0]
+    if np.isfinite(u).all():
+        if aligned.command_kind == "acceleration":
+            return u.copy(), "its recorded command"
+        return smooth_derivative(u, aligned.dt), "the derivative of its speed set-point"
+    a = aligned.a[:, 0]
+    if not np.isfinite(a).all():
+        raise InputError("the leader's command and acceleration are both incomplete")
+    a_dot = smooth_derivative(a, aligned.dt)
+    return tau * a_dot + a, "its measured acceleration through its lag (tau a' + a)"
+
+
+def replay_config(config: Config, aligned: Aligned, folder: Path) -> tuple[Config, str]:
+    """``config`` with the recorded leader as a trajectory segment in ``folder`` and the
+    experiment's duration and initial state."""
+    u0, how = leader_command(aligned, config.vehicles[0].tau)
+    t = aligned.t - aligned.t[0]
+    csv = folder / "leader.csv"
+    # The command is held between samples: two rows per sample (start and just before the
+    # next one) make the trajectory segment's linear interpolation a zero-order hold.
+    ends = np.append(t[1:] - HOLD_EPS, t[-1] + aligned.dt)
+    rows = "\n".join(
+        f"{ti:.9f},{ui:.9g}\n{te:.9f},{ui:.9g}" for ti, te, ui in zip(t, ends, u0, strict=True)
+    )
+    csv.write_text("t,a\n" + rows + "\n", encoding="utf-8")
+    length = np.array([v.length for v in config.vehicles])
+    p0 = initial_positions(aligned, length, config.experiment.range_offset)
+    v0 = _first_finite(aligned.v)
+    p0 = p0 - p0[0]
+    # The simulator's order check needs strictly decreasing positions.
+    for i in range(1, p0.size):
+        p0[i] = min(p0[i], p0[i - 1] - 1e-6)
+    duration = float(t[-1])
+    dt = min(config.sim.dt, duration)
+    updates: dict[str, Any] = {
+        "leader.segments": [{"kind": "trajectory", "file": str(csv), "column": "a"}],
+        "sim.duration": duration,
+        "sim.dt": dt,
+        "sim.stop_on_collision": False,
+        "sim.initial": {"positions": [float(x) for x in p0], "speeds": [float(x) for x in v0]},
+    }
+    return config.replace(updates), how
+
+
+def simulate_replay(config: Config, aligned: Aligned) -> tuple[Trajectories, str]:
+    """Simulate the replay and put it on the experiment's grid."""
+    from platoonlab.sim import simulate
+
+    with tempfile.TemporaryDirectory(prefix="platoonlab-compare-") as tmp:
+        cfg, how = replay_config(config, aligned, Path(tmp))
+        res = simulate(cfg)
+    t = aligned.t - aligned.t[0]
+
+    def on_grid(x: FloatArray) -> FloatArray:
+        return np.column_stack([np.interp(t, res.t, x[:, i]) for i in range(x.shape[1])])
+
+    p = on_grid(res.p)
+    rel = p - p[:, :1]
+    rel[:, 0] = p[:, 0] - p[0, 0]
+    err = on_grid(np.nan_to_num(res.spacing_error))
+    err[:, 0] = np.nan
+    gap = on_grid(np.nan_to_num(res.gap))
+    gap[:, 0] = np.nan
+    return Trajectories(t, rel, on_grid(res.v), on_grid(res.a), err, gap), how
+
+
+# --------------------------------------------------------------------------- metrics
+def metrics(exp: Trajectories, sim: Trajectories) -> tuple[VehicleComparison, ...]:
+    """RMSE and peak |sim - exp| per vehicle and quantity (NaN samples skipped)."""
+    out = []
+    for i in range(exp.position.shape[1]):
+        rmse, peak = {}, {}
+        for q in QUANTITIES:
+            diff = sim.get(q)[:, i] - exp.get(q)[:, i]
+            diff = diff[np.isfinite(diff)]
+            rmse[q] = float(np.sqrt(np.mean(diff**2))) if diff.size else float("nan")
+            peak[q] = float(np.max(np.abs(diff))) if diff.size else float("nan")
+        out.append(VehicleComparison(i, rmse, peak))
+    return tuple(out)
+
+
+def compare(config: Config, aligned: Aligned, source: str = "") -> Comparison:
+    """Compare the aligned recording with the simulation of ``config`` (module docstring)."""
+    if aligned.n != config.n:
+        raise InputError(
+            f"{source or 'recording'}: has {aligned.n} vehicles, the config {config.n}"
+        )
+    exp = experiment_trajectories(aligned, config, config.experiment.range_offset)
+    sim, how = simulate_replay(config, aligned)
+    notes = [
+        f"{name} of vehicle(s) {', '.join(map(str, idx))} not recorded: derived"
+        for name, idx in sorted(aligned.derived.items())
+    ]
+    empirical = spacing_ratios(exp.spacing_error, aligned.dt) if config.n >= 3 else None
+    omega: FloatArray | None = None
+    analytic: FloatArray | None = None
+    if empirical is not None and empirical.omega.size:
+        from platoonlab.analysis.interconnection import frequency_response
+
+        omega = np.geomspace(max(empirical.omega[0], 1e-3), empirical.omega[-1], 400)
+        try:
+            analytic = np.abs(frequency_response(config, omega).spacing_ratio)
+        except AnalysisError as exc:
+            notes.append(f"no analytic string-stability curve: {exc}")
+            omega = None
+    return Comparison(
+        exp,
+        sim,
+        metrics(exp, sim),
+        how,
+        [float(x) for x in aligned.offsets.offsets],
+        list(aligned.offsets.methods),
+        source,
+        tuple(notes),
+        empirical,
+        omega,
+        analytic,
+    )

@@ -1,0 +1,201 @@
+"""Figures of a :class:`~platoonlab.experiment.compare.Comparison`, as in the paper.
+
+* ``states_side_by_side.png``: (a) simulation beside (b) experiment, position relative to
+  the leader, speed and acceleration (fig. ``two_pf_states``), shared axes per row;
+* ``spacing_error_side_by_side.png``: the same for the spacing errors
+  (fig. ``two_pf_spacing_error``);
+* ``states_overlay.png`` / ``spacing_error_overlay.png``: experiment (solid) and
+  simulation (dashed) on the same axes, one colour per vehicle;
+* ``string_stability.png``: the empirical |E_i/E_{i-1}|(jω) (Welch; faint where the
+  coherence is below 0.5) over the analytic curve of the same config.
+
+Agg backend through a :class:`~matplotlib.figure.Figure` of its own; never pyplot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+if TYPE_CHECKING:
+    from platoonlab.experiment.compare import Comparison, Trajectories
+
+Draw = Callable[["Comparison"], Figure | None]
+FIGURES: dict[str, Draw] = {}
+"""Registry: file stem -> function drawing that figure (None: nothing to draw)."""
+
+STATES = (
+    ("position", "p_i − p_0 [m]"),
+    ("speed", "speed v [m/s]"),
+    ("acceleration", "acceleration a [m/s²]"),
+)
+
+
+def figure(name: str) -> Callable[[Draw], Draw]:
+    def deco(fn: Draw) -> Draw:
+        FIGURES[name] = fn
+        return fn
+
+    return deco
+
+
+def _label(i: int) -> str:
+    return "leader" if i == 0 else f"vehicle {i}"
+
+
+def _new(rows: int, cols: int, width: float = 8.0) -> tuple[Figure, Any]:
+    fig = Figure(figsize=(width, 1.0 + 2.3 * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, sharex=True, sharey="row", squeeze=False)
+    return fig, axes
+
+
+def _style(ax: Any) -> None:
+    ax.grid(True, alpha=0.3)
+
+
+def _vehicles(tr: Trajectories, quantity: str) -> range:
+    return range(1 if quantity == "spacing_error" else 0, tr.position.shape[1])
+
+
+def _legend(fig: Figure, ax: Any, extra: list[Line2D] | None = None) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    for h in extra or []:
+        handles.append(h)
+        labels.append(str(h.get_label()))
+    fig.legend(handles, labels, loc="outside right upper", frameon=False)
+
+
+@figure("states_side_by_side")
+def states_side_by_side(c: Comparison) -> Figure:
+    fig, axes = _new(3, 2, width=11.0)
+    for col, (tr, title) in enumerate(
+        ((c.simulation, "(a) simulation"), (c.experiment, "(b) experiment"))
+    ):
+        for row, (q, ylabel) in enumerate(STATES):
+            ax = axes[row, col]
+            for i in _vehicles(tr, q):
+                ax.plot(tr.t, tr.get(q)[:, i], color=f"C{i}", label=_label(i), linewidth=1.2)
+            _style(ax)
+            if col == 0:
+                ax.set_ylabel(ylabel)
+        axes[0, col].set_title(title)
+        axes[-1, col].set_xlabel("time t [s]")
+    fig.suptitle("States relative to the leader: simulation and experiment")
+    _legend(fig, axes[0, 0])
+    return fig
+
+
+@figure("spacing_error_side_by_side")
+def spacing_error_side_by_side(c: Comparison) -> Figure:
+    fig, axes = _new(1, 2, width=11.0)
+    for col, (tr, title) in enumerate(
+        ((c.simulation, "(a) simulation"), (c.experiment, "(b) experiment"))
+    ):
+        ax = axes[0, col]
+        for i in _vehicles(tr, "spacing_error"):
+            ax.plot(tr.t, tr.spacing_error[:, i], color=f"C{i}", label=_label(i), linewidth=1.2)
+        ax.axhline(0.0, color="black", linewidth=0.6)
+        _style(ax)
+        ax.set_title(title)
+        ax.set_xlabel("time t [s]")
+    axes[0, 0].set_ylabel("spacing error e_i [m]")
+    fig.suptitle("Spacing errors e_i = gap − (h v_i + d): simulation and experiment")
+    _legend(fig, axes[0, 0])
+    return fig
+
+
+def _kind_handles() -> list[Line2D]:
+    return [
+        Line2D([], [], color="0.3", linestyle="-", label="experiment"),
+        Line2D([], [], color="0.3", linestyle="--", label="simulation"),
+    ]
+
+
+@figure("states_overlay")
+def states_overlay(c: Comparison) -> Figure:
+    fig, axes = _new(3, 1)
+    for row, (q, ylabel) in enumerate(STATES):
+        ax = axes[row, 0]
+        for i in _vehicles(c.experiment, q):
+            ax.plot(c.experiment.t, c.experiment.get(q)[:, i], color=f"C{i}", label=_label(i))
+            ax.plot(c.simulation.t, c.simulation.get(q)[:, i], color=f"C{i}", linestyle="--")
+        ax.set_ylabel(ylabel)
+        _style(ax)
+    axes[-1, 0].set_xlabel("time t [s]")
+    axes[0, 0].set_title("States: experiment (solid) against simulation (dashed)")
+    _legend(fig, axes[0, 0], _kind_handles())
+    return fig
+
+
+@figure("spacing_error_overlay")
+def spacing_error_overlay(c: Comparison) -> Figure:
+    fig, axes = _new(1, 1)
+    ax = axes[0, 0]
+    for i in _vehicles(c.experiment, "spacing_error"):
+        ax.plot(c.experiment.t, c.experiment.spacing_error[:, i], color=f"C{i}", label=_label(i))
+        ax.plot(c.simulation.t, c.simulation.spacing_error[:, i], color=f"C{i}", linestyle="--")
+    ax.axhline(0.0, color="black", linewidth=0.6)
+    ax.set_ylabel("spacing error e_i [m]")
+    ax.set_xlabel("time t [s]")
+    _style(ax)
+    ax.set_title("Spacing errors: experiment (solid) against simulation (dashed)")
+    _legend(fig, ax, _kind_handles())
+    return fig
+
+
+@figure("string_stability")
+def string_stability(c: Comparison) -> Figure | None:
+    emp = c.empirical
+    if emp is None or emp.omega.size == 0:
+        return None
+    fig, axes = _new(1, 1)
+    ax = axes[0, 0]
+    from platoonlab.experiment.stability import MIN_COHERENCE
+
+    for m in range(emp.ratio.shape[1]):
+        i = m + 2
+        trusted = emp.coherence[:, m] >= MIN_COHERENCE
+        ax.loglog(emp.omega, emp.ratio[:, m], color=f"C{i}", alpha=0.25, linewidth=0.8)
+        ax.loglog(
+            emp.omega,
+            np.where(trusted, emp.ratio[:, m], np.nan),
+            color=f"C{i}",
+            marker=".",
+            linestyle="-",
+            linewidth=1.0,
+            markersize=4,
+            label=f"|E_{i}/E_{i - 1}| experiment",
+        )
+        if c.analytic_omega is not None and c.analytic_ratio is not None:
+            ax.loglog(
+                c.analytic_omega,
+                c.analytic_ratio[:, m],
+                color=f"C{i}",
+                linestyle="--",
+                linewidth=1.4,
+                label=f"|E_{i}/E_{i - 1}| analytic",
+            )
+    ax.axhline(1.0, color="black", linewidth=0.8, linestyle=":", label="string-stability bound 1")
+    ax.set_xlabel("angular frequency ω [rad/s]")
+    ax.set_ylabel("|E_i(jω) / E_{i−1}(jω)|")
+    ax.set_title(f"Empirical string stability (Welch; faint: coherence < {MIN_COHERENCE})")
+    _style(ax)
+    ax.grid(True, which="minor", alpha=0.12)
+    _legend(fig, ax)
+    return fig
+
+
+def draw_all(c: Comparison) -> dict[str, Figure]:
+    """Every registered figure that has something to show, by file stem."""
+    out = {}
+    for name, draw in FIGURES.items():
+        fig = draw(c)
+        if fig is not None:
+            out[name] = fig
+    return out
