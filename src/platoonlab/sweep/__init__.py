@@ -1,0 +1,18 @@
+"""Sweeps: grids, lists, random samples and Monte-Carlo repetitions over dotted config paths,
+run on local processes or a Dask cluster, stored resumably in Parquet."""
+
+from platoonlab.sweep.executors import EXECUTORS, make_executor
+from platoonlab.sweep.run import SweepResult, rich_progress, run_sweep
+from platoonlab.sweep.spec import Run, SweepSpec, load_sweep, parse_sweep
+
+__all__ = [
+    "EXECUTORS",
+    "Run",
+    "SweepResult",
+    "SweepSpec",
+    "load_sweep",
+    "make_executor",
+    "parse_sweep",
+    "rich_progress",
+    "run_sweep",
+]

@@ -1,0 +1,171 @@
+"""Evaluate a chunk of sweep runs: one batched simulation per platoon structure, one row per run.
+
+A chunk arrives as plain data (the base config as a dict, the runs as tuples), so it can be
+shipped to a local process or a Dask worker. The runs of a chunk that share a platoon
+structure (:class:`platoonlab.sim.plan.Structure`) are stepped together by
+:func:`platoonlab.sim.run_batch`, with metrics accumulated on the fly; trajectories are only
+kept when asked. A run whose config is invalid, or whose simulation fails, becomes a row with
+its ``error``, so the sweep goes on.
+
+Columns of a row: ``run_id``, ``run_index``, ``repetition``, ``seed``, one column per axis
+(its dotted path), then the platoon-level metrics
+
+- ``max_abs_spacing_error`` [m], ``rms_spacing_error`` [m], ``l2_spacing_error`` [m s^0.5]:
+  the worst follower's ||e_i||_∞, RMS and ||e_i||_2;
+- ``min_gap`` [m], ``max_abs_jerk`` [m/s^3], ``max_abs_accel`` [m/s^2];
+- ``amplification_l2``, ``amplification_linf``: max over i >= 2 of ||e_i|| / ||e_{i-1}||;
+- ``collided``, ``collision_time`` [s], ``collision_vehicle``;
+- ``fallback_time`` [s] and ``fallback_episodes`` summed over the followers;
+- ``max_abs_spacing_error_<i>`` for every follower i;
+
+and, with ``analysis = true``, the exact verdicts of :func:`platoonlab.analysis.analyze`:
+``string_stable``, ``internally_stable``, ``sufficient_conditions_hold``, ``delay_margin``
+[s], ``hinf_max``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from platoonlab.config import Config, parse
+from platoonlab.errors import PlatoonlabError
+from platoonlab.sim import metrics as sim_metrics
+
+RunTuple = tuple[str, int, dict[str, Any], int, int]
+
+UNITS = {
+    "max_abs_spacing_error": "m",
+    "rms_spacing_error": "m",
+    "l2_spacing_error": "m s^0.5",
+    "min_gap": "m",
+    "max_abs_jerk": "m/s³",
+    "max_abs_accel": "m/s²",
+    "collision_time": "s",
+    "fallback_time": "s",
+    "delay_margin": "s",
+    "comms.delay": "s",
+    "comms.loss": "-",
+    "comms.rate": "Hz",
+    "spacing.headway": "s",
+    "spacing.standstill": "m",
+    "vehicle.tau": "s",
+    "controller.kp": "1/s²",
+    "controller.kv": "1/s",
+    "controller.ka": "-",
+    "controller.rate": "Hz",
+}
+"""Units of the metric and common axis columns, for labels."""
+
+
+def label(column: str) -> str:
+    """``column [unit]`` when the unit is known."""
+    unit = UNITS.get(column) or UNITS.get(column.rsplit("_", 1)[0])
+    return f"{column} [{unit}]" if unit else column
+
+
+def _row_head(run: RunTuple) -> dict[str, Any]:
+    run_id, index, values, repetition, seed = run
+    return {
+        "run_id": run_id,
+        "run_index": index,
+        "repetition": repetition,
+        "seed": seed,
+        **values,
+        "error": None,
+    }
+
+
+def _metrics_row(batch: Any, k: int) -> dict[str, Any]:
+    m = batch.metrics[k]  # (N, METRICS)
+    names = batch.metric_names
+    col = {name: m[:, names.index(name)] for name in names}
+    followers = slice(1, None)
+    emax = col["max_abs_spacing_error"]
+    samples = max(int(batch.samples[k]), 1)
+    rms = np.sqrt(col["sum_sq_spacing_error"] / samples)
+    l2 = np.sqrt(col["sum_sq_spacing_error"] * batch.dt)
+    amp_l2 = [a for a in sim_metrics.amplification(l2) if a is not None]
+    amp_inf = [a for a in sim_metrics.amplification(emax) if a is not None]
+    row: dict[str, Any] = {
+        "max_abs_spacing_error": float(emax[followers].max()),
+        "rms_spacing_error": float(rms[followers].max()),
+        "l2_spacing_error": float(l2[followers].max()),
+        "min_gap": float(col["min_gap"][followers].min()),
+        "max_abs_jerk": float(col["max_abs_jerk"].max()),
+        "max_abs_accel": float(col["max_abs_accel"].max()),
+        "amplification_l2": max(amp_l2) if amp_l2 else np.nan,
+        "amplification_linf": max(amp_inf) if amp_inf else np.nan,
+        "collided": bool(batch.collision_vehicle[k] >= 0),
+        "collision_time": float(batch.collision_time[k]),
+        "collision_vehicle": int(batch.collision_vehicle[k]),
+        "fallback_time": float(col["fallback_time"][followers].sum()),
+        "fallback_episodes": int(col["fallback_episodes"][followers].sum()),
+    }
+    for i in range(1, len(emax)):
+        row[f"max_abs_spacing_error_{i}"] = float(emax[i])
+    return row
+
+
+def _analysis_row(config: Config) -> dict[str, Any]:
+    from platoonlab.analysis import analyze
+
+    try:
+        report = analyze(config).to_dict()
+    except PlatoonlabError as exc:
+        return {"analysis_error": str(exc)}
+    norms = [float(e["norm"]) for e in report.get("hinf", [])]
+    margin = report.get("delay_margin")
+    return {
+        "string_stable": bool(report["string_stable"]),
+        "internally_stable": bool(report["internally_stable"]),
+        "sufficient_conditions_hold": bool(report["sufficient_conditions_hold"]),
+        "delay_margin": float("inf") if margin is None else float(margin),
+        "hinf_max": max(norms) if norms else np.nan,
+    }
+
+
+def evaluate_chunk(payload: dict[str, Any]) -> list[dict[str, Any]]:
+    """Rows of every run of the chunk (see the module docstring for the payload)."""
+    from platoonlab.sim import from_batch, run_batch
+    from platoonlab.sim.plan import structure
+
+    source = Path(payload["source"]) if payload["source"] else None
+    base = parse(payload["base"], source=source)
+    rows: dict[int, dict[str, Any]] = {}
+    groups: dict[Any, list[tuple[int, RunTuple, Config]]] = {}
+    for run in payload["runs"]:
+        head = _row_head(run)
+        try:
+            config = base.replace({**run[2], "comms.seed": run[4]})
+            key = structure(config)
+        except PlatoonlabError as exc:
+            head["error"] = str(exc)
+            rows[run[1]] = head
+            continue
+        rows[run[1]] = head
+        groups.setdefault(key, []).append((run[1], run, config))
+
+    keep = payload.get("trajectories") is not None
+    for members in groups.values():
+        configs = [c for _, _, c in members]
+        try:
+            batch = run_batch(configs, keep=keep, seeds=[r[4] for _, r, _ in members])
+        except PlatoonlabError as exc:
+            for index, _, _ in members:
+                rows[index]["error"] = str(exc)
+            continue
+        for k, (index, run, config) in enumerate(members):
+            rows[index].update(_metrics_row(batch, k))
+            if payload["analysis"]:
+                rows[index].update(_analysis_row(config))
+            if keep:
+                folder = Path(payload["trajectories"])
+                folder.mkdir(parents=True, exist_ok=True)
+                frame = from_batch(config, batch, k).to_frame()
+                tmp = folder / f".{run[0]}.parquet.tmp"
+                frame.to_parquet(tmp, index=False)
+                tmp.replace(folder / f"{run[0]}.parquet")
+    return [rows[k] for k in sorted(rows)]
