@@ -52,21 +52,37 @@ class Verifier:
     counts: dict[Verdict, int] = field(default_factory=lambda: dict.fromkeys(Verdict, 0))
 
     def check(self, key_expr: str, payload: bytes, attached: bytes | None) -> Verdict:
-        """Verdict on one message (counted); only :attr:`Verdict.OK` may be used."""
-        verdict = self._check(key_expr, payload, attached)
-        self.counts[verdict] += 1
+        """Verdict on one message (counted, and its ``seq`` remembered when OK)."""
+        verdict, seq = self.verify(key_expr, payload, attached)
+        if verdict is Verdict.OK:
+            self.accept(key_expr, seq)
+        else:
+            self.counts[verdict] += 1
         return verdict
 
-    def _check(self, key_expr: str, payload: bytes, attached: bytes | None) -> Verdict:
+    def verify(self, key_expr: str, payload: bytes, attached: bytes | None) -> tuple[Verdict, int]:
+        """Verdict and ``seq`` of one message, counting and remembering nothing.
+
+        A receiver that still has to decode the payload calls :meth:`accept` only once it
+        decoded, so that an authentic but malformed message does not advance the window.
+        """
         if attached is None or len(attached) != ATTACHMENT_SIZE:
-            return Verdict.FORGED
+            return Verdict.FORGED, 0
         (seq,) = struct.unpack(">Q", attached[:8])
         if not hmac.compare_digest(attached[8:], mac(self.key, key_expr, seq, payload)):
-            return Verdict.FORGED
+            return Verdict.FORGED, seq
         if seq <= self.last.get(key_expr, 0):
-            return Verdict.REPLAYED
-        self.last[key_expr] = seq
-        return Verdict.OK
+            return Verdict.REPLAYED, seq
+        return Verdict.OK, seq
+
+    def accept(self, key_expr: str, seq: int) -> None:
+        """Count an OK message and remember its ``seq``."""
+        self.last[key_expr] = max(seq, self.last.get(key_expr, 0))
+        self.counts[Verdict.OK] += 1
+
+    def reject(self, verdict: Verdict) -> None:
+        """Count a dropped message."""
+        self.counts[verdict] += 1
 
 
 def resolve_key(key: str | None, key_env: str) -> bytes:

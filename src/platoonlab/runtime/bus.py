@@ -4,7 +4,7 @@ Every process opens one :class:`Bus` in a ``with`` block. :meth:`Bus.publish` en
 ``platoonlab_msgs`` object, signs it (:mod:`~platoonlab.runtime.auth`) and hands the same
 bytes to the recorder; :meth:`Bus.subscribe` verifies, decodes and timestamps what comes in
 and calls the handler from Zenoh's thread. Forged, replayed and malformed messages are
-counted in :attr:`Bus.verifier` and dropped; they never reach a handler.
+counted (:meth:`Bus.dropped`) and dropped; they never reach a handler.
 """
 
 from __future__ import annotations
@@ -66,8 +66,7 @@ class Bus:
         self._cfg = zenoh_config(listen, connect, multicast)
         self._key = key
         self.record = record
-        self.verifier = Verifier(key)
-        self._lock = threading.Lock()
+        self._verifiers: list[Verifier] = []
         self._session: Any = None
         self._publishers: dict[str, Any] = {}
         self._seq: dict[str, int] = {}
@@ -125,26 +124,38 @@ class Bus:
     def subscribe(self, pattern: str, handler: Callable[[Received], None]) -> None:
         """Call ``handler`` (from Zenoh's thread) with every verified message on ``pattern``."""
 
+        # One replay window per subscription: two subscriptions of one process that match
+        # the same key expression each see every message once.
+        verifier = Verifier(self._key)
+        lock = threading.Lock()
+        self._verifiers.append(verifier)
+
         def on_sample(sample: Any) -> None:
             rx_ns = wall_ns()
             key = str(sample.key_expr)
             data = sample.payload.to_bytes()
             att = sample.attachment.to_bytes() if sample.attachment is not None else None
             vehicle, topic = keys.parse(key)
-            with self._lock:
-                verdict = self.verifier.check(key, data, att)
-            if verdict is not Verdict.OK:
-                return
+            with lock:
+                verdict, seq = verifier.verify(key, data, att)
+                if verdict is not Verdict.OK:
+                    verifier.reject(verdict)
+                    return
             name = keys.MSGTYPE.get(topic)
             try:
                 if name is None:
                     raise InputError(f"{key}: not a platoonlab topic")
                 msg = msgs.decode(data, name)
             except InputError:
-                with self._lock:
-                    self.verifier.counts[Verdict.OK] -= 1
-                    self.verifier.counts[Verdict.MALFORMED] += 1
+                with lock:
+                    verifier.reject(Verdict.MALFORMED)
                 return
+            with lock:
+                # Another thread may have accepted this seq meanwhile: check it again.
+                if seq <= verifier.last.get(key, 0):
+                    verifier.reject(Verdict.REPLAYED)
+                    return
+                verifier.accept(key, seq)
             if self.record is not None:
                 self.record(keys.bag_topic(key), msgs.msgtype(name), data, rx_ns)
             handler(Received(key, vehicle, topic, msg, data, rx_ns))
@@ -153,5 +164,9 @@ class Bus:
 
     def dropped(self) -> dict[str, int]:
         """Messages dropped so far: ``{"forged": n, "replayed": n, "malformed": n}``."""
-        with self._lock:
-            return {v.value: n for v, n in self.verifier.counts.items() if v is not Verdict.OK}
+        out = {v.value: 0 for v in Verdict if v is not Verdict.OK}
+        for verifier in self._verifiers:
+            for verdict, n in list(verifier.counts.items()):
+                if verdict is not Verdict.OK:
+                    out[verdict.value] += n
+        return out
