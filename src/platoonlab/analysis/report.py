@@ -403,6 +403,17 @@ def _notes(config: Config, vehicles: tuple[VehicleReport, ...]) -> tuple[str, ..
         )
     if any(c.delay is not None for c in config.comms.links):
         notes.append("comms.links per-link delays are ignored: the analysis uses comms.delay.")
+    for v in vehicles:
+        gains_ok = all(
+            c.holds for c in v.conditions if c.name in {f"theorem1.{k}" for k in range(1, 5)}
+        )
+        bound = v.sufficient_delay
+        if v.mpf and gains_ok and bound is not None and bound > v.delay_margin:
+            notes.append(
+                f"Vehicle {v.index}: Theorem 1's conditions hold and its bound promises"
+                f" stability for Δ < {bound:.4g} s, but the exact margin is"
+                f" {v.delay_margin:.4g} s: the printed theorem is not sufficient here."
+            )
     if any(not v.mpf for v in vehicles):
         notes.append(
             "Some vehicles are not predecessor-following (MPF): Theorem 1/2 and H_l do not apply"
