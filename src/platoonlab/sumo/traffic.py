@@ -1,0 +1,69 @@
+"""Human-driven traffic next to the platoon and a cut-in into it.
+
+Human drivers are SUMO's Krauss model (vType ``human``) on the lane left of the platoon
+(lane 1; the platoon drives on lane 0, the rightmost). They keep their lane (lane-change
+mode 0) so that the only interaction with the platoon is the scripted cut-in:
+
+``CutIn(at, ahead_of=i)``
+    at time ``at`` [s] a human vehicle appears on lane 1 beside the gap in front of
+    follower ``i`` (halfway between vehicle ``i - 1``'s rear and ``i``'s front) at ``i``'s
+    speed and changes into the platoon's lane. From then on follower ``i``'s range sensor
+    sees the intruder, while its V2V data still come from the platoon.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class HumanTraffic:
+    """``vehicles`` Krauss drivers on lane 1 at t = 0, ``spacing`` [m] apart starting at
+    ``ahead`` [m] in front of the platoon's leader, at ``speed`` [m/s], with Krauss'
+    driver imperfection ``sigma`` [-] and desired speed ``max_speed`` [m/s]."""
+
+    vehicles: int = 5
+    spacing: float = 40.0
+    ahead: float = 20.0
+    speed: float = 0.0
+    sigma: float = 0.5
+    max_speed: float = 30.0
+    length: float = 4.5
+
+
+@dataclass(frozen=True)
+class CutIn:
+    """A human vehicle of ``length`` [m] cutting in front of follower ``ahead_of`` at ``at``
+    [s]; its lane change takes ``duration`` [s]."""
+
+    at: float
+    ahead_of: int
+    length: float = 4.5
+    duration: float = 0.0
+
+
+@dataclass(frozen=True)
+class Traffic:
+    """Everything besides the platoon: background ``humans`` and an optional ``cut_in``."""
+
+    humans: HumanTraffic | None = None
+    cut_in: CutIn | None = None
+
+    @property
+    def lanes(self) -> int:
+        """Lanes the road needs: 2 when anything drives beside the platoon."""
+        return 2 if self.humans is not None or self.cut_in is not None else 1
+
+
+def human_vtype(humans: HumanTraffic | None, cut_in: CutIn | None) -> dict[str, str]:
+    """Attributes of the ``human`` vType (Krauss)."""
+    h = humans or HumanTraffic()
+    return {
+        "id": "human",
+        "carFollowModel": "Krauss",
+        "sigma": repr(h.sigma),
+        "length": repr(cut_in.length if cut_in is not None and humans is None else h.length),
+        "maxSpeed": repr(h.max_speed),
+        "speedDev": "0",
+        "minGap": "2.5",
+    }
