@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pade_reference import pade_delay, polyval_asc
 
@@ -61,15 +61,19 @@ def test_first_follower_of_the_paper_exceeds_its_bound() -> None:
 @settings(max_examples=25, deadline=None)
 @given(p=params, r=st.integers(1, 4))
 def test_hinf_matches_a_brute_force_grid_to_1e_4(p: dict[str, float], r: int) -> None:
-    # Reference: the max over 2e5 log-spaced frequencies plus ω = 0 (closed form, no Padé);
-    # the vectorised grid + golden refinement may only be higher (it refines between points).
+    # Reference: the max over 2e5 log-spaced frequencies plus ω = 0 (closed form, no Padé).
+    # The refined norm may not be below it by more than 1e-4 and must be the value of
+    # |H_l| at the reported peak frequency (so it is not above the true sup either).
+    # Only internally stable loops have a meaningful H∞ norm.
+    assume(bool(loop_stability(r=r, **p).stable))
     w = np.geomspace(1e-4, 1e3, 200_001)
     ls = np.arange(1, r + 1)
     peak = hinf_h_l(r=r, l=ls, **p)
     for k, l in enumerate(ls):  # noqa: E741
         ref = max(np.abs(h_l(w, r=r, l=l, **p)).max(), 1.0 / r)
         assert peak.norm[k] >= ref - 1e-4 * max(1.0, ref)
-        assert peak.norm[k] <= ref * (1 + 1e-4) + 1e-12
+        at_peak = abs(h_l(peak.omega[k], r=r, l=l, **p))
+        assert peak.norm[k] == pytest.approx(at_peak, rel=1e-12)
 
 
 def test_hinf_broadcasts_over_gain_sets() -> None:
