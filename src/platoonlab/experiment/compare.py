@@ -27,6 +27,7 @@ from platoonlab.errors import AnalysisError, InputError
 from platoonlab.experiment.align import Aligned, smooth_derivative
 from platoonlab.experiment.recording import FloatArray
 from platoonlab.experiment.stability import EmpiricalRatios, spacing_ratios
+from platoonlab.model.lag import zoh_coefficients
 
 QUANTITIES = {
     "position": "m",
@@ -108,24 +109,27 @@ class Comparison:
         }
 
     def __str__(self) -> str:
-        head = "vehicle" + "".join(f"  {q[:12]:>12s} rmse/peak" for q in QUANTITIES)
+        heads = {
+            "position": "position [m]",
+            "speed": "speed [m/s]",
+            "acceleration": "accel. [m/s^2]",
+            "spacing_error": "spacing err. [m]",
+        }
         lines = [
-            f"experiment {self.source} vs simulation ({self.experiment.t[-1]:.1f} s, leader"
-            f" replayed from {self.leader_source})",
-            head,
+            f"experiment {self.source} against simulation ({self.experiment.t[-1]:.1f} s;"
+            f" leader replayed from {self.leader_source})",
+            "vehicle" + "".join(f"  {heads[q]:<19s}" for q in QUANTITIES),
+            "       " + "  rmse      peak     " * len(QUANTITIES),
         ]
         for vc in self.vehicles:
-            cells = "".join(
-                f"  {_num(vc.rmse[q]):>10s} / {_num(vc.peak[q]):<8s}" for q in QUANTITIES
-            )
+            cells = "".join(f"  {_num(vc.rmse[q]):<9s} {_num(vc.peak[q]):<9s}" for q in QUANTITIES)
             lines.append(f"{vc.vehicle:7d}{cells}")
-        lines.append("units: " + ", ".join(f"{q} [{u}]" for q, u in QUANTITIES.items()))
         lines.extend(f"note: {x}" for x in self.notes)
         return "\n".join(lines)
 
 
 def _num(x: float) -> str:
-    return "–" if not math.isfinite(x) else f"{x:.4g}"
+    return "–" if not math.isfinite(x) else f"{x:.3g}"
 
 
 # --------------------------------------------------------------------------- experiment
@@ -150,11 +154,17 @@ def experiment_trajectories(
     return Trajectories(aligned.t - aligned.t[0], rel, aligned.v, aligned.a, err, gap)
 
 
-def _first_finite(x: FloatArray) -> FloatArray:
+def _first_finite(x: FloatArray, window: int = 25) -> FloatArray:
+    """Each column's value at its first sample, robust to noise: the straight line fitted
+    through its first ``window`` finite samples, evaluated there (0 if none)."""
     out = np.zeros(x.shape[1])
     for i in range(x.shape[1]):
-        ok = np.flatnonzero(np.isfinite(x[:, i]))
-        out[i] = x[ok[0], i] if ok.size else 0.0
+        ok = np.flatnonzero(np.isfinite(x[:, i]))[:window]
+        if ok.size >= 3:
+            _slope, icpt = np.polyfit(ok - ok[0], x[ok, i], 1)
+            out[i] = icpt
+        elif ok.size:
+            out[i] = x[ok[0], i]
     return out
 
 
@@ -184,6 +194,25 @@ def leader_command(aligned: Aligned, tau: float) -> tuple[FloatArray, str]:
     return tau * a_dot + a, "its measured acceleration through its lag (tau a' + a)"
 
 
+def leader_initial_speed(aligned: Aligned, u0: FloatArray, tau: float) -> float:
+    """The leader's initial speed [m/s] that best explains its whole recorded speed.
+
+    The leader runs open loop, so an error in its initial speed grows linearly in its
+    position; with the lag (eq. ``vehicel_model``, exact ZOH) driven by the replayed
+    command from rest, the measured speed is ``v0 + V(t)`` and ``v0`` is the mean of the
+    difference (least squares), not one noisy first sample.
+    """
+    c = zoh_coefficients(np.array([tau]), aligned.dt)
+    a = np.zeros(u0.size)
+    for k in range(u0.size - 1):
+        a[k + 1] = c.a_a[0] * a[k] + c.a_u[0] * u0[k]
+    dv = c.v_a[0] * a + c.v_u[0] * u0
+    free = np.concatenate(([0.0], np.cumsum(dv[:-1])))
+    diff = aligned.v[:, 0] - free
+    ok = np.isfinite(diff)
+    return float(np.mean(diff[ok])) if ok.any() else 0.0
+
+
 def replay_config(config: Config, aligned: Aligned, folder: Path) -> tuple[Config, str]:
     """``config`` with the recorded leader as a trajectory segment in ``folder`` and the
     experiment's duration and initial state."""
@@ -200,6 +229,7 @@ def replay_config(config: Config, aligned: Aligned, folder: Path) -> tuple[Confi
     length = np.array([v.length for v in config.vehicles])
     p0 = initial_positions(aligned, length, config.experiment.range_offset)
     v0 = _first_finite(aligned.v)
+    v0[0] = leader_initial_speed(aligned, u0, config.vehicles[0].tau)
     p0 = p0 - p0[0]
     # The simulator's order check needs strictly decreasing positions.
     for i in range(1, p0.size):

@@ -20,6 +20,10 @@ from platoonlab.experiment.recording import FloatArray
 MIN_COHERENCE = 0.5
 """Below this coherence an empirical ratio is shown but not trusted."""
 
+OMEGA_MAX = 4 * np.pi
+"""Highest frequency estimated by default [rad/s] (2 Hz): above it a platoon's spacing
+errors (lags tau ~ 0.1-1 s) hold sensor noise rather than dynamics."""
+
 
 @dataclass(frozen=True)
 class EmpiricalRatios:
@@ -47,11 +51,14 @@ class EmpiricalRatios:
         }
 
 
-def spacing_ratios(spacing_error: FloatArray, dt: float, segment: float = 20.0) -> EmpiricalRatios:
+def spacing_ratios(
+    spacing_error: FloatArray, dt: float, segment: float = 20.0, omega_max: float = OMEGA_MAX
+) -> EmpiricalRatios:
     """Welch estimate from spacing errors (T, N) [m] sampled every ``dt`` [s].
 
     ``segment`` is the Welch segment length [s] (shortened to a quarter of the record when
-    needed): longer resolves lower frequencies, shorter averages more.
+    needed): longer resolves lower frequencies, shorter averages more. Frequencies up to
+    ``omega_max`` [rad/s] are returned.
     """
     e = np.nan_to_num(spacing_error[:, 1:] - np.nanmean(spacing_error[:, 1:], axis=0))
     fs = 1.0 / dt
@@ -70,5 +77,5 @@ def spacing_ratios(spacing_error: FloatArray, dt: float, segment: float = 20.0) 
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio[:, m] = np.abs(pxy) / pxx
         coh[:, m] = cxy
-    keep = f > 0
+    keep = (f > 0) & (2 * np.pi * f <= omega_max)
     return EmpiricalRatios(2 * np.pi * f[keep], ratio[keep], coh[keep])

@@ -13,6 +13,7 @@ Pure: works on the bag's topic list (``{topic: msgtype}``), never opens a file.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -36,7 +37,12 @@ class SignalSpec:
 
 @dataclass(frozen=True)
 class LinkSpec:
-    """V2V messages received by ``receiver`` on ``topic``; sender fixed or read from a field."""
+    """V2V messages received by ``receiver`` on ``topic``; sender fixed or read from a field.
+
+    ``owner_only``: the topic does not name the receiver (``platoonlab launch`` records what
+    vehicle ``i`` received in its own bag, under the sender's topic), so only messages
+    from the bags of vehicle ``receiver`` count.
+    """
 
     topic: str
     receiver: int
@@ -45,17 +51,35 @@ class LinkSpec:
     seq: str
     stamp: str
     explicit: bool = False
+    owner_only: bool = False
 
 
 @dataclass(frozen=True)
 class Preset:
-    """Default topics of one kind of recording; ``{ns}``/``{i}`` as in :class:`SignalSection`."""
+    """Default topics of one kind of recording; ``{ns}``/``{i}`` as in :class:`SignalSection`.
 
-    namespace: str  # format with i (index) and k (= i + 1)
+    ``namespace`` is formatted with ``i`` (index), ``k`` (= i + 1) and the keys that
+    ``context`` finds in the topic names; ``platform_time`` converts the V2V stamps (wall
+    clock, ``stamp_ns`` and log time) to the platform time of the samples by the line
+    through the (stamp_ns, t) pairs of the vehicles' own messages.
+    """
+
+    namespace: str
     signals: Mapping[str, tuple[SignalSpec, ...]]  # candidates, first present wins
     command_kind: CommandKind
     v2v: tuple[V2VSection, ...] = ()
-    marker: str = ""  # a message type that identifies this kind of recording (auto)
+    pattern: str = ""  # a topic matching this regex identifies the preset (auto)
+    platform_time: bool = False
+
+    def context(self, topics: Mapping[str, str]) -> dict[str, str]:
+        """Template keys found in the topic names (the regex's named groups)."""
+        if not self.pattern:
+            return {}
+        for topic in sorted(topics):
+            m = re.match(self.pattern, topic)
+            if m:
+                return {k: v for k, v in m.groupdict().items() if v is not None}
+        return {}
 
 
 def _sig(topic: str, fld: str, stamp: str | None = None) -> SignalSpec:
@@ -73,20 +97,30 @@ PRESETS: dict[str, Preset] = {
             "gap": (_sig("{ns}/scan", "forward"), _sig("{ns}/range", "range")),
         },
         command_kind="speed",
-        marker="nav_msgs/msg/Odometry",
+        # No standard V2V message exists: a stamped message per sender (ROS 1 headers carry
+        # seq), or one topic of platoonlab_msgs/VehicleState (vehicle, seq, stamp_ns).
+        v2v=(
+            V2VSection(topic="{ns}/v2v/{sender}"),
+            V2VSection(topic="{ns}/v2v", sender="vehicle", seq="seq", stamp="stamp_ns"),
+        ),
     ),
     "platoonlab": Preset(
-        namespace="/platoon/vehicle/{i}",
+        namespace="/platoon/{platoon}/vehicle/{i}",
         signals={
-            "p": (_sig("{ns}/truth", "p", "t"), _sig("{ns}/state", "p", "t")),
-            "v": (_sig("{ns}/state", "v", "t"),),
-            "a": (_sig("{ns}/state", "a", "t"),),
-            "u": (_sig("{ns}/cmd", "u_applied", "t"),),
+            "p": (_sig("{ns}/truth", "p", "t"), _sig("{ns}/cmd", "p_est", "t")),
+            "v": (_sig("{ns}/truth", "v", "t"), _sig("{ns}/cmd", "v_est", "t")),
+            "a": (_sig("{ns}/truth", "a", "t"), _sig("{ns}/cmd", "a_est", "t")),
+            "u": (_sig("{ns}/cmd", "u", "t"),),
             "gap": (_sig("{ns}/cmd", "gap", "t"),),
         },
         command_kind="acceleration",
-        v2v=(V2VSection(topic="{ns}/rx", sender="vehicle", seq="seq", stamp="stamp_ns"),),
-        marker="platoonlab_msgs/msg/VehicleState",
+        v2v=(
+            V2VSection(
+                topic="/platoon/{platoon}/vehicle/{sender}/state", seq="seq", stamp="stamp_ns"
+            ),
+        ),
+        pattern=r"^/platoon/(?P<platoon>[^/]+)/vehicle/\d+/",
+        platform_time=True,
     ),
 }
 
@@ -100,17 +134,19 @@ class TopicMap:
     links: tuple[LinkSpec, ...] = field(default=())
     command_kind: CommandKind = "acceleration"
     preset: str = ""
+    platform_time: bool = False
 
 
 def detect_preset(section: ExperimentSection, topics: Mapping[str, str]) -> str:
-    """The preset named in the config, or the one whose marker type the bag holds."""
+    """The preset named in the config, or ``platoonlab`` when its topics are in the bag."""
     if section.preset != "auto":
         return section.preset
-    types = set(topics.values())
-    return "platoonlab" if PRESETS["platoonlab"].marker in types else "ros"
+    return "platoonlab" if PRESETS["platoonlab"].context(topics) else "ros"
 
 
-def _namespaces(section: ExperimentSection, preset: Preset, n: int) -> tuple[str, ...]:
+def _namespaces(
+    section: ExperimentSection, preset: Preset, n: int, topics: Mapping[str, str]
+) -> tuple[str, ...]:
     if section.namespaces is not None:
         if len(section.namespaces) != n:
             raise ConfigError(
@@ -118,7 +154,8 @@ def _namespaces(section: ExperimentSection, preset: Preset, n: int) -> tuple[str
                 f" got {len(section.namespaces)}"
             )
         return tuple(ns.rstrip("/") for ns in section.namespaces)
-    return tuple(preset.namespace.format(i=i, k=i + 1) for i in range(n))
+    ctx = preset.context(topics)
+    return tuple(_fmt(preset.namespace, i, "", k=i + 1, **ctx) for i in range(n))
 
 
 def count_vehicles(section: ExperimentSection, topics: Mapping[str, str]) -> int:
@@ -151,7 +188,7 @@ def _override(section: ExperimentSection, key: str) -> SignalSpec | None:
 
 def _fmt(template: str, i: int, ns: str, **extra: object) -> str:
     try:
-        return template.format(i=i, ns=ns, **extra)
+        return template.format(i=i, ns=ns, **{"k": i + 1, **extra})
     except (KeyError, IndexError, ValueError) as exc:
         raise ConfigError(f"experiment: bad topic template {template!r} ({exc})") from None
 
@@ -163,7 +200,8 @@ def resolve(section: ExperimentSection, n: int, topics: Mapping[str, str]) -> To
     """
     pname = detect_preset(section, topics)
     preset = PRESETS[pname]
-    names = _namespaces(section, preset, n)
+    names = _namespaces(section, preset, n, topics)
+    ctx = preset.context(topics)
     per_vehicle: list[dict[str, SignalSpec]] = []
     for i, ns in enumerate(names):
         chosen: dict[str, SignalSpec] = {}
@@ -171,7 +209,7 @@ def resolve(section: ExperimentSection, n: int, topics: Mapping[str, str]) -> To
             over = _override(section, key)
             candidates = (over,) if over is not None else preset.signals.get(sig, ())
             for cand in candidates:
-                topic = _fmt(cand.topic, i, ns)
+                topic = _fmt(cand.topic, i, ns, **ctx)
                 if topic in topics:
                     chosen[sig] = SignalSpec(topic, cand.field, cand.stamp, cand.explicit)
                     break
@@ -183,7 +221,7 @@ def resolve(section: ExperimentSection, n: int, topics: Mapping[str, str]) -> To
         per_vehicle.append(chosen)
     links = _links(section, preset, names, topics)
     kind = section.command_kind or preset.command_kind
-    return TopicMap(n, tuple(per_vehicle), links, kind, pname)
+    return TopicMap(n, tuple(per_vehicle), links, kind, pname, preset.platform_time)
 
 
 def _links(
@@ -191,20 +229,24 @@ def _links(
 ) -> tuple[LinkSpec, ...]:
     templates = (section.v2v,) if section.v2v is not None else preset.v2v
     explicit = section.v2v is not None
+    ctx = preset.context(topics)
     out: list[LinkSpec] = []
     for tmpl in templates:
+        per_sender = "{sender" in tmpl.topic
+        owner_only = "{ns}" not in tmpl.topic and "{i}" not in tmpl.topic
         for i, ns in enumerate(names):
-            senders: list[int | None] = (
-                [None] if "{sender" not in tmpl.topic else list(range(len(names)))
-            )
-            for j in senders:
+            for j in range(len(names)) if per_sender else [None]:
                 if j == i:
                     continue
                 extra = {} if j is None else {"sender": j, "sender_ns": names[j]}
-                topic = _fmt(tmpl.topic, i, ns, **extra)
+                topic = _fmt(tmpl.topic, i, ns, **ctx, **extra)
                 if topic in topics:
                     field_ = tmpl.sender if j is None else None
-                    out.append(LinkSpec(topic, i, j, field_, tmpl.seq, tmpl.stamp, explicit))
+                    out.append(
+                        LinkSpec(topic, i, j, field_, tmpl.seq, tmpl.stamp, explicit, owner_only)
+                    )
+        if out:
+            break  # the first template that matches
     if explicit and not out:
         raise InputError(
             f"experiment.v2v.topic: no topic matching {templates[0].topic!r} in the recording"

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import re
 import sqlite3
 import struct
 from collections import defaultdict
@@ -114,10 +115,27 @@ def _open(paths: Sequence[Path]) -> Any:
     return reader
 
 
-def _readers(bags: Sequence[Path]) -> list[list[Path]]:
-    """Groups that one AnyReader can open together (all ROS 1 bags, or one rosbag2 each)."""
-    ros1 = [b for b in bags if b.suffix == ".bag"]
-    return ([ros1] if ros1 else []) + [[b] for b in bags if b.suffix != ".bag"]
+def _owner(bag: Path, root: Path | None) -> int | None:
+    """Vehicle ``k`` when the bag lies in a folder ``vehicle<k>`` (``platoonlab launch``)."""
+    parts = bag.relative_to(root).parts if root is not None and bag != root else bag.parts
+    for part in reversed(parts):
+        m = re.fullmatch(r"vehicle(\d+)", part)
+        if m:
+            return int(m.group(1))
+    return None
+
+
+def _readers(bags: Sequence[Path], root: Path | None) -> list[tuple[list[Path], int | None]]:
+    """Groups that one AnyReader opens together (ROS 1 bags of one owner, or one rosbag2
+    each), with the vehicle that recorded them (None: unknown)."""
+    ros1: dict[int | None, list[Path]] = defaultdict(list)
+    groups: list[tuple[list[Path], int | None]] = []
+    for b in bags:
+        if b.suffix == ".bag":
+            ros1[_owner(b, root)].append(b)
+        else:
+            groups.append(([b], _owner(b, root)))
+    return [(paths, owner) for owner, paths in ros1.items()] + groups
 
 
 def _guard(where: str, fn: Callable[[], Any]) -> Any:
@@ -134,8 +152,8 @@ def read_bags(
     bags: Sequence[Path], section: ExperimentSection, n: int | None, source: str = ""
 ) -> Recording:
     """Merge the messages of ``bags`` into one :class:`Recording` (see the module docstring)."""
-    groups = _readers(bags)
-    readers = [_guard(str(g[0]), functools.partial(_open, g)) for g in groups]
+    groups = _readers(bags, Path(source) if source else None)
+    readers = [_guard(str(g[0]), functools.partial(_open, g)) for g, _ in groups]
     try:
         topics: dict[str, str] = {}
         for r in readers:
@@ -143,8 +161,8 @@ def read_bags(
         count = n if n is not None else count_vehicles(section, topics)
         tmap = resolve(section, count, topics)
         collected = _Collector(tmap, section)
-        for g, r in zip(groups, readers, strict=True):
-            _guard(str(g[0]), functools.partial(collected.read, r))
+        for (g, owner), r in zip(groups, readers, strict=True):
+            _guard(str(g[0]), functools.partial(collected.read, r, owner))
     finally:
         for r in readers:
             _guard(source, r.close)
@@ -164,13 +182,14 @@ class _Collector:
             lambda: ([], [], [])
         )
         self.by_topic: dict[str, list[tuple[str, Any]]] = defaultdict(list)
+        self.clock: list[tuple[float, float]] = []  # (wall [s], platform time [s])
         for i, specs in enumerate(tmap.signals):
             for name, spec in specs.items():
                 self.by_topic[spec.topic].append(("signal", (i, name, spec)))
         for link in tmap.links:
             self.by_topic[link.topic].append(("link", link))
 
-    def read(self, reader: Any) -> None:
+    def read(self, reader: Any, owner: int | None) -> None:
         conns = [c for c in reader.connections if c.topic in self.by_topic]
         for conn, stamp_ns, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
@@ -183,14 +202,16 @@ class _Collector:
                     ts, ys = self.samples[(i, name)]
                     ts.append(t)
                     ys.append(y)
+                    if self.tmap.platform_time and hasattr(msg, "stamp_ns"):
+                        self.clock.append((float(msg.stamp_ns) * 1e-9, t))
                 else:
                     sender = (
                         item.sender
                         if item.sender is not None
                         else int(extract(msg, item.sender_field or "", conn.topic))
                     )
-                    if sender == item.receiver:
-                        continue  # a vehicle's own message looped back
+                    if sender == item.receiver or (item.owner_only and owner != item.receiver):
+                        continue  # its own message, or what another vehicle received
                     seqs, sent, received = self.links[(sender, item.receiver)]
                     seqs.append(int(extract(msg, item.seq, conn.topic)))
                     sent.append(_seconds(field_value(msg, item.stamp, conn.topic), item.stamp))
@@ -204,6 +225,16 @@ class _Collector:
             return _seconds(header.stamp, "header.stamp")
         return log_t
 
+    def _platform_clock(self) -> Callable[[list[float]], np.ndarray]:
+        """Wall-clock stamps [s] -> platform time [s]: the line through the own messages'
+        (stamp_ns, t) pairs (platform time = (wall - t0) * time_scale); identity if none."""
+        pairs = np.array(self.clock)
+        if not self.tmap.platform_time or pairs.shape[0] < 2 or np.ptp(pairs[:, 0]) <= 0:
+            return lambda x: np.asarray(x, dtype=np.float64)
+        w0 = float(pairs[0, 0])
+        slope, icpt = np.polyfit(pairs[:, 0] - w0, pairs[:, 1], 1)
+        return lambda x: (np.asarray(x, dtype=np.float64) - w0) * slope + icpt
+
     def recording(self, source: str) -> Recording:
         tracks = []
         for i in range(self.tmap.n):
@@ -213,9 +244,10 @@ class _Collector:
                 if (i, name) in self.samples
             }
             tracks.append(VehicleTrack(i, sigs))
+        to_platform = self._platform_clock()
         links = {
-            key: LinkTrack.build(key[0], key[1], *vals)
-            for key, vals in sorted(self.links.items())
+            key: LinkTrack.build(key[0], key[1], seq, to_platform(sent), to_platform(recv))
+            for key, (seq, sent, recv) in sorted(self.links.items())
             if key[0] < self.tmap.n
         }
         return Recording(tuple(tracks), links, self.tmap.command_kind, source)
@@ -355,7 +387,7 @@ def write_bag(
     Per vehicle ``ns = namespace.format(i=i, k=i + 1)``: ``{ns}/odom`` nav_msgs/Odometry
     (p, v at the speed's stamps), ``{ns}/imu`` sensor_msgs/Imu (a), ``{ns}/cmd_vel``
     geometry_msgs/Twist (u; log time only), ``{ns}/range`` sensor_msgs/Range (gap). V2V
-    links: ROS 1 ``{ns}/v2v/{sender}`` std_msgs/Header (seq, send stamp); rosbag2
+    links: ROS 1 ``{ns}/v2v/{sender}`` geometry_msgs/PointStamped (header seq, send stamp); rosbag2
     ``{ns}/v2v`` platoonlab_msgs/VehicleState (vehicle, seq, stamp_ns). Log time of a sample
     is its stamp; of a V2V message its receive stamp. ``storage``: one of :data:`BAG_FORMATS`.
     """
@@ -478,8 +510,11 @@ def _bag_entries(rec: Recording, namespace: str, ros1: bool) -> Iterator[tuple[s
         ns = namespace.format(i=i, k=i + 1)
         for s, tx, rx in zip(link.seq, link.sent, link.received, strict=True):
             if ros1:
-                msg = T[std + "Header"](seq=int(s), stamp=time(tx), frame_id=str(j))
-                yield f"{ns}/v2v/{j}", std + "Header", _ns(rx), msg
+                hdr = T[std + "Header"](seq=int(s), stamp=time(tx), frame_id=str(j))
+                msg = T[geo + "PointStamped"](
+                    header=hdr, point=T[geo + "Point"](x=0.0, y=0.0, z=0.0)
+                )
+                yield f"{ns}/v2v/{j}", geo + "PointStamped", _ns(rx), msg
             else:
                 msg = T["platoonlab_msgs/msg/VehicleState"](
                     vehicle=j,

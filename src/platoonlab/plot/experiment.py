@@ -4,8 +4,8 @@
   the leader, speed and acceleration (fig. ``two_pf_states``), shared axes per row;
 * ``spacing_error_side_by_side.png``: the same for the spacing errors
   (fig. ``two_pf_spacing_error``);
-* ``states_overlay.png`` / ``spacing_error_overlay.png``: experiment (solid) and
-  simulation (dashed) on the same axes, one colour per vehicle;
+* ``states_overlay.png`` / ``spacing_error_overlay.png``: experiment (thin, faded) and
+  simulation (dashed, on top) on the same axes, one colour per vehicle;
 * ``string_stability.png``: the empirical |E_i/E_{i-1}|(jω) (Welch; faint where the
   coherence is below 0.5) over the analytic curve of the same config.
 
@@ -79,8 +79,9 @@ def states_side_by_side(c: Comparison) -> Figure:
     ):
         for row, (q, ylabel) in enumerate(STATES):
             ax = axes[row, col]
+            lw = 0.9 if tr is c.experiment else 1.3
             for i in _vehicles(tr, q):
-                ax.plot(tr.t, tr.get(q)[:, i], color=f"C{i}", label=_label(i), linewidth=1.2)
+                ax.plot(tr.t, tr.get(q)[:, i], color=f"C{i}", label=_label(i), linewidth=lw)
             _style(ax)
             if col == 0:
                 ax.set_ylabel(ylabel)
@@ -110,10 +111,20 @@ def spacing_error_side_by_side(c: Comparison) -> Figure:
     return fig
 
 
+def _EXP(i: int) -> dict[str, Any]:  # noqa: N802 - a style, like a constant
+    """The experiment in an overlay: thin and faded (it carries the sensor noise)."""
+    return {"color": f"C{i}", "linewidth": 0.8, "alpha": 0.55}
+
+
+def _SIM(i: int) -> dict[str, Any]:  # noqa: N802
+    """The simulation in an overlay: dashed and on top."""
+    return {"color": f"C{i}", "linewidth": 1.7, "linestyle": "--", "zorder": 3}
+
+
 def _kind_handles() -> list[Line2D]:
     return [
-        Line2D([], [], color="0.3", linestyle="-", label="experiment"),
-        Line2D([], [], color="0.3", linestyle="--", label="simulation"),
+        Line2D([], [], color="0.3", linewidth=0.8, alpha=0.55, label="experiment"),
+        Line2D([], [], color="0.3", linewidth=1.7, linestyle="--", label="simulation"),
     ]
 
 
@@ -123,12 +134,12 @@ def states_overlay(c: Comparison) -> Figure:
     for row, (q, ylabel) in enumerate(STATES):
         ax = axes[row, 0]
         for i in _vehicles(c.experiment, q):
-            ax.plot(c.experiment.t, c.experiment.get(q)[:, i], color=f"C{i}", label=_label(i))
-            ax.plot(c.simulation.t, c.simulation.get(q)[:, i], color=f"C{i}", linestyle="--")
+            ax.plot(c.experiment.t, c.experiment.get(q)[:, i], label=_label(i), **_EXP(i))
+            ax.plot(c.simulation.t, c.simulation.get(q)[:, i], **_SIM(i))
         ax.set_ylabel(ylabel)
         _style(ax)
     axes[-1, 0].set_xlabel("time t [s]")
-    axes[0, 0].set_title("States: experiment (solid) against simulation (dashed)")
+    axes[0, 0].set_title("States: experiment (thin) against simulation (dashed)")
     _legend(fig, axes[0, 0], _kind_handles())
     return fig
 
@@ -138,13 +149,13 @@ def spacing_error_overlay(c: Comparison) -> Figure:
     fig, axes = _new(1, 1)
     ax = axes[0, 0]
     for i in _vehicles(c.experiment, "spacing_error"):
-        ax.plot(c.experiment.t, c.experiment.spacing_error[:, i], color=f"C{i}", label=_label(i))
-        ax.plot(c.simulation.t, c.simulation.spacing_error[:, i], color=f"C{i}", linestyle="--")
+        ax.plot(c.experiment.t, c.experiment.spacing_error[:, i], label=_label(i), **_EXP(i))
+        ax.plot(c.simulation.t, c.simulation.spacing_error[:, i], **_SIM(i))
     ax.axhline(0.0, color="black", linewidth=0.6)
     ax.set_ylabel("spacing error e_i [m]")
     ax.set_xlabel("time t [s]")
     _style(ax)
-    ax.set_title("Spacing errors: experiment (solid) against simulation (dashed)")
+    ax.set_title("Spacing errors: experiment (thin) against simulation (dashed)")
     _legend(fig, ax, _kind_handles())
     return fig
 
@@ -170,7 +181,7 @@ def string_stability(c: Comparison) -> Figure | None:
             linestyle="-",
             linewidth=1.0,
             markersize=4,
-            label=f"|E_{i}/E_{i - 1}| experiment",
+            label=f"$|E_{i}/E_{i - 1}|$ experiment",
         )
         if c.analytic_omega is not None and c.analytic_ratio is not None:
             ax.loglog(
@@ -179,11 +190,11 @@ def string_stability(c: Comparison) -> Figure | None:
                 color=f"C{i}",
                 linestyle="--",
                 linewidth=1.4,
-                label=f"|E_{i}/E_{i - 1}| analytic",
+                label=f"$|E_{i}/E_{i - 1}|$ analytic",
             )
     ax.axhline(1.0, color="black", linewidth=0.8, linestyle=":", label="string-stability bound 1")
     ax.set_xlabel("angular frequency ω [rad/s]")
-    ax.set_ylabel("|E_i(jω) / E_{i−1}(jω)|")
+    ax.set_ylabel(r"$|E_i(j\omega)\,/\,E_{i-1}(j\omega)|$")
     ax.set_title(f"Empirical string stability (Welch; faint: coherence < {MIN_COHERENCE})")
     _style(ax)
     ax.grid(True, which="minor", alpha=0.12)
