@@ -13,6 +13,9 @@ IEEE T-VT 59(9), 2010, in its simplest static form)::
 with ``v_{i-1}`` and ``u_{i-1}`` as received (the range sensor's rate and 0 when unknown).
 """
 
+# Every law and pack() share one signature; this one does not read all of it.
+# ruff: noqa: ARG001, ARG003
+
 from __future__ import annotations
 
 from typing import Any, ClassVar
@@ -30,7 +33,10 @@ class MyGains(BaseModel):
     kff: float = Field(default=0.5, ge=0, le=1, description="command feed-forward [-]")
 
 
-@njit(cache=True)
+# No cache=True: platoonlab imports this file under a generated module name, which a
+# cached copy could not find again in the next process. Compiling it takes a fraction of
+# a second; the engine itself stays cached.
+@njit
 def my_law(
     i: int,
     nbrs: Any,
