@@ -67,3 +67,31 @@ def pade_margin(n: int, hi: float, **loop: float) -> float:
         else:
             lo = mid
     return 0.5 * (lo + up)
+
+
+def pade_platoon_roots(ic: object, n: int, delay: float) -> npt.NDArray[np.complex128]:
+    """Roots of det(D(Δs) A(s) + N(Δs) B(s)), the Padé(n) platoon loop, by block companion.
+
+    ``ic`` is a :class:`platoonlab.analysis.interconnection.Interconnection`; its A is
+    diagonal with ``tau_i s^3`` leading, so the leading coefficient is ``c_n Δ^n diag(tau)``.
+    """
+    a = ic.a  # type: ignore[attr-defined]
+    b = ic.b  # type: ignore[attr-defined]
+    num, den = pade_delay(n, delay)
+    m = a.shape[0]
+    deg = 3 + n
+    q = np.zeros((m, m, deg + 1))
+    for i in range(m):
+        for j in range(m):
+            qa = np.polynomial.polynomial.polymul(den, a[i, j])
+            qb = np.polynomial.polynomial.polymul(num, b[i, j])
+            q[i, j, : qa.size] += qa
+            q[i, j, : qb.size] += qb
+    lead = q[:, :, deg]
+    comp = np.zeros((deg * m, deg * m))
+    comp[: (deg - 1) * m, m:] = np.eye((deg - 1) * m)
+    inv = np.linalg.inv(lead)
+    for k in range(deg):
+        comp[(deg - 1) * m :, k * m : (k + 1) * m] = -inv @ q[:, :, k]
+    roots: npt.NDArray[np.complex128] = np.linalg.eigvals(comp)
+    return roots

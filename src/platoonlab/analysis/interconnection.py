@@ -49,7 +49,8 @@ DEGREE = 3  # the highest power of s in M(s) (tau s^3)
 SCAN_OMEGA_MIN = 1e-5  # lowest frequency scanned for axis crossings [rad/s]
 SCAN_POINTS = 4000  # log-spaced scan points for axis crossings
 BISECTIONS = 60  # bisection steps refining each crossing frequency
-_ZERO_ROOT_TOL = 1e-9  # |λ| below which a root counts as s = 0 [1/s]
+_SINGULAR_RTOL = 1e-12  # σ_min/σ_max of M(0) below which det M(0) = 0 [-]
+_ZERO_ROOT_TOL = 1e-6  # |λ| below which a root is the s = 0 root when det M(0) = 0 [1/s]
 _RHP_TOL = 1e-9  # relative Re λ above which a root is in the right half-plane
 
 
@@ -416,8 +417,10 @@ def stability(ic: Interconnection, delay: float | None = None) -> PlatoonStabili
     """Exact internal stability of ``det(A(s) + e^{-Δs} B(s)) = 0`` at Δ and its margin."""
     dl = ic.delay if delay is None else delay
     roots = roots_delay_free(ic)
-    at_origin = bool(np.any(np.abs(roots) < _ZERO_ROOT_TOL))
-    moving = roots[np.abs(roots) >= _ZERO_ROOT_TOL]
+    # det M(0) = det(A_0 + B_0) does not depend on Δ: a root at s = 0 for every delay.
+    sv = np.linalg.svd(ic.a[:, :, 0] + ic.b[:, :, 0], compute_uv=False)
+    at_origin = bool(sv[-1] <= _SINGULAR_RTOL * max(1.0, float(sv[0])))
+    moving = roots[np.abs(roots) >= _ZERO_ROOT_TOL] if at_origin else roots
     n0 = int(np.sum(moving.real > _RHP_TOL * np.maximum(1.0, np.abs(moving))))
     crossings = _crossings(ic) if np.any(ic.b) else ()
     rhp = n0 + 2 * sum(c.direction * c.multiplicity * c.passed(dl) for c in crossings)

@@ -135,7 +135,8 @@ def loop_stability(
     s = 1j * w
     p_s = tau_[..., None] * s**3 + s**2
     q_s = r_[..., None] * (ka_[..., None] * s**2 + c[..., None] * s + kp_[..., None])
-    z = -p_s / q_s  # = e^{-jωΔ} at a crossing
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        z = -p_s / q_s  # = e^{-jωΔ} at a crossing (placeholders where there is none)
     theta = np.mod(-np.angle(z), 2 * np.pi)
     d0 = theta / w
     direction = np.where(real_pos, np.sign(dfdx), 0).astype(np.int64)
