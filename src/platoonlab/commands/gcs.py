@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
-import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -68,18 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _serve(server: GcsServer, duration: float | None) -> None:
     print(f"GCS page: {server.url}", flush=True)
-    if duration is None:
-        server.wait()
-        return
-    stop = threading.Event()
-    timer = threading.Timer(duration, stop.set)
-    timer.start()
-    try:
-        stop.wait()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        timer.cancel()
+    server.wait(duration)
 
 
 def _replay(args: argparse.Namespace, config: Config | None, host: str, port: int) -> int:

@@ -68,9 +68,10 @@ class GcsServer:
             self._thread.join(timeout=STARTUP_TIMEOUT)
             self._thread = None
 
-    def wait(self) -> None:
-        """Block until Ctrl-C or SIGTERM (main thread only)."""
+    def wait(self, duration: float | None = None) -> None:
+        """Block until Ctrl-C, SIGTERM or ``duration`` [s, wall clock] (main thread only)."""
         stop = threading.Event()
+        end = None if duration is None else time.monotonic() + duration
 
         def on_signal(_signum: int, _frame: FrameType | None) -> None:
             stop.set()
@@ -79,6 +80,8 @@ class GcsServer:
         try:
             while not stop.wait(0.2):
                 if self._thread is None or not self._thread.is_alive():
+                    return
+                if end is not None and time.monotonic() >= end:
                     return
         except KeyboardInterrupt:
             pass

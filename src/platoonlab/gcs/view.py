@@ -23,7 +23,6 @@ NAN = float("nan")
 @dataclass
 class _Vehicle:
     state: Any = None  # VehicleState (beacon)
-    truth: Any = None  # VehicleState (simulated world), preferred for p, v, a
     cmd: Any = None  # ControlCommand
     heartbeat: Any = None  # Heartbeat
     heartbeat_ns: int | None = None  # receive time of the newest heartbeat [ns]
@@ -77,7 +76,7 @@ class PlatoonView:
             times = [
                 float(m.t)
                 for rec in self._vehicles
-                for m in (rec.state, rec.truth, rec.cmd, rec.heartbeat)
+                for m in (rec.state, rec.cmd, rec.heartbeat)
                 if m is not None
             ]
             beats = [r.heartbeat for r in self._vehicles if r.heartbeat is not None]
@@ -94,7 +93,7 @@ class PlatoonView:
             )
 
     def _view(self, i: int, rec: _Vehicle, now_ns: int) -> VehicleView:
-        kin = rec.truth if rec.truth is not None else rec.state
+        kin = rec.state  # the beacon, as the live backend shows it (not the sim's truth)
         hb_age = (now_ns - rec.heartbeat_ns) * 1e-9 if rec.heartbeat_ns is not None else math.inf
         alive = hb_age <= self.heartbeat_timeout
         newest = max(
@@ -164,7 +163,6 @@ def _heartbeat(rec: _Vehicle, msg: Any, rx_ns: int) -> None:
 Handler = Callable[[_Vehicle, Any, int], None]
 HANDLERS: dict[str, Handler] = {
     "state": _keep("state"),
-    "truth": _keep("truth"),
     "cmd": _keep("cmd"),
     "links": _keep("links"),
     "heartbeat": _heartbeat,

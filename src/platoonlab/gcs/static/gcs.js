@@ -14,10 +14,19 @@ const RECONNECT_MAX = 2000;   // longest wait before reconnecting [ms]
 const state = {
   ws: null, snapshot: null, commands: new Set(), series: [], lastT: null,
   reconnectDelay: 250, gainsBuilt: false, targetsBuilt: 0, seeking: false,
+  received: [],  // the newest snapshots as received (for people and tests to inspect)
+  connections: 0,
 };
+window.gcs = state;
+const KEEP_RECEIVED = 50;
 
 const $ = (id) => document.getElementById(id);
-const fmt = (x, digits = 2) => (x === null || x === undefined ? "—" : x.toFixed(digits));
+const GAP_BREAK = 1.0;        // a plot line breaks where samples are further apart [s]
+function fmt(x, digits = 2) {
+  if (x === null || x === undefined) return "—";
+  const text = x.toFixed(digits);
+  return Number(text) === 0 ? (0).toFixed(digits) : text;  // no "-0.00"
+}
 
 // ------------------------------------------------------------------ connection
 function connect() {
@@ -26,6 +35,7 @@ function connect() {
   state.ws = ws;
   ws.onopen = () => {
     state.reconnectDelay = 250;
+    state.connections += 1;
     setConn(true);
   };
   ws.onmessage = (ev) => {
@@ -61,6 +71,8 @@ function onHello(msg) {
 function onSnapshot(msg) {
   const s = msg.snapshot;
   state.snapshot = s;
+  state.received.push(s);
+  if (state.received.length > KEEP_RECEIVED) state.received.shift();
   addSample({
     t: s.t,
     v: s.vehicles.map((v) => v.v),
@@ -218,7 +230,7 @@ function drawStrip(canvas, s) {
   for (let p = Math.ceil(x0 / step) * step; p <= x1; p += step) {
     const x = X(p);
     ctx.beginPath(); ctx.moveTo(x, h - 18); ctx.lineTo(x, h - 12); ctx.stroke();
-    ctx.fillText(`${+p.toFixed(3)} m`, x + 2, h - 3);
+    if (x < w - 40) ctx.fillText(`${+p.toFixed(3)} m`, x + 2, h - 3);
   }
   // gaps
   const gapMin = s.thresholds.gap_min;
@@ -286,12 +298,13 @@ function drawPlot(canvas, key) {
     ctx.strokeStyle = LINE_COLORS[i % LINE_COLORS.length];
     ctx.lineWidth = 1.6;
     ctx.beginPath();
-    let pen = false;
+    let pen = false, prevT = -Infinity;
     for (const d of data) {
       const y = d[key][i];
       if (y === null || y === undefined) { pen = false; continue; }
-      if (pen) ctx.lineTo(X(d.t), Y(y)); else ctx.moveTo(X(d.t), Y(y));
+      if (pen && d.t - prevT <= GAP_BREAK) ctx.lineTo(X(d.t), Y(y)); else ctx.moveTo(X(d.t), Y(y));
       pen = true;
+      prevT = d.t;
     }
     ctx.stroke();
     ctx.fillStyle = ctx.strokeStyle;

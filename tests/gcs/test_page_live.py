@@ -1,0 +1,232 @@
+"""The page in a real browser (Debian's chromium) against a launched platoon.
+
+One platoon (the paper's config, ``[runtime] time_scale = 3``: four vehicle processes over
+Zenoh, recording a bag) serves the whole module; the tests run in order: start from the
+page, numbers change, a second page sees the same data, a bad gain changes nothing, a good
+one is sent, the page reconnects, e-stop stops the vehicles, the vehicles' own
+recordings confirm it, and the recorded run replays in the page.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from platoonlab.gcs.live import serve_backend
+from platoonlab.gcs.replay import ReplaySource, load
+from platoonlab.gcs.server import GcsServer
+from platoonlab.io import bags, msgs
+from platoonlab.runtime.launch import Platform
+
+from .conftest import ARTIFACTS
+
+PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"
+TIME_SCALE = 3.0  # platform seconds per wall-clock second: the paper's 60 s run in 20 s
+WAIT = 20_000  # longest wait for the page [ms]
+SET_GAINS = msgs.constant("GcsCommand", "SET_GAINS")
+
+
+@dataclass
+class Live:
+    platform: Platform
+    server: GcsServer
+    bag: Path
+    stopped: bool = False
+
+    def stop(self) -> None:
+        if not self.stopped:
+            result = self.platform.stop()
+            assert result.clean, result
+            self.stopped = True
+
+
+def fast_config(tmp: Path) -> Path:
+    text = PAPER.read_text(encoding="utf-8")
+    line = f"time_scale = {TIME_SCALE}\n"
+    if "\n[runtime]\n" in text:
+        text = text.replace("\n[runtime]\n", "\n[runtime]\n" + line, 1)
+    else:
+        text += "\n[runtime]\n" + line
+    path = tmp / "paper_fast.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory, browser: Any) -> Iterator[Live]:
+    tmp = tmp_path_factory.mktemp("live")
+    bag = tmp / "run"
+    with (
+        Platform(fast_config(tmp), bag=bag) as platform,
+        serve_backend(platform.backend, port=0) as server,
+    ):
+        assert platform.backend.wait_alive(60.0), "vehicles did not come up"
+        yield Live(platform, server, bag)
+
+
+@pytest.fixture(scope="module")
+def page(live: Live, browser: Any) -> Iterator[Any]:
+    p = browser.new_page(viewport={"width": 1400, "height": 1050})
+    p.goto(live.server.url)
+    p.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+    yield p
+    p.close()
+
+
+def snapshot(page: Any) -> dict[str, Any]:
+    data: dict[str, Any] = page.evaluate("window.gcs.snapshot")
+    return data
+
+
+def test_the_page_loads_with_every_vehicle(page: Any, live: Live) -> None:
+    assert page.title() == "platoonlab GCS"
+    assert page.inner_text("#conn") == "connected"
+    assert page.locator("#vehicles tbody tr").count() == live.platform.config.n
+    assert snapshot(page)["source"] == "live"
+
+
+def test_start_from_the_page_and_the_numbers_change(page: Any, live: Live) -> None:
+    page.click("#start")
+    page.wait_for_function("window.gcs.snapshot.started", timeout=WAIT)
+    p0 = snapshot(page)["vehicles"][0]["p"]
+    # the leader accelerates from t = 5 s (examples/paper_tpf.toml, first segment)
+    page.wait_for_function(f"window.gcs.snapshot.vehicles[0].p > {p0} + 0.5", timeout=WAIT)
+    snap = snapshot(page)
+    assert snap["t"] > 5.0
+    assert all(v["v"] > 0.0 for v in snap["vehicles"])
+    cell = page.inner_text('#vehicles tr[data-index="0"] td.p')
+    assert float(cell) > p0 + 0.5
+    assert page.locator("#links tbody tr[data-link]").count() == 5  # MPF r = 2, 4 vehicles
+
+
+def test_a_second_page_sees_the_same_data(page: Any, live: Live, browser: Any) -> None:
+    other = browser.new_page()
+    try:
+        other.goto(live.server.url)
+        other.wait_for_function("window.gcs.received.length >= 5", timeout=WAIT)
+        page.wait_for_timeout(300)
+        mine = {s["t"]: s for s in page.evaluate("window.gcs.received")}
+        theirs = {s["t"]: s for s in other.evaluate("window.gcs.received")}
+        common = sorted(set(mine) & set(theirs))
+        assert common, "the two pages received no snapshot in common"
+        assert mine[common[-1]]["vehicles"] == theirs[common[-1]]["vehicles"]
+        other.wait_for_function(
+            "document.getElementById('clients').textContent === '2 browsers'", timeout=WAIT
+        )
+    finally:
+        other.close()
+
+
+def test_a_bad_gain_shows_an_error_and_changes_nothing(page: Any, live: Live) -> None:
+    before = [g.model_dump() for g in live.platform.backend.gains]
+    page.fill("#gain-kp", "-0.1")
+    page.click("#gains-send")
+    message = page.locator("#message.error")
+    message.wait_for(timeout=WAIT)
+    assert message.inner_text() == "controller.kp: must be > 0, got -0.1"
+    assert page.locator("#gain-kp.bad").count() == 1
+    page.fill("#gain-kp", "lots")
+    page.click("#gains-send")
+    page.wait_for_function(
+        "document.getElementById('message').textContent.includes('lots')", timeout=WAIT
+    )
+    assert page.inner_text("#message") == "gains.kp: not a number, got 'lots'"
+    assert [g.model_dump() for g in live.platform.backend.gains] == before
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "gcs.png"), full_page=True)
+
+
+def test_a_good_gain_is_sent(page: Any, live: Live) -> None:
+    page.fill("#gain-kp", "0.12")
+    page.select_option("#gain-target", "3")
+    page.click("#gains-send")
+    page.locator("#message.ok").wait_for(timeout=WAIT)
+    # the form sends all its fields: kp edited, kv and ka as they were
+    assert page.inner_text("#message") == "gains kp = 0.12, kv = 0.61, ka = 0.41 sent to vehicle 3"
+    gains = live.platform.backend.gains
+    assert gains[3].kp == 0.12  # type: ignore[attr-defined]
+    assert gains[2].kp == 0.1  # type: ignore[attr-defined]  # table two_pf_parameters
+
+
+def test_the_page_reconnects_by_itself(page: Any) -> None:
+    page.evaluate("window.gcs.ws.close()")
+    page.wait_for_function("window.gcs.connections >= 2", timeout=WAIT)
+    n = page.evaluate("window.gcs.received.length")
+    t = snapshot(page)["t"]
+    page.wait_for_function(f"window.gcs.snapshot.t > {t}", timeout=WAIT)
+    assert page.evaluate("window.gcs.received.length") >= n
+    assert page.inner_text("#conn") == "connected"
+
+
+def test_estop_from_the_page_stops_every_vehicle(page: Any, live: Live) -> None:
+    page.click("#estop")
+    page.wait_for_function(
+        "window.gcs.snapshot.vehicles.every(v => v.mode === 'ESTOP')", timeout=WAIT
+    )
+    assert page.inner_text("#message") == "estop sent to every vehicle"
+    # the vehicles' own state, as they publish it: stopped (estop_decel 3 m/s^2 from < 2 m/s)
+    backend = live.platform.backend
+    page.wait_for_function(
+        "window.gcs.snapshot.vehicles.every(v => Math.abs(v.v) < 0.01)", timeout=WAIT
+    )
+    snap = backend.snapshot()
+    assert all(v.mode == "estop" for v in snap.vehicles)
+    assert all(abs(v.v) < 0.01 for v in snap.vehicles)
+
+
+def test_the_vehicles_own_recordings_confirm_the_estop_and_the_gains(live: Live) -> None:
+    live.stop()
+    runs = bags.recordings(live.bag)
+    estop = msgs.constant("VehicleState", "MODE_ESTOP")
+    for i in range(live.platform.config.n):
+        own = f"/platoon/platoon/vehicle/{i}/state"
+        states = [m.decode() for m in bags.read(runs[f"vehicle{i}"], topics={own})]
+        assert states, f"vehicle {i} recorded no state"
+        last = states[-1]
+        assert last.mode == estop
+        assert abs(last.v) < 0.01
+        # every SET_GAINS a vehicle received: only the good one, only for vehicle 3
+        gains = [
+            json.loads(c.gains_json)
+            for m in bags.read(runs[f"vehicle{i}"], topics={"/platoon/platoon/gcs/command"})
+            if (c := m.decode()).command == SET_GAINS
+        ]
+        assert gains == [{"kp": 0.12, "kv": 0.61, "ka": 0.41}], f"vehicle {i}: {gains}"
+    assert math.isfinite(states[-1].p)
+
+
+def test_replay_shows_the_recorded_run(live: Live, browser: Any) -> None:
+    live.stop()
+    config = live.platform.config
+    source = ReplaySource(load(live.bag), lengths=[v.length for v in config.vehicles], speed=5.0)
+    with GcsServer(source, port=0) as server:
+        page = browser.new_page(viewport={"width": 1400, "height": 1050})
+        try:
+            page.goto(server.url)
+            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            assert page.locator("#vehicles tbody tr").count() == config.n
+            assert page.locator("#estop").is_hidden()  # no live commands in a replay
+            duration = source.recording.duration
+            slider = page.locator("#replay-pos")  # dragged to the end
+            slider.evaluate(
+                f"(el) => {{ el.value = {duration}; el.dispatchEvent(new Event('change')); }}"
+            )
+            page.wait_for_function("window.gcs.snapshot.replay.ended", timeout=WAIT)
+            page.wait_for_function(
+                "window.gcs.snapshot.vehicles.every(v => v.mode === 'ESTOP')", timeout=WAIT
+            )
+            shown = snapshot(page)["vehicles"]
+            runs = bags.recordings(live.bag)
+            for i, v in enumerate(shown):
+                own = f"/platoon/platoon/vehicle/{i}/state"
+                last = [m.decode() for m in bags.read(runs[f"vehicle{i}"], topics={own})][-1]
+                assert v["p"] == pytest.approx(last.p)
+            page.screenshot(path=str(ARTIFACTS / "gcs-replay-launched.png"), full_page=True)
+        finally:
+            page.close()

@@ -1,0 +1,106 @@
+"""``platoonlab gcs --replay``: the closed-form recorded platoon in a real browser."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from platoonlab.gcs.replay import ReplaySource, load
+from platoonlab.gcs.server import GcsServer
+
+from .conftest import ARTIFACTS, SyntheticRun
+
+WAIT = 20_000  # [ms]
+
+
+@pytest.fixture
+def replay_page(synthetic_run: SyntheticRun, browser: Any) -> Iterator[Any]:
+    source = ReplaySource(load(synthetic_run.path), lengths=[synthetic_run.length] * 3, speed=0.5)
+    with GcsServer(source, port=0) as server:
+        page = browser.new_page(viewport={"width": 1400, "height": 1050})
+        page.goto(server.url)
+        page.wait_for_function("window.gcs.snapshot && window.gcs.snapshot.t > 0.5", timeout=WAIT)
+        yield page
+        page.close()
+
+
+def test_replay_shows_the_recorded_platoon(replay_page: Any, synthetic_run: SyntheticRun) -> None:
+    page = replay_page
+    assert page.inner_text("#source") == "replay"
+    assert page.locator("#start").is_hidden()
+    page.click("#replay-toggle")  # pause, so that the page and the snapshot agree
+    page.wait_for_function("window.gcs.snapshot.replay.paused", timeout=WAIT)
+    page.wait_for_timeout(300)
+    snap = page.evaluate("window.gcs.snapshot")
+    t = snap["t"]
+    for i in range(synthetic_run.vehicles):
+        # conftest.py: p_i = V t - i (h V + d + length), gap h V + d, spacing error 0
+        cell = page.inner_text(f'#vehicles tr[data-index="{i}"] td.p')
+        assert float(cell) == pytest.approx(synthetic_run.position(i, t), abs=0.005)
+    assert float(page.inner_text('#vehicles tr[data-index="2"] td.gap')) == pytest.approx(
+        synthetic_run.gap, abs=0.005
+    )
+    assert page.inner_text('#vehicles tr[data-index="1"] td.e') == "0.00"
+    assert page.locator("#links tbody tr[data-link]").count() == 2
+    assert page.inner_text("#alarms") == "none"
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "gcs-replay.png"), full_page=True)
+
+
+def test_pause_and_speed_from_the_page(replay_page: Any) -> None:
+    page = replay_page
+    page.click("#replay-toggle")
+    page.wait_for_function("window.gcs.snapshot.replay.paused", timeout=WAIT)
+    t = page.evaluate("window.gcs.snapshot.t")
+    page.wait_for_timeout(500)
+    assert page.evaluate("window.gcs.snapshot.t") == t
+    page.select_option("#replay-speed", "2")
+    page.wait_for_function("window.gcs.snapshot.replay.speed === 2", timeout=WAIT)
+    page.click("#replay-toggle")
+    page.wait_for_function(f"window.gcs.snapshot.t > {t} + 0.5", timeout=WAIT)
+    assert page.inner_text("#replay-toggle") == "Pause"
+
+
+def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser: Any) -> None:
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "platoonlab",
+            "gcs",
+            "--replay",
+            str(synthetic_run.path),
+            "--port",
+            "0",
+            "--duration",
+            "30",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    try:
+        assert proc.stdout is not None
+        url = None
+        for line in proc.stdout:
+            found = re.match(r"GCS page: (http://127\.0\.0\.1:\d+)$", line.strip())
+            if found:
+                url = found.group(1)
+                break
+        assert url is not None, "no 'GCS page: URL' line"
+        page = browser.new_page()
+        try:
+            page.goto(url)
+            page.wait_for_function("window.gcs.snapshot && window.gcs.snapshot.t > 0", timeout=WAIT)
+            assert page.locator("#vehicles tbody tr").count() == synthetic_run.vehicles
+        finally:
+            page.close()
+    finally:
+        proc.terminate()
+        assert proc.wait(timeout=20) == 0

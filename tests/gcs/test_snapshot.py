@@ -1,0 +1,52 @@
+"""Snapshot alarms and JSON: the rules of platoonlab.gcs.snapshot, case by case."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from platoonlab.gcs.snapshot import LOST, LinkView, Snapshot, Thresholds, VehicleView, mode_name
+
+NAN = math.nan
+
+
+def vehicle(i: int, gap: float = NAN, mode: str = "CACC", alive: bool = True) -> VehicleView:
+    return VehicleView(i, mode, alive, 0.0, 1.0, 0.0, 0.0, gap, NAN, 0.0, 0.1)
+
+
+def snap(vehicles: tuple[VehicleView, ...], links: tuple[LinkView, ...] = ()) -> Snapshot:
+    return Snapshot(1.0, "live", True, False, vehicles, links, thresholds=Thresholds(gap_min=1.0))
+
+
+def test_mode_names_follow_the_vehicle_state_constants() -> None:
+    # platoonlab_msgs/msg/VehicleState.msg: MODE_IDLE=0 ... MODE_ESTOP=5
+    assert [mode_name(k) for k in range(6)] == ["IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP"]
+    assert mode_name(9) == "UNKNOWN(9)"
+
+
+def test_no_alarm_when_every_gap_is_above_the_threshold() -> None:
+    assert snap((vehicle(0), vehicle(1, gap=1.2), vehicle(2, gap=1.0))).alarms == ()
+
+
+def test_gap_below_the_threshold_raises_one_alarm_naming_the_vehicle() -> None:
+    alarms = snap((vehicle(0), vehicle(1, gap=0.99), vehicle(2, gap=3.0))).alarms
+    assert [(a.kind, a.text.split(":")[0]) for a in alarms] == [("gap", "vehicle 1")]
+
+
+def test_stale_link_and_lost_vehicle_raise_alarms() -> None:
+    links = (
+        LinkView(1, 0, 0.001, 0.001, 0.0, 0.05, stale=False),
+        LinkView(2, 1, 0.001, 0.001, 0.0, 0.9, stale=True),
+    )
+    alarms = snap((vehicle(0), vehicle(1, mode=LOST, alive=False), vehicle(2)), links).alarms
+    assert sorted(a.kind for a in alarms) == ["lost", "stale-link"]
+    assert any("1→2" in a.text for a in alarms)
+
+
+def test_json_has_no_nan_and_round_trips() -> None:
+    data = snap((vehicle(0), vehicle(1, gap=2.0))).to_json()
+    text = json.dumps(data, allow_nan=False)  # raises on NaN / inf
+    back = json.loads(text)
+    assert back["vehicles"][0]["gap"] is None
+    assert back["vehicles"][1]["gap"] == 2.0
+    assert back["alarms"] == []
