@@ -100,8 +100,9 @@ class SimAdapter:
     """A simulated vehicle: the exact ZOH lag (eq. ``vehicel_model``) stepped in real time.
 
     Publishes its ground truth on ``vehicle/<i>/truth`` and measures the gap from the
-    predecessor's truth (extrapolated to now with its speed); the range is lost when that
-    truth is older than ``[runtime] gap_timeout``. Sensor noise and bias from ``[sensors]``.
+    predecessor's truth, extrapolated to now with its speed and acceleration; the range is
+    lost when that truth is older than ``[runtime] gap_timeout``. Sensor noise and bias
+    from ``[sensors]``.
     """
 
     def __init__(self, config: Config, index: int, bus: Bus, clock: PlatformClock) -> None:
@@ -118,14 +119,14 @@ class SimAdapter:
         self.t = 0.0
         self.rng = np.random.default_rng([config.comms.seed, 7919, index])
         self.key = keys.vehicle(config.runtime.platoon_id, index, "truth")
-        self._ahead: tuple[float, float, float] | None = None  # (t, p, v) of i-1
+        self._ahead: tuple[float, float, float, float] | None = None  # (t, p, v, a) of i-1
         self._lock = threading.Lock()
         if index > 0:
             bus.subscribe(keys.vehicle(config.runtime.platoon_id, index - 1, "truth"), self._rx)
 
     def _rx(self, rec: Received) -> None:
         with self._lock:
-            self._ahead = (float(rec.msg.t), float(rec.msg.p), float(rec.msg.v))
+            self._ahead = (float(rec.msg.t), float(rec.msg.p), float(rec.msg.v), float(rec.msg.a))
 
     def step(self, t: float) -> None:
         """Advance the exact ZOH solution from the previous step to ``t`` and send truth."""
@@ -167,8 +168,11 @@ class SimAdapter:
             ahead = self._ahead
         if ahead is None or t - ahead[0] > self.config.runtime.gap_timeout:
             return math.nan
-        t_a, p_a, v_a = ahead
-        return p_a + v_a * max(0.0, t - t_a) - self.p - self.length_ahead
+        t_a, p_a, v_a, a_a = ahead
+        dt = max(0.0, t - t_a)
+        if a_a < 0 and v_a + a_a * dt < 0:  # it comes to rest within dt
+            dt = -v_a / a_a
+        return p_a + v_a * dt + 0.5 * a_a * dt * dt - self.p - self.length_ahead
 
     def read(self, t: float) -> Readings:
         s = self.config.sensors

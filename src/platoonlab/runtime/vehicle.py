@@ -28,6 +28,7 @@ import argparse
 import collections
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -40,6 +41,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from platoonlab.config import Config, load_config
+from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.io import msgs
 from platoonlab.runtime import keys
 from platoonlab.runtime.adapter import HardwareAdapter, open_adapter
@@ -474,7 +476,7 @@ def main(
     config = load_config(config_path)
     rt = config.runtime
     if not 0 <= vehicle_index < config.n:
-        raise SystemExit(f"vehicle index {vehicle_index} not in 0..{config.n - 1}")
+        raise ConfigError(f"vehicle index: must be in 0..{config.n - 1}, got {vehicle_index}")
     key = resolve_key(rt.key, rt.key_env)
     root = Path(bag) / f"vehicle{vehicle_index}" if bag is not None else None
     recorder = Recorder(root, rt.bag_segment)
@@ -523,15 +525,24 @@ def _cli(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--bag", default=None)
     parser.add_argument("--record", action="store_true")
     args = parser.parse_args(argv)
-    return main(
-        args.config,
-        args.index,
-        listen=args.listen,
-        connect=args.connect,
-        bag=args.bag,
-        record=args.record,
-    )
+    try:
+        return main(
+            args.config,
+            args.index,
+            listen=args.listen,
+            connect=args.connect,
+            bag=args.bag,
+            record=args.record,
+        )
+    except PlatoonlabError as exc:
+        print(f"platoonlab vehicle {args.index}: {exc}", file=sys.stderr)
+        return exc.exit_code
 
 
 if __name__ == "__main__":
-    sys.exit(_cli())
+    code = _cli()
+    # Everything is closed and written by now. Skip the interpreter's finalisation: with
+    # Zenoh's runtime threads still around it can stall for seconds on a loaded machine.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
