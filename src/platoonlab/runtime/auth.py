@@ -14,6 +14,7 @@ import hmac
 import os
 import secrets
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from platoonlab.errors import ConfigError
@@ -85,11 +86,11 @@ class Verifier:
         self.counts[verdict] += 1
 
 
-def resolve_key(key: str | None, key_env: str) -> bytes:
+def resolve_key(key: str | None, key_env: str, environ: Mapping[str, str] | None = None) -> bytes:
     """The platoon key: ``[runtime] key``, else the environment variable ``key_env``."""
     if key is not None:
         return key.encode()
-    value = os.environ.get(key_env)
+    value = (os.environ if environ is None else environ).get(key_env)
     if value is None:
         raise ConfigError(
             f"runtime.key: not set, and the environment variable {key_env} is empty"

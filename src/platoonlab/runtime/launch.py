@@ -27,7 +27,7 @@ from pathlib import Path
 
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
-from platoonlab.runtime.auth import new_key
+from platoonlab.runtime.auth import new_key, resolve_key
 from platoonlab.runtime.bus import Bus
 from platoonlab.runtime.gcs import GcsBackend
 from platoonlab.runtime.recorder import Recorder
@@ -102,7 +102,7 @@ class Platform:
         self.env = dict(os.environ)
         if rt.key is None and not self.env.get(rt.key_env):
             self.env[rt.key_env] = new_key()
-        key = (rt.key or self.env[rt.key_env]).encode()
+        key = resolve_key(rt.key, rt.key_env, self.env)
         self.recorder = Recorder(self.bag / "gcs" if self.bag else None, rt.bag_segment)
         self.bus = Bus(
             [self.endpoints.gcs],
