@@ -180,16 +180,29 @@ def initial_positions(aligned: Aligned, length: FloatArray, range_offset: float)
 
 
 # --------------------------------------------------------------------------- replay
+def _filled(x: FloatArray) -> FloatArray | None:
+    """``x`` with missing samples held from the previous one (leading ones from the first);
+    None when more than half is missing."""
+    ok = np.isfinite(x)
+    if ok.sum() < max(2, x.size // 2):
+        return None
+    idx = np.where(ok, np.arange(x.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    out = x[idx]
+    out[: int(np.argmax(ok))] = x[int(np.argmax(ok))]
+    return out
+
+
 def leader_command(aligned: Aligned, tau: float) -> tuple[FloatArray, str]:
-    """The leader's command u_0 [m/s^2] on the grid and where it came from."""
-    u = aligned.u[:, 0]
-    if np.isfinite(u).all():
+    """The leader's command u_0 [m/s^2] on the grid and where it came from (gaps held)."""
+    u = _filled(aligned.u[:, 0])
+    if u is not None:
         if aligned.command_kind == "acceleration":
-            return u.copy(), "its recorded command"
+            return u, "its recorded command"
         return smooth_derivative(u, aligned.dt), "the derivative of its speed set-point"
-    a = aligned.a[:, 0]
-    if not np.isfinite(a).all():
-        raise InputError("the leader's command and acceleration are both incomplete")
+    a = _filled(aligned.a[:, 0])
+    if a is None:
+        raise InputError("the leader's command and acceleration are both mostly missing")
     a_dot = smooth_derivative(a, aligned.dt)
     return tau * a_dot + a, "its measured acceleration through its lag (tau a' + a)"
 

@@ -16,7 +16,9 @@
 ``noise``
     the standard deviation of each raw sensor series about a smooth signal: the deviation
     of every sample from the straight line through its neighbours, normalised by its own
-    variance factor ``1 + w^2 + (1 - w)^2``, estimated robustly (1.4826 MAD).
+    variance factor ``1 + w^2 + (1 - w)^2``; its std over the samples within
+    ``OUTLIER`` robust deviations (1.4826 MAD) of the median, so that steps and glitches
+    do not count and white noise is estimated with full efficiency.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ from platoonlab.model.lag import zoh_coefficients
 
 TAU_BOUNDS = (1e-3, 100.0)
 """Range of lags the fit searches [s]."""
+
+OUTLIER = 4.0
+"""Deviations beyond this many robust standard deviations are not noise (noise_std)."""
 
 
 @dataclass(frozen=True)
@@ -201,7 +206,12 @@ def noise_std(series: Series) -> float:
     w = h1 / (h0 + h1)  # weight of the left neighbour in the line at the middle sample
     dev = y[1:-1] - (w * y[:-2] + (1 - w) * y[2:])
     z = dev / np.sqrt(1 + w * w + (1 - w) ** 2)
-    return float(1.4826 * np.median(np.abs(z - np.median(z))))
+    centre = float(np.median(z))
+    robust = 1.4826 * float(np.median(np.abs(z - centre)))
+    if robust == 0.0:
+        return 0.0
+    inliers = z[np.abs(z - centre) <= OUTLIER * robust]  # steps, glitches out
+    return float(np.std(inliers, ddof=1)) if inliers.size > 1 else robust
 
 
 @dataclass(frozen=True)
