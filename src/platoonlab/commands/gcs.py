@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from platoonlab.config import Config
     from platoonlab.gcs.server import GcsServer
+    from platoonlab.runtime.bus import Bus
 
 HELP = "serve the ground control station page (live platoon, or --replay a bag)"
 
@@ -42,6 +43,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=None, help="stop after this many seconds (wall clock)"
     )
+    parser.add_argument(
+        "--foxglove",
+        type=int,
+        nargs="?",
+        const=8766,
+        default=None,
+        metavar="PORT",
+        help="also publish the live topics for Foxglove (needs the [foxglove] extra; port 8766)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("gcs: give a CONFIG (live platoon) or --replay BAG")
     if args.duration is not None and args.duration <= 0:
         raise ConfigError(f"--duration: must be > 0 s, got {args.duration}")
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        raise ConfigError(f"--foxglove: must be a port in 0..65535, got {args.foxglove}")
     if args.port is not None and not 0 <= args.port <= 65535:
         raise ConfigError(f"--port: must be in 0..65535, got {args.port}")
     config = load_config(args.config) if args.config is not None else None
@@ -99,7 +111,8 @@ def _launch(args: argparse.Namespace, host: str, port: int) -> int:
     from platoonlab.gcs.live import serve_backend
     from platoonlab.runtime.launch import LaunchError, Platform
 
-    with Platform(args.config, bag=args.bag) as platform:
+    with Platform(args.config, bag=args.bag) as platform, contextlib.ExitStack() as stack:
+        _foxglove(stack, platform.bus, platform.config, host, args.foxglove)
         with serve_backend(platform.backend, host, port) as server:
             if not platform.backend.wait_alive(platform.startup_timeout):
                 raise LaunchError("vehicles: no heartbeat from every vehicle within the timeout")
@@ -134,6 +147,18 @@ def _attach(args: argparse.Namespace, host: str, port: int) -> int:
         bus = stack.enter_context(
             Bus(listen, [*rt.vehicle_listen, *rt.connect], key, multicast=rt.multicast_scouting)
         )
+        _foxglove(stack, bus, config, host, args.foxglove)
         server = stack.enter_context(serve_backend(GcsBackend(config, bus), host, port))
         _serve(server, args.duration)
     return 0
+
+
+def _foxglove(
+    stack: contextlib.ExitStack, bus: Bus, config: Config, host: str, port: int | None
+) -> None:
+    if port is None:
+        return
+    from platoonlab.gcs.foxglove import FoxgloveBridge
+
+    bridge = stack.enter_context(FoxgloveBridge(bus, config.runtime.platoon_id, host, port))
+    print(f"Foxglove: ws://{host}:{bridge.port}", flush=True)
