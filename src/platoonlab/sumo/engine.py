@@ -56,6 +56,7 @@ F = npt.NDArray[np.float64]
 RADAR_RANGE = 1000.0  # lookahead of the range sensor [m]
 REAR_MARGIN = 10.0  # road before the last vehicle's rear at t = 0 [m]
 END_MARGIN = 200.0  # road kept beyond the leader's farthest position [m]
+CUT_IN_ID = "cutin"  # SUMO id of the cut-in vehicle
 
 
 @dataclass(frozen=True)
@@ -191,6 +192,7 @@ def _loop(
     gap, gap_rate = np.full(n, np.nan), np.zeros(n)
     stopped = np.zeros(n, dtype=np.bool_)
     cut_in = opts.traffic.cut_in
+    cutting = False
     t0 = ls.simulation.getTime()
     pad = {
         vid: cc.sumo_length(veh) - veh.length for vid, veh in zip(ids, config.vehicles, strict=True)
@@ -220,7 +222,13 @@ def _loop(
         driver.actuate(ls, ids, st.u_ll, v)
         if cut_in is not None and abs(k * dt - cut_in.at) < 0.5 * dt:
             _cut_in(ls, ids, cut_in, p, v, length)
+            cutting = True
         ls.simulationStep()
+        if cutting and CUT_IN_ID in ls.vehicle.getIDList():
+            # SUMO inserts a vehicle during the next step; only then can it change lanes.
+            ls.vehicle.setLaneChangeMode(CUT_IN_ID, 0)
+            ls.vehicle.changeLane(CUT_IN_ID, 0, max(cut_in.duration, dt))  # type: ignore[union-attr]
+            cutting = False
     return plan.n_steps + 1
 
 
@@ -246,12 +254,9 @@ def _cut_in(ls: ModuleType, ids: list[str], cut: Any, p: F, v: F, length: F) -> 
     lane_pos = ls.vehicle.getLanePosition(ids[i])
     front = lane_pos + 0.5 * (p[i - 1] - length[i - 1] - p[i]) + 0.5 * cut.length
     ls.vehicle.add(
-        "cutin", ROUTE_ID, typeID="human", depart="now", departLane="1",
+        CUT_IN_ID, ROUTE_ID, typeID="human", depart="now", departLane="1",
         departPos=repr(float(front)), departSpeed=repr(float(v[i])),
     )  # fmt: skip
-    ls.vehicle.setLaneChangeMode("cutin", 0)
-    ls.vehicle.setSpeedMode("cutin", 0)
-    ls.vehicle.changeLane("cutin", 0, max(cut.duration, 1e-3))
 
 
 class _Recorder:
