@@ -159,22 +159,29 @@ def _namespaces(
 
 
 def count_vehicles(section: ExperimentSection, topics: Mapping[str, str]) -> int:
-    """How many vehicles the recording holds (namespaces given, or probed with the preset)."""
+    """How many vehicles the recording holds (namespaces given, or probed: vehicle ``i``
+    exists while its speed or position topic, the config's or the preset's, does)."""
     if section.namespaces is not None:
         return len(section.namespaces)
-    preset = PRESETS[detect_preset(section, topics)]
+    name = detect_preset(section, topics)
+    preset = PRESETS[name]
+    ctx = preset.context(topics)
     probes = [_override(section, key) for key in ("speed", "position")]
-    specs = [p for p in probes if p is not None] or [
-        c for key in ("v", "p") for c in preset.signals[key]
-    ]
+    specs = [p for p in probes if p is not None]
+    specs += [c for key in ("v", "p") for c in preset.signals[key]]
+
+    def present(i: int) -> list[str]:
+        ns = _fmt(preset.namespace, i, "", **ctx)
+        return [_fmt(s.topic, i, ns, **ctx) for s in specs]
+
     n = 0
-    while any(_fmt(s.topic, n, preset.namespace.format(i=n, k=n + 1)) in topics for s in specs):
+    while any(t in topics for t in present(n)):
         n += 1
     if n == 0:
         raise InputError(
-            f"no vehicle found: none of {', '.join(sorted({s.topic for s in specs}))}"
-            f" for vehicle 0 (preset {detect_preset(section, topics)!r}); set"
-            " [experiment] namespaces or topics"
+            f"no vehicle found: none of {', '.join(dict.fromkeys(present(0)))} (preset"
+            f" {name!r}); set [experiment] namespaces or topics (the recording has"
+            f" {_listing(topics)})"
         )
     return n
 

@@ -46,6 +46,7 @@ _BAG_ERRORS: tuple[type[BaseException], ...] = (
     TypeError,
     AttributeError,
     struct.error,
+    OverflowError,
     sqlite3.Error,
     UnicodeDecodeError,
 )
