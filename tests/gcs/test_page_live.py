@@ -201,6 +201,15 @@ def test_the_vehicles_own_recordings_confirm_the_estop_and_the_gains(live: Live)
     assert math.isfinite(states[-1].p)
 
 
+def test_vehicles_whose_processes_ended_show_as_lost(page: Any, live: Live) -> None:
+    live.stop()  # every vehicle process exits: no more heartbeats
+    page.wait_for_function(
+        "window.gcs.snapshot.vehicles.every(v => v.mode === 'LOST' && !v.alive)", timeout=WAIT
+    )
+    assert page.locator('#alarms li[data-kind="lost"]').count() == live.platform.config.n
+    assert page.locator("#vehicles tbody tr.lost").count() == live.platform.config.n
+
+
 def test_replay_shows_the_recorded_run(live: Live, browser: Any) -> None:
     live.stop()
     config = live.platform.config

@@ -13,6 +13,7 @@ import pytest
 
 from platoonlab.gcs.replay import ReplaySource, load
 from platoonlab.gcs.server import GcsServer
+from platoonlab.gcs.snapshot import Thresholds
 
 from .conftest import ARTIFACTS, SyntheticRun
 
@@ -65,6 +66,25 @@ def test_pause_and_speed_from_the_page(replay_page: Any) -> None:
     page.click("#replay-toggle")
     page.wait_for_function(f"window.gcs.snapshot.t > {t} + 0.5", timeout=WAIT)
     assert page.inner_text("#replay-toggle") == "Pause"
+
+
+def test_gaps_below_the_threshold_raise_alarms_on_the_page(
+    synthetic_run: SyntheticRun, browser: Any
+) -> None:
+    # every recorded gap is h V + d = 2.16 m; an alarm threshold of 3 m flags both followers
+    source = ReplaySource(load(synthetic_run.path), thresholds=Thresholds(gap_min=3.0))
+    with GcsServer(source, port=0) as server:
+        page = browser.new_page()
+        try:
+            page.goto(server.url)
+            alarms = page.locator('#alarms li[data-kind="gap"]')
+            page.wait_for_function(
+                "document.querySelectorAll('#alarms li[data-kind=gap]').length === 2",
+                timeout=WAIT,
+            )
+            assert alarms.nth(0).inner_text() == "vehicle 1: gap 2.16 m < 3.00 m"
+        finally:
+            page.close()
 
 
 def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser: Any) -> None:

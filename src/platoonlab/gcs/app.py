@@ -28,16 +28,15 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from platoonlab.errors import PlatoonlabError
-from platoonlab.gcs.snapshot import Snapshot
 from platoonlab.gcs.source import SnapshotSource, parse
 
 STATIC = Path(__file__).parent / "static"
 SEND_TIMEOUT = 2.0  # a browser that does not take a message within this is dropped [s]
 
 
-def history_entry(snap: Snapshot) -> dict[str, Any]:
-    """The compact sample the rolling plots keep: ``t`` and per-vehicle v, a, e."""
-    data: dict[str, Any] = snap.to_json()
+def history_entry(data: dict[str, Any]) -> dict[str, Any]:
+    """The compact sample the rolling plots keep (from :meth:`Snapshot.to_json`): ``t`` and
+    per-vehicle speed v [m/s], acceleration a [m/s^2] and spacing error e [m]."""
     return {
         "t": data["t"],
         "v": [v["v"] for v in data["vehicles"]],
@@ -60,13 +59,12 @@ class Hub:
         """Push a snapshot to every browser each period, until cancelled."""
         while True:
             snap = await run_in_threadpool(self.source.snapshot)
-            entry = history_entry(snap)
+            data = snap.to_json()
+            entry = history_entry(data)
             if self.history and entry["t"] is not None and entry["t"] < self.history[-1]["t"]:
                 self.history.clear()  # replay went backwards
             self.history.append(entry)
-            text = json.dumps(
-                {"type": "snapshot", "clients": len(self.clients), "snapshot": snap.to_json()}
-            )
+            text = json.dumps({"type": "snapshot", "clients": len(self.clients), "snapshot": data})
             await self.broadcast(text)
             self.pushed += 1
             await asyncio.sleep(self.period)
