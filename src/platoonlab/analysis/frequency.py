@@ -20,6 +20,7 @@ import numpy.typing as npt
 from platoonlab.analysis.peaks import FloatArray, Peak, hinf
 
 ArrayLike = npt.ArrayLike
+CHUNK = 256  # parameter sets per vectorised H∞ pass
 ComplexArray = npt.NDArray[np.complex128]
 
 
@@ -48,6 +49,41 @@ def h_l(
     return out
 
 
+def magnitude_h_l(
+    omega: FloatArray,
+    *,
+    tau: FloatArray,
+    kp: FloatArray,
+    kv: FloatArray,
+    ka: FloatArray,
+    h: FloatArray,
+    delay: FloatArray,
+    r: FloatArray,
+    l: FloatArray,  # noqa: E741
+    delay_own_state: bool = True,
+) -> FloatArray:
+    """``|H_l(jω)|`` in real arithmetic (the hot loop of the H∞ search and of the maps).
+
+    With ``s = jω``: ``|e^{-jωΔ}| = 1``, ``s^2 = -ω^2``, ``s^3 = -jω^3`` and
+    ``e^{-jωΔ} = cos ωΔ - j sin ωΔ``; the same value as ``abs(h_l(...))``.
+    """
+    w2 = omega * omega
+    num = np.hypot(kp - ka * w2, (kv - kp * h * (r - l)) * omega)
+    q_re = kp - ka * w2
+    q_im = (kv + kp * h) * omega
+    if delay_own_state:
+        cos = np.cos(omega * delay)
+        sin = np.sin(omega * delay)
+        d_re = -w2 + r * (cos * q_re + sin * q_im)
+        d_im = -tau * w2 * omega + r * (cos * q_im - sin * q_re)
+    else:
+        d_re = -w2 + r * q_re
+        d_im = -tau * w2 * omega + r * q_im
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out: FloatArray = num / np.hypot(d_re, d_im)
+    return out
+
+
 def hinf_h_l(
     *,
     tau: ArrayLike,
@@ -72,21 +108,39 @@ def hinf_h_l(
         *(np.asarray(x, dtype=np.float64) for x in (tau, kp, kv, ka, h, delay, r, l))
     )
     shape = params[0].shape
-    tau_, kp_, kv_, ka_, h_, dl, r_, l_ = (p[..., None] for p in params)
+    flat = [p.reshape(-1) for p in params]
+    size = flat[0].size
+    norm = np.empty(size)
+    omega = np.empty(size)
+    for lo in range(0, size, CHUNK):  # chunks keep the (set x ω) arrays in cache
+        part = [p[lo : lo + CHUNK] for p in flat]
+        tau_, kp_, kv_, ka_, h_, dl, r_, l_ = (p[:, None] for p in part)
 
-    def magnitude(w: FloatArray) -> FloatArray:
-        val = h_l(
-            w,
-            tau=tau_,
-            kp=kp_,
-            kv=kv_,
-            ka=ka_,
-            h=h_,
-            delay=dl,
-            r=r_,
-            l=l_,
-            delay_own_state=delay_own_state,
-        )
-        return np.abs(val)
+        def magnitude(
+            w: FloatArray,
+            tau_: FloatArray = tau_,
+            kp_: FloatArray = kp_,
+            kv_: FloatArray = kv_,
+            ka_: FloatArray = ka_,
+            h_: FloatArray = h_,
+            dl: FloatArray = dl,
+            r_: FloatArray = r_,
+            l_: FloatArray = l_,
+        ) -> FloatArray:
+            return magnitude_h_l(
+                w,
+                tau=tau_,
+                kp=kp_,
+                kv=kv_,
+                ka=ka_,
+                h=h_,
+                delay=dl,
+                r=r_,
+                l=l_,
+                delay_own_state=delay_own_state,
+            )
 
-    return hinf(magnitude, shape, grid=grid, at_zero=1.0 / params[6])
+        peak = hinf(magnitude, (part[0].size,), grid=grid, at_zero=1.0 / part[6])
+        norm[lo : lo + CHUNK] = peak.norm
+        omega[lo : lo + CHUNK] = peak.omega
+    return Peak(norm=norm.reshape(shape), omega=omega.reshape(shape))

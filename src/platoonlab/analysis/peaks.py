@@ -59,15 +59,15 @@ def hinf(
     and a norm reached there is reported with ``omega = 0``.
     """
     w = log_grid() if grid is None else np.asarray(grid, dtype=np.float64)
-    ww = np.broadcast_to(w, (*shape, w.size))
-    mag = magnitude(ww)
+    magnitude = _unbounded_nan(magnitude)
+    mag = magnitude(np.broadcast_to(w, (*shape, w.size)))
     padded = np.concatenate(
         [np.full((*shape, 1), -np.inf), mag, np.full((*shape, 1), -np.inf)], axis=-1
     )
     is_max = (padded[..., 1:-1] >= padded[..., :-2]) & (padded[..., 1:-1] >= padded[..., 2:])
     score = np.where(is_max, mag, -np.inf)
     k = min(n_peaks, w.size)
-    idx = np.argsort(-score, axis=-1)[..., :k]
+    idx = np.argpartition(-score, k - 1, axis=-1)[..., :k]
     valid = np.take_along_axis(is_max, idx, axis=-1)
     logw = np.log(w)
     a = logw[np.clip(idx - 1, 0, w.size - 1)]
@@ -92,6 +92,17 @@ def hinf(
         norm = np.where(use_zero, z, norm)
         omega = np.where(use_zero, 0.0, omega)
     return Peak(norm=np.asarray(norm, dtype=np.float64), omega=np.asarray(omega, np.float64))
+
+
+def _unbounded_nan(magnitude: Magnitude) -> Magnitude:
+    """A NaN magnitude (0/0 at a pole on the axis) counts as unbounded."""
+
+    def safe(w: FloatArray) -> FloatArray:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            m = magnitude(w)
+        return np.where(np.isnan(m), np.inf, m)
+
+    return safe
 
 
 def _golden(magnitude: Magnitude, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -44,8 +44,8 @@ STRING_TOL = 1e-9  # relative slack when comparing a norm with its bound [-]
 
 
 def _finite(x: float) -> float | None:
-    """JSON has no infinity: an infinite margin is written as null."""
-    return None if math.isinf(x) else x
+    """JSON has no infinity: an infinite margin, norm or frequency is written as null."""
+    return None if not math.isfinite(x) else x
 
 
 @dataclass(frozen=True)
@@ -69,10 +69,10 @@ class HinfEntry:
     def to_dict(self) -> dict[str, Any]:
         return {
             "l": self.l,
-            "norm": self.norm,
-            "omega": self.omega,
+            "norm": _finite(self.norm),
+            "omega": _finite(self.omega),
             "bound": self.bound,
-            "margin": self.margin,
+            "margin": _finite(self.margin),
             "holds": self.holds,
         }
 
@@ -90,7 +90,12 @@ class RatioNorm:
         return self.norm <= 1 + STRING_TOL
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "norm": self.norm, "omega": self.omega, "holds": self.holds}
+        return {
+            "name": self.name,
+            "norm": _finite(self.norm),
+            "omega": _finite(self.omega),
+            "holds": self.holds,
+        }
 
 
 @dataclass(frozen=True)
@@ -119,8 +124,14 @@ class VehicleReport:
 
     @property
     def specification_holds(self) -> bool | None:
-        """The paper's ``||H_l||∞ <= 1/r_i`` for every l (exact norms); None if not MPF."""
-        return all(e.holds for e in self.hinf) if self.mpf else None
+        """The paper's ``||H_l||∞ <= 1/r_i`` for every l (exact norms); None if not MPF.
+
+        An internally unstable loop has no H∞ norm (H_l is not in H∞): the specification
+        fails whatever the magnitude on the imaginary axis.
+        """
+        if not self.mpf:
+            return None
+        return self.internally_stable and all(e.holds for e in self.hinf)
 
     @property
     def string_stable(self) -> bool | None:
