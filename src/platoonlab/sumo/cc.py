@@ -128,6 +128,8 @@ def feed_preceding(ls: ModuleType, vid: str, pred: str, time: float) -> None:
 
 
 def _fmt(v: Any) -> str:
+    if isinstance(v, str):
+        return v
     if isinstance(v, bool):
         return "1" if v else "0"
     if isinstance(v, int):
