@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -40,3 +42,20 @@ def test_import_platoonlab_without_sumo() -> None:
 def test_sumo_errors_keep_their_first_line() -> None:
     exc = RuntimeError("Error: File 'x.net.xml' is not accessible.\nQuitting (on error).")
     assert backend.first_error_line(exc) == "File 'x.net.xml' is not accessible."
+
+
+def test_sumo_tests_fail_in_ci_and_skip_elsewhere(monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = importlib.util.spec_from_file_location(
+        "sumo_conftest", Path(__file__).with_name("conftest.py")
+    )
+    assert spec is not None
+    assert spec.loader is not None
+    conftest = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(conftest)
+    monkeypatch.setattr(conftest, "available", lambda: False)
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI=true requires the SUMO extra"):
+        conftest.require_sumo()
+    monkeypatch.setenv("CI", "false")
+    with pytest.raises(pytest.skip.Exception, match=r"SUMO is not installed: pip install"):
+        conftest.require_sumo()
