@@ -263,7 +263,7 @@ class AnalysisReport:
 
     def curves(self, omega: FloatArray | None = None) -> Curves:
         """|H_l|, |P_i/P_{i-1}| and |E_i/E_{i-1}| on ``omega`` [rad/s] for the figures."""
-        w = np.geomspace(1e-2, 1e2, 600) if omega is None else np.asarray(omega, np.float64)
+        w = np.geomspace(1e-2, 1e3, 800) if omega is None else np.asarray(omega, np.float64)
         mpf = [v for v in self.vehicles if v.mpf and v.r == self.r]
         if mpf:
             p = loop_params(self.config, mpf[0].index)

@@ -33,7 +33,7 @@ def plot_h_l(curves: Curves, ax: Axes, title: str = "") -> Axes:
     ax.axhline(bound, color="k", ls="--", lw=1.2, label=f"bound $1/r$ = {bound:g}")
     ax.set_xlabel("angular frequency ω [rad/s]")
     ax.set_ylabel("magnitude [-]")
-    ax.set_title(title or f"paper's specification, r = {curves.r}")
+    ax.set_title(title or f"paper's specification, vehicles with r_i = {curves.r}")
     ax.set_ylim(bottom=0)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="best", fontsize="small")
@@ -84,10 +84,15 @@ def plot_report(report: AnalysisReport) -> Figure:
         ax_h.text(0.5, 0.5, "no MPF vehicle: H_l does not apply", ha="center", va="center")
         ax_h.set_axis_off()
     plot_ratios(curves, ax_r)
-    verdict = "string stable" if report.string_stable else "NOT string stable"
+    if not report.internally_stable:
+        verdict = "NOT internally stable: the curves are not H∞ gains"
+    elif report.string_stable:
+        verdict = "internally and string stable"
+    else:
+        verdict = "internally stable, NOT string stable"
     fig.suptitle(
-        f"{report.name}: |H_l(jω)| and spacing-error ratios, Δ = {report.delay:g} s"
-        f" (exact: {verdict})"
+        f"{report.name}: magnitude-frequency diagram, Δ = {report.delay:g} s"
+        f" (exact verdict: {verdict})"
     )
     return fig
 
