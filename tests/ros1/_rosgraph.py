@@ -16,6 +16,7 @@ import socket
 import subprocess
 import sys
 import time
+import xmlrpc.client
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -121,10 +122,10 @@ class RosGraph:
         return self.start("rosbag", ["rosbag", "record", "-O", str(bag), *topics], session=True)
 
     def topics(self) -> set[str]:
-        out = subprocess.run(
-            ["rostopic", "list"], env=self.env, capture_output=True, check=False, timeout=20
-        )
-        return set(out.stdout.decode().split())
+        """Topics with a publisher, from the master's own XML-RPC API (no rostopic needed)."""
+        master = xmlrpc.client.ServerProxy(self.env["ROS_MASTER_URI"])
+        code, _, published = master.getPublishedTopics("/platoonlab_test", "")
+        return {name for name, _ in published} if code == 1 else set()
 
     def wait_topics(self, wanted: set[str], timeout: float = 30.0) -> None:
         end = time.monotonic() + timeout

@@ -23,16 +23,27 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from platoonlab import config as cfg
-from platoonlab.config import Config, Section
 from platoonlab.errors import ConfigError
+
+if TYPE_CHECKING:
+    from platoonlab.config import Config
 
 WATCHDOG_DEADLINE = 0.2
 """The bridge must answer silence with zero speed within this [s] (issue 8)."""
+
+
+class Section(BaseModel):
+    """As :class:`platoonlab.config.Section` (strict, frozen, unknown keys rejected).
+
+    Repeated here, not imported, so that ``platoonlab.config`` can import this module to
+    hold ``ros1: Ros1Section`` in its ``RawConfig`` without an import cycle.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, populate_by_name=True)
 
 
 class RobotOverride(Section):
@@ -166,11 +177,13 @@ def robot(section: Ros1Section, index: int, vehicles: int) -> RobotSettings:
 
 def section_of(data: dict[str, Any]) -> Ros1Section:
     """Validate the ``[ros1]`` table of a config document (absent: the defaults)."""
+    from platoonlab.config import _validation
+
     table = data.get("ros1", {})
     try:
         return Ros1Section.model_validate(table)
     except ValidationError as exc:
-        raise cfg._validation(exc, "ros1") from None
+        raise _validation(exc, "ros1") from None
 
 
 def load(path: str | Path) -> tuple[Config, Ros1Section]:
@@ -179,6 +192,8 @@ def load(path: str | Path) -> tuple[Config, Ros1Section]:
     Until :class:`platoonlab.config.RawConfig` holds ``ros1`` itself, the table is taken
     out of the document before the rest is validated by :func:`platoonlab.config.parse`.
     """
+    from platoonlab import config as cfg
+
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"{p}: no such config file")

@@ -132,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--odom-noise", type=float, default=0.0, help="[m/s]")
     p.add_argument("--imu-noise", type=float, default=0.0, help="[m/s^2]")
     p.add_argument("--scan-noise", type=float, default=0.0, help="[m]")
-    p.add_argument("--rate", type=float, default=200.0, help="physics rate [Hz]")
+    p.add_argument("--rate", type=float, default=100.0, help="physics rate [Hz]")
     p.add_argument("--odom-rate", type=float, default=50.0, help="[Hz]")
     p.add_argument("--scan-rate", type=float, default=10.0, help="[Hz]")
     p.add_argument("--namespace", default="/robot{k}", help="{k} = index + 1")
