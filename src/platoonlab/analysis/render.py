@@ -58,6 +58,8 @@ def _verdicts(rep: AnalysisReport) -> Table:
     if not rep.internally_stable:
         why = "not internally stable; " + why
     t.add_row("string stable", "EXACT", _yes(rep.string_stable), why)
+    others = [v.index for v in rep.vehicles if not v.mpf]
+    not_mpf = f"not applicable to vehicles {others} (not predecessor-following)"
     spec_bad = [
         f"veh {v.index} l={e.l}: {e.norm:.4f} > {e.bound:.4f}"
         for v in rep.vehicles
@@ -68,7 +70,9 @@ def _verdicts(rep: AnalysisReport) -> Table:
         "paper's spec ||H_l||∞ <= 1/r_i",
         "exact norm, sufficient spec",
         _yes(rep.specification_holds),
-        "; ".join(spec_bad) if spec_bad else "every l of every MPF vehicle",
+        "; ".join(spec_bad)
+        if spec_bad
+        else (not_mpf if rep.specification_holds is None else "every l of every MPF vehicle"),
     )
     cond_bad = [
         f"veh {v.index} {c.name}"
@@ -80,13 +84,13 @@ def _verdicts(rep: AnalysisReport) -> Table:
         "Theorem 1 + delay bound, Theorem 2",
         "SUFFICIENT",
         _yes(rep.sufficient_conditions_hold),
-        ", ".join(cond_bad) if cond_bad else "all hold",
+        ", ".join(cond_bad) if cond_bad else (not_mpf if others else "all hold"),
     )
     t.add_row(
         "h_min (eq. hmin_criteria)",
         "SUFFICIENT",
         _sec(rep.h_min),
-        f"for the vehicles with r = {rep.r}",
+        f"for the MPF vehicles with r_i = {rep.r}" if rep.h_min is not None else not_mpf,
     )
     return t
 
