@@ -6,7 +6,7 @@ stamp of every beacon a vehicle recorded (signing, CDR, Zenoh, netem queueing ex
 the receive stamp is taken in the Zenoh callback), the jitter is the controller's and the
 low-level loop's period deviation. Peers measured in the same run, on the same machine:
 
-- latency: raw Zenoh put -> subscriber callback between two sessions over loopback TCP,
+- latency: raw Zenoh put -> subscriber callback from another process over loopback TCP,
   with a payload of the same size and no signing or CDR (the bus without our stack);
 - jitter: a bare Python loop sleeping to the same 10 Hz grid in this process.
 
@@ -19,6 +19,8 @@ import argparse
 import json
 import socket
 import statistics
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -42,30 +44,33 @@ def _port() -> int:
         return port
 
 
-def raw_zenoh_latency(count: int = 2000, size: int = 90) -> np.ndarray:
-    """One-way put -> callback latency [s] of raw Zenoh between two loopback sessions."""
+PUBLISHER = """
+import sys, time, zenoh
+from platoonlab.runtime.bus import zenoh_config
+with zenoh.open(zenoh_config([], [sys.argv[1]])) as s:
+    pub = s.declare_publisher("bench/raw")
+    time.sleep(1.0)
+    pad = bytes(int(sys.argv[3]) - 8)
+    for _ in range(int(sys.argv[2])):
+        pub.put(time.time_ns().to_bytes(8, "little") + pad)
+        time.sleep(0.002)
+    time.sleep(0.5)
+"""
+
+
+def raw_zenoh_latency(count: int = 2000, size: int = 77) -> np.ndarray:
+    """One-way put -> callback latency [s] of raw Zenoh from another process (loopback TCP),
+    payload of ``size`` bytes (a CDR VehicleState is 77), no signing, no CDR."""
     ep = f"tcp/127.0.0.1:{_port()}"
     got: list[float] = []
-    done = threading.Event()
 
     def on_sample(sample: zenoh.Sample) -> None:
         sent = int.from_bytes(sample.payload.to_bytes()[:8], "little")
         got.append((time.time_ns() - sent) * 1e-9)
-        if len(got) >= count:
-            done.set()
 
-    with (
-        zenoh.open(zenoh_config([ep], [])) as a,
-        zenoh.open(zenoh_config([], [ep])) as b,
-    ):
+    with zenoh.open(zenoh_config([ep], [])) as a:
         a.declare_subscriber("bench/raw", on_sample)
-        pub = b.declare_publisher("bench/raw")
-        time.sleep(0.5)
-        pad = bytes(size - 8)
-        for _ in range(count):
-            pub.put(time.time_ns().to_bytes(8, "little") + pad)
-            time.sleep(0.001)
-        done.wait(5.0)
+        subprocess.run([sys.executable, "-c", PUBLISHER, ep, str(count), str(size)], check=True)
     return np.array(got)
 
 

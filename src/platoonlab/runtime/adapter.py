@@ -23,6 +23,7 @@ stamps readings with platform time (``clock.now()``), never with ROS time. Regis
 
 from __future__ import annotations
 
+import importlib
 import math
 import threading
 from collections.abc import Callable
@@ -82,10 +83,29 @@ def adapter_name(config: Config, index: int) -> str:
     return rt.adapters.get(str(index), rt.adapter)
 
 
+ADAPTER_MODULES: dict[str, str] = {"ros1": "platoonlab.ros1.adapter"}
+"""Adapters that register themselves when their module is imported (loaded on first use)."""
+
+
+def _factory(name: str) -> AdapterFactory | None:
+    if name not in ADAPTERS and name in ADAPTER_MODULES:
+        importlib.import_module(ADAPTER_MODULES[name])
+    if name not in ADAPTERS and ":" in name:  # "package.module:factory"
+        module, _, attr = name.rpartition(":")
+        try:
+            found = getattr(importlib.import_module(module), attr, None)
+        except ImportError:
+            found = None
+        if callable(found):
+            ADAPTERS[name] = found
+    return ADAPTERS.get(name)
+
+
 def open_adapter(config: Config, index: int, bus: Bus, clock: PlatformClock) -> HardwareAdapter:
-    """The adapter of vehicle ``index``, from :data:`ADAPTERS`."""
+    """The adapter of vehicle ``index``: a name in :data:`ADAPTERS` (or
+    :data:`ADAPTER_MODULES`), or ``"package.module:factory"``."""
     name = adapter_name(config, index)
-    factory = ADAPTERS.get(name)
+    factory = _factory(name)
     if factory is None:
         where = (
             f"runtime.adapters.{index}"
@@ -101,8 +121,8 @@ class SimAdapter:
 
     Publishes its ground truth on ``vehicle/<i>/truth`` and measures the gap from the
     predecessor's truth, extrapolated to now with its speed and acceleration; the range is
-    lost when that truth is older than ``[runtime] gap_timeout``. Sensor noise and bias
-    from ``[sensors]``.
+    lost when that truth is older than ``[runtime] gap_timeout`` or the heartbeat timeout,
+    whichever is longer. Sensor noise and bias from ``[sensors]``.
     """
 
     def __init__(self, config: Config, index: int, bus: Bus, clock: PlatformClock) -> None:
@@ -119,6 +139,12 @@ class SimAdapter:
         self.t = 0.0
         self.rng = np.random.default_rng([config.comms.seed, 7919, index])
         self.key = keys.vehicle(config.runtime.platoon_id, index, "truth")
+        # The simulated world keeps the predecessor's body where its last truth says it
+        # goes, so that a process that stalls on a loaded machine does not blind its
+        # follower's radar; only a silent predecessor (dead: no truth for the heartbeat
+        # timeout) vanishes.
+        rt = config.runtime
+        self.lost_after = max(rt.gap_timeout, rt.heartbeat_timeout * rt.time_scale)
         self._ahead: tuple[float, float, float, float] | None = None  # (t, p, v, a) of i-1
         self._lock = threading.Lock()
         if index > 0:
@@ -166,7 +192,7 @@ class SimAdapter:
     def _true_gap(self, t: float) -> float:
         with self._lock:
             ahead = self._ahead
-        if ahead is None or t - ahead[0] > self.config.runtime.gap_timeout:
+        if ahead is None or t - ahead[0] > self.lost_after:
             return math.nan
         t_a, p_a, v_a, a_a = ahead
         dt = max(0.0, t - t_a)

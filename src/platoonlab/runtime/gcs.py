@@ -9,6 +9,7 @@ A web front end wraps it::
     backend.snapshot()                    # PlatoonSnapshot (to_dict() is JSON-ready)
     backend.command("estop")              # or start, stop, record_start, record_stop
     backend.set_gains({"kp": 0.2}, target=2)   # validated first: ConfigError, nothing sent
+    backend.command("record_start")       # also this process's own recorder, if given
     remove = backend.on_update(callback)  # callback(snapshot) from the bus thread
     queue = backend.queue(loop)           # an asyncio.Queue fed with snapshots
 
@@ -34,6 +35,7 @@ from platoonlab.io import msgs
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import wall_ns
+from platoonlab.runtime.recorder import Recorder
 
 MODES = {
     msgs.constant("VehicleState", f"MODE_{name}"): name.lower()
@@ -111,9 +113,16 @@ class _State:
 class GcsBackend:
     """The GCS core over a :class:`~platoonlab.runtime.bus.Bus` (see the module docstring)."""
 
-    def __init__(self, config: Config, bus: Bus, update_rate: float = 10.0) -> None:
+    def __init__(
+        self,
+        config: Config,
+        bus: Bus,
+        update_rate: float = 10.0,
+        recorder: Recorder | None = None,
+    ) -> None:
         self.config = config
         self.bus = bus
+        self.recorder = recorder
         self.pid = config.runtime.platoon_id
         self.timeout_ns = round(config.runtime.heartbeat_timeout * 1e9)
         n = config.n
@@ -214,6 +223,13 @@ class GcsBackend:
         self._check_target(target)
         if name == "start" and t0_ns is None:
             t0_ns = wall_ns() + round(START_LEAD * 1e9)
+        if self.recorder is not None and target == -1:
+            if name == "record_start":
+                self.recorder.start()
+            elif name == "record_stop":
+                msg = self._send(COMMANDS[name], target, 0, "")
+                self.recorder.stop()
+                return msg
         return self._send(COMMANDS[name], target, t0_ns or 0, "")
 
     def set_gains(self, gains: dict[str, Any], target: int = -1) -> Any:

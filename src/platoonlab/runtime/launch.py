@@ -94,7 +94,12 @@ class Platform:
     ) -> None:
         self.config_path = Path(config_path)
         self.config = load_config(self.config_path)
-        self.bag = Path(bag) if bag is not None else None
+        # Without ``bag`` nothing is recorded until the GCS sends RECORD_START; the bag then
+        # goes to ./bags/run-<date>-<time>/.
+        self.record = bag is not None
+        self.bag = (
+            Path(bag) if bag is not None else Path("bags") / time.strftime("run-%Y%m%d-%H%M%S")
+        )
         self.grace = grace
         self.startup_timeout = startup_timeout
         self.endpoints = Endpoints.of(self.config)
@@ -103,7 +108,7 @@ class Platform:
         if rt.key is None and not self.env.get(rt.key_env):
             self.env[rt.key_env] = new_key()
         key = resolve_key(rt.key, rt.key_env, self.env)
-        self.recorder = Recorder(self.bag / "gcs" if self.bag else None, rt.bag_segment)
+        self.recorder = Recorder(self.bag / "gcs", rt.bag_segment)
         self.bus = Bus(
             [self.endpoints.gcs],
             [*self.endpoints.vehicles, *rt.connect],
@@ -123,16 +128,18 @@ class Platform:
         argv += ["--listen", ep.vehicles[i]]
         for e in [ep.gcs, *others, *self.config.runtime.connect]:
             argv += ["--connect", e]
-        if self.bag is not None:
-            argv += ["--bag", str(self.bag), "--record"]
+        argv += ["--bag", str(self.bag)]
+        if self.record:
+            argv.append("--record")
         return argv
 
     def __enter__(self) -> Platform:
-        if self.bag is not None and self.bag.exists() and any(self.bag.iterdir()):
+        if self.bag.exists() and any(self.bag.iterdir()):
             raise ConfigError(f"--bag: {self.bag} exists and is not empty")
         self.bus.__enter__()
-        self.backend = GcsBackend(self.config, self.bus)
-        self.recorder.start()
+        self.backend = GcsBackend(self.config, self.bus, recorder=self.recorder)
+        if self.record:
+            self.recorder.start()
         for i in range(self.config.n):
             self.procs.append(subprocess.Popen(self.vehicle_argv(i), env=self.env))
         return self
@@ -178,7 +185,7 @@ class Platform:
         return LaunchResult(
             tuple(p.returncode for p in self.procs),
             tuple(killed),
-            self.bag,
+            self.bag if self.bag.is_dir() else None,
             time.monotonic() - self._started,
         )
 

@@ -508,8 +508,7 @@ def main(
         "events": vehicle.events,
         "written": recorder.count,
     }
-    if root is not None:
-        root.mkdir(parents=True, exist_ok=True)
+    if root is not None and root.is_dir():  # something was recorded
         (root / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
     for s in stats.values():
         print(f"vehicle {vehicle_index} {s}", flush=True)
