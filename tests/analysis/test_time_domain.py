@@ -11,6 +11,7 @@ unreceived intermediate speeds by the own speed, and the delay of the own states
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from platoonlab.analysis import interconnection as ic_
 from platoonlab.config import Config, parse
@@ -25,6 +26,7 @@ AMPLITUDE = 0.5  # [m]
 
 def simulate_phasors(cfg: Config, duration: float, periods: int) -> np.ndarray:
     n = cfg.n
+    own_delayed = cfg.controller.delay_own_state
     lag = round(cfg.delay / DT)
     assert abs(lag * DT - cfg.delay) < 1e-12
     steps = round(duration / DT)
@@ -56,19 +58,22 @@ def simulate_phasors(cfg: Config, duration: float, periods: int) -> np.ndarray:
             acc += p * np.exp(-1j * OMEGA * t)
         if k == steps:
             break
-        dp, dv, da = hist[max(k - lag, 0)]  # every state delayed by Δ (own ones too)
+        dp, dv, da = hist[max(k - lag, 0)]  # the neighbours' states, delayed by Δ
         u = np.zeros(n)
         known = np.zeros(n, dtype=np.bool_)
         for i in range(1, n):
             known[:] = False
             known[i] = True
             known[nbrs[i]] = True
+            vp, vv, va = dp.copy(), dv.copy(), da.copy()
+            if not own_delayed:  # controller.delay_own_state = false
+                vp[i], vv[i], va[i] = p[i], v[i], a[i]
             u[i] = LinearController.law(
                 i,
                 nbrs[i],
-                dp,
-                dv,
-                da,
+                vp,
+                vv,
+                va,
                 u_last,
                 known,
                 np.nan,
@@ -98,13 +103,20 @@ def simulate_phasors(cfg: Config, duration: float, periods: int) -> np.ndarray:
     return acc / acc[0]
 
 
-def test_steady_state_phasors_match_the_interconnection() -> None:
+@pytest.mark.parametrize("own_delayed", [True, False])
+def test_steady_state_phasors_match_the_interconnection(own_delayed: bool) -> None:
     cfg = parse(
         {
             "platoon": {"vehicles": 4, "topology": "bdl"},
             "vehicle": {"tau": 0.5, "length": 0.4},
             "spacing": {"headway": 0.6, "standstill": 1.0},
-            "controller": {"kind": "linear", "kp": 0.6, "kv": 1.2, "ka": 0.3},
+            "controller": {
+                "kind": "linear",
+                "kp": 0.6,
+                "kv": 1.2,
+                "ka": 0.3,
+                "delay_own_state": own_delayed,
+            },
             "comms": {"delay": 0.1},
             "sim": {"duration": 1.0, "dt": 0.01},
             "vehicles": [{"index": 2, "tau": 0.8, "kp": 0.4, "headway": 0.9}],

@@ -11,20 +11,34 @@ from __future__ import annotations
 
 from platoonlab.analysis.conditions import Condition, h_min
 from platoonlab.analysis.frequency import h_l, hinf_h_l
-from platoonlab.analysis.interconnection import frequency_response
+from platoonlab.analysis.interconnection import (
+    FrequencyResponse,
+    Interconnection,
+    PlatoonStability,
+    build,
+    coupling,
+    frequency_response,
+    stability,
+)
 from platoonlab.analysis.margins import LoopStability, loop_stability
 from platoonlab.analysis.report import AnalysisReport, HinfEntry, VehicleReport, analyze
 
 __all__ = [
     "AnalysisReport",
     "Condition",
+    "FrequencyResponse",
     "HinfEntry",
+    "Interconnection",
     "LoopStability",
+    "PlatoonStability",
     "VehicleReport",
     "analyze",
+    "build",
+    "coupling",
     "frequency_response",
     "h_l",
     "h_min",
     "hinf_h_l",
     "loop_stability",
+    "stability",
 ]

@@ -233,6 +233,16 @@ def frequency_response(config: Config, omega: npt.ArrayLike) -> FrequencyRespons
     return FrequencyResponse(omega=w, positions=ic.positions(w), spacing=ic.spacing_errors(w))
 
 
+def coupling(config: Config, omega: npt.ArrayLike) -> ComplexArray:
+    """Per-vehicle coupling transfer functions ``-M_ij(jω)/M_ii(jω)``, shape ``(W, N, N)``.
+
+    Row i, column j: how follower i's position responds to vehicle j's (column 0: the
+    leader). On homogeneous MPF ``[..., i, i - l]`` is the paper's H_l with ``r_i = min(r, i)``.
+    """
+    w = np.atleast_1d(np.asarray(omega, dtype=np.float64))
+    return build(config).coupling(w)
+
+
 @dataclass(frozen=True)
 class StringNorms:
     """``||P_i/P_{i-1}||∞`` for i >= 1 and ``||E_i/E_{i-1}||∞`` for i >= 2, with peak ω."""
