@@ -197,18 +197,28 @@ def _loop(
     pad = {
         vid: cc.sumo_length(veh) - veh.length for vid, veh in zip(ids, config.vehicles, strict=True)
     }
+    tc = ls.constants
+    index = {vid: i for i, vid in enumerate(ids)}
+    for i, vid in enumerate(ids):  # one call per step instead of five per vehicle
+        ls.vehicle.subscribe(vid, (tc.VAR_DISTANCE, tc.VAR_SPEED, tc.VAR_ACCELERATION))
+        if i > 0:
+            ls.vehicle.subscribeLeader(vid, RADAR_RANGE)
     for k in range(plan.n_steps + 1):
+        got = ls.vehicle.getAllSubscriptionResults()
         for i, vid in enumerate(ids):
-            p[i] = p0[i] + ls.vehicle.getDistance(vid)
-            v[i] = ls.vehicle.getSpeed(vid)
-            a[i] = ls.vehicle.getAcceleration(vid)
+            state = got[vid]
+            p[i] = p0[i] + state[tc.VAR_DISTANCE]
+            v[i] = state[tc.VAR_SPEED]
+            a[i] = state[tc.VAR_ACCELERATION]
             stopped[i] = v[i] <= 0.0
         for i in range(1, n):
-            ahead = ls.vehicle.getLeader(ids[i], RADAR_RANGE)
+            ahead = got[ids[i]].get(tc.VAR_LEADER)
             if ahead is not None and ahead[0]:
                 # SUMO needs a length > 0: undo the padding of a platoon vehicle.
                 gap[i] = ahead[1] + pad.get(ahead[0], 0.0)
-                gap_rate[i] = ls.vehicle.getSpeed(ahead[0]) - v[i]
+                j = index.get(ahead[0])
+                v_ahead = v[j] if j is not None else ls.vehicle.getSpeed(ahead[0])
+                gap_rate[i] = v_ahead - v[i]
             else:  # nothing within range: the platoon predecessor by geometry
                 gap[i] = p[i - 1] - p[i] - length[i - 1]
                 gap_rate[i] = v[i - 1] - v[i]
