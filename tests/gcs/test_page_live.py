@@ -3,14 +3,17 @@
 One platoon (the paper's config, ``[runtime] time_scale = 3``: four vehicle processes over
 Zenoh, recording a bag) serves the whole module; the tests run in order: start from the
 page, numbers change, a second page sees the same data, a bad gain changes nothing, a good
-one is sent, the page reconnects, e-stop stops the vehicles, the vehicles' own
-recordings confirm it, and the recorded run replays in the page.
+one is sent, the page reconnects, e-stop stops the vehicles, a SIGKILLed vehicle shows as
+lost with stale links, the vehicles' own recordings confirm the e-stop, and the recorded
+run replays in the page.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import signal
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,11 +41,14 @@ class Live:
     server: GcsServer
     bag: Path
     stopped: bool = False
+    killed: tuple[int, ...] = ()  # vehicles the tests SIGKILLed
 
     def stop(self) -> None:
         if not self.stopped:
             result = self.platform.stop()
-            assert result.clean, result
+            assert not result.killed, result  # every survivor exited by itself on SIGINT
+            for i, rc in enumerate(result.returncodes):
+                assert rc == (-signal.SIGKILL if i in self.killed else 0), result
             self.stopped = True
 
 
@@ -79,6 +85,13 @@ def page(live: Live, browser: Any) -> Iterator[Any]:
     p.close()
 
 
+def _recorded(root: Path, topics: set[str]) -> list[bags.BagMessage]:
+    """The messages of the closed segments of a recording so far (none yet: empty)."""
+    if not bags.segments(root):
+        return []
+    return list(bags.read(root, topics=topics))
+
+
 def snapshot(page: Any) -> dict[str, Any]:
     data: dict[str, Any] = page.evaluate("window.gcs.snapshot")
     return data
@@ -100,8 +113,11 @@ def test_start_from_the_page_and_the_numbers_change(page: Any, live: Live) -> No
     snap = snapshot(page)
     assert snap["t"] > 5.0
     assert all(v["v"] > 0.0 for v in snap["vehicles"])
-    cell = page.inner_text('#vehicles tr[data-index="0"] td.p')
-    assert float(cell) > p0 + 0.5
+    shown = page.evaluate(  # one evaluation: the table is drawn from the same snapshot
+        "[window.gcs.snapshot.vehicles[0].p,"
+        " document.querySelector('#vehicles tr[data-index=\"0\"] td.p').textContent]"
+    )
+    assert float(shown[1]) == pytest.approx(shown[0], abs=0.005)  # the table shows p [m]
     assert page.locator("#links tbody tr[data-link]").count() == 5  # MPF r = 2, 4 vehicles
 
 
@@ -180,6 +196,35 @@ def test_estop_from_the_page_stops_every_vehicle(page: Any, live: Live) -> None:
     assert all(abs(v.v) < 0.01 for v in snap.vehicles)
 
 
+def test_a_killed_vehicle_is_noticed_and_its_links_go_stale(page: Any, live: Live) -> None:
+    victim = 2
+    # its e-stopped states reach a closed bag segment first ([runtime] bag_segment), so
+    # that the recordings test below can find them after the SIGKILL
+    own = {f"/platoon/platoon/vehicle/{victim}/state"}
+    estop = msgs.constant("VehicleState", "MODE_ESTOP")
+    deadline = time.monotonic() + 20.0
+    while not any(m.decode().mode == estop for m in _recorded(live.bag / f"vehicle{victim}", own)):
+        assert time.monotonic() < deadline, "no e-stopped state in a closed segment"
+        time.sleep(0.2)
+    live.platform.procs[victim].send_signal(signal.SIGKILL)
+    live.killed = (victim,)
+    page.wait_for_function(f"window.gcs.snapshot.vehicles[{victim}].mode === 'LOST'", timeout=WAIT)
+    # vehicle 3 hears vehicles 1 and 2 (MPF, r = 2): its link from 2 goes stale after
+    # comms.timeout; the GCS hears no heartbeat from 2 (runtime.heartbeat_timeout)
+    page.wait_for_function(
+        "window.gcs.snapshot.links.some(l => l.sender === 2 && l.receiver === 3 && l.stale)",
+        timeout=WAIT,
+    )
+    kinds = page.locator("#alarms li.alarm").evaluate_all("els => els.map(e => e.dataset.kind)")
+    assert "lost" in kinds
+    assert "stale-link" in kinds
+    assert page.locator('#links tr[data-link="2-3"]').inner_text().endswith("STALE")
+    assert page.locator('#vehicles tr[data-index="2"].lost').count() == 1
+    modes = [v["mode"] for v in snapshot(page)["vehicles"]]
+    assert modes == ["ESTOP", "ESTOP", "LOST", "ESTOP"]
+    page.screenshot(path=str(ARTIFACTS / "gcs-lost.png"), full_page=True)
+
+
 def test_the_vehicles_own_recordings_confirm_the_estop_and_the_gains(live: Live) -> None:
     live.stop()
     runs = bags.recordings(live.bag)
@@ -227,12 +272,15 @@ def test_replay_shows_the_recorded_run(live: Live, browser: Any) -> None:
                 f"(el) => {{ el.value = {duration}; el.dispatchEvent(new Event('change')); }}"
             )
             page.wait_for_function("window.gcs.snapshot.replay.ended", timeout=WAIT)
-            page.wait_for_function(
-                "window.gcs.snapshot.vehicles.every(v => v.mode === 'ESTOP')", timeout=WAIT
-            )
+            # at the end of the run: every vehicle e-stopped but the SIGKILLed one, lost
+            expected = ["LOST" if i in live.killed else "ESTOP" for i in range(config.n)]
+            modes = "window.gcs.snapshot.vehicles.map(v => v.mode).join()"
+            page.wait_for_function(f"{modes} === '{','.join(expected)}'", timeout=WAIT)
             shown = snapshot(page)["vehicles"]
             runs = bags.recordings(live.bag)
             for i, v in enumerate(shown):
+                if i in live.killed:
+                    continue  # others received beacons it sent after its last closed segment
                 own = f"/platoon/platoon/vehicle/{i}/state"
                 last = [m.decode() for m in bags.read(runs[f"vehicle{i}"], topics={own})][-1]
                 assert v["p"] == pytest.approx(last.p)
