@@ -254,7 +254,8 @@ def test_estop_zeroes_every_robot_at_once(run: Run) -> None:
     decel = run.config.runtime.estop_decel
     for k in range(1, KILLED + 1):
         cmds = cmd_vel(run, k)
-        moving = [v for s, v in cmds if s < run.estop_ns][-1]
+        # The speed before: the newest 0.5 s (a loop stall may just have zeroed the newest).
+        moving = max(v for s, v in cmds if run.estop_ns - 500_000_000 <= s < run.estop_ns)
         # The vehicle process brakes at estop_decel: its own v_ref reaches 0 only after this.
         own_stop = moving / decel
         first_zero = next(s for s, v in cmds if s >= run.estop_ns and v == 0.0)
@@ -300,3 +301,6 @@ def test_rosbag_record_is_read_by_compare(run: Run) -> None:
     assert result.experiment.t[-1] > T_KILL
     speeds = result.experiment.speed
     assert np.nanmax(speeds[:, 0]) == pytest.approx(0.5, abs=0.05)  # the leader's step
+    # The leader replayed from its own cmd_vel through the same lag: the bag's time base,
+    # odometry and command were read consistently (measured: 0.018 m).
+    assert result.vehicles[0].rmse["position"] < 0.05
