@@ -26,17 +26,44 @@ def draw_loss(row: Any, bad: Any, link: int, seed: np.uint64, counter: int) -> b
     ``loss_good`` according to the current state, then the state moves good→bad with
     ``p_gb`` or bad→good with ``p_bg``.
     """
+    return loss_at(
+        row[LMODEL],
+        row[LOSS],
+        row[P_GB],
+        row[P_BG],
+        row[L_GOOD],
+        row[L_BAD],
+        bad,
+        link,
+        seed,
+        counter,
+    )
+
+
+@njit(cache=True, inline="always")
+def loss_at(
+    model: float,
+    p_loss: float,
+    p_gb: float,
+    p_bg: float,
+    loss_good: float,
+    loss_bad: float,
+    bad: Any,
+    link: int,
+    seed: np.uint64,
+    counter: int,
+) -> bool:
+    """:func:`draw_loss` on the row's values as scalars (the engine's hot path)."""
     stream = rng.LOSS * rng.STREAM_STRIDE + link
-    if row[LMODEL] == 0.0:
-        p = row[LOSS]
-        return bool(p > 0.0 and rng.uniform(seed, stream, counter) < p)
-    p = row[L_BAD] if bad[link] else row[L_GOOD]
+    if model == 0.0:
+        return bool(p_loss > 0.0 and rng.uniform(seed, stream, counter) < p_loss)
+    p = loss_bad if bad[link] else loss_good
     lost = rng.uniform(seed, stream, counter) < p
     w = rng.uniform(seed, rng.LOSS_STATE * rng.STREAM_STRIDE + link, counter)
     if bad[link]:
-        if w < row[P_BG]:
+        if w < p_bg:
             bad[link] = False
-    elif w < row[P_GB]:
+    elif w < p_gb:
         bad[link] = True
     return bool(lost)
 

@@ -46,7 +46,8 @@ def uniform(seed: np.uint64, stream: int, counter: int) -> float:
     """A U[0, 1) draw for ``(seed, stream, counter)``."""
     z = _mix(seed + np.uint64(stream) * _GOLDEN)
     z = _mix(z ^ (np.uint64(counter) * _GOLDEN + _GOLDEN))
-    return float(z >> _S11) * _TWO_M53
+    # 53 bits fit an int64, whose conversion to float is one instruction (uint64's is not)
+    return float(np.int64(z >> _S11)) * _TWO_M53
 
 
 @njit(cache=True)

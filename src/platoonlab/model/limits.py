@@ -55,13 +55,36 @@ def advance(
     Returns ``(p, v, a, u_applied, stopped)``: the new state, the command the plant actually
     received over the step [m/s^2] and whether the vehicle is now at rest.
     """
+    return advance_c(
+        p, v, a, u, c[0], c[1], c[2], c[3], c[4], c[5], c[6], vmax, allow_reverse, stopped
+    )
+
+
+@njit(cache=True, inline="always")
+def advance_c(
+    p: float,
+    v: float,
+    a: float,
+    u: float,
+    a_a: float,
+    a_u: float,
+    v_a: float,
+    v_u: float,
+    p_v: float,
+    p_a: float,
+    p_u: float,
+    vmax: float,
+    allow_reverse: bool,
+    stopped: bool,
+) -> tuple[float, float, float, float, bool]:
+    """:func:`advance` with the seven coefficients as scalars (the engine's hot path)."""
     if v >= vmax and u > 0.0:
         u = 0.0
     if stopped and not allow_reverse and u <= 0.0:
         return p, 0.0, 0.0, u, True
-    p_new = p + c[4] * v + c[5] * a + c[6] * u
-    v_new = v + c[2] * a + c[3] * u
-    a_new = c[0] * a + c[1] * u
+    p_new = p + p_v * v + p_a * a + p_u * u
+    v_new = v + v_a * a + v_u * u
+    a_new = a_a * a + a_u * u
     if v_new > vmax:
         v_new = vmax
         a_new = min(a_new, 0.0)

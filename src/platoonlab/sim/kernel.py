@@ -28,7 +28,7 @@ from numba.core.types import FunctionType
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
-from platoonlab.model.limits import advance, limit_command
+from platoonlab.model.limits import advance_c, limit_command
 
 F = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
@@ -143,6 +143,7 @@ def run_kernel(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut) -> None:
 
 @njit(cache=True)
 def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> None:
+    # Arrays of this run, hoisted out of the time loop (no views are made inside it).
     n = kp.p_init.shape[1]
     n_links = kp.link_src.shape[0]
     dt = kp.dt
@@ -154,16 +155,48 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     length = kp.length[r]
     timeout = kp.timeout[r]
     own_delay = kp.own_delay[r]
+    own_q = kp.own_q[r]
+    own_coef = kp.own_coef[r]
+    coef = kp.coef[r]
+    l_q = kp.l_q[r]
+    l_coef = kp.l_coef[r]
+    link_src = kp.link_src
+    rx_start = kp.rx_start
+    nbr_idx = kp.nbr_idx
+    fb_nbr = kp.fb_nbr
+    params = kp.params[r]
+    fb_params = kp.fb_params[r]
+    acc_lo = kp.acc_lo[r]
+    acc_hi = kp.acc_hi[r]
+    vmax = kp.vmax[r]
+    allow_rev = kp.allow_rev[r]
+    p_init = kp.p_init[r]
+    v_init = kp.v_init[r]
+    ring = kp.ring
+    cap = kp.cap
+    keep = out.keep
+    predict = kp.predict
+    delay_own = kp.delay_own
+    speed_bias, speed_std = sens[sensors.SPEED], sens[sensors.SPEED + 1]
+    accel_bias, accel_std = sens[sensors.ACCEL], sens[sensors.ACCEL + 1]
 
-    p = kp.p_init[r].copy()
-    v = kp.v_init[r].copy()
+    beacon = np.zeros(n_links, dtype=np.bool_)
+    lossy = np.zeros(n_links, dtype=np.bool_)
+    l_delay = np.zeros(n_links)
+    for lk in range(n_links):
+        beacon[lk] = rows[lk, ch.BEACON] != 0.0
+        lossy[lk] = rows[lk, ch.LMODEL] != 0.0 or rows[lk, ch.LOSS] > 0.0
+        l_delay[lk] = rows[lk, ch.DELAY]
+
+    p = p_init.copy()
+    v = v_init.copy()
     a = np.zeros(n)
     stopped = np.zeros(n, dtype=np.bool_)
     for i in range(n):
-        stopped[i] = v[i] <= 0.0 and not kp.allow_rev[r, i]
+        stopped[i] = v[i] <= 0.0 and not allow_rev[i]
     mv = np.zeros(n)  # measured speed
     ma = np.zeros(n)  # measured acceleration
-    hist = np.zeros((kp.ring, n, 4))
+    hist = np.zeros((ring, n, 4))
     u_hl = np.zeros(n)  # held high-level command
     u_ll = np.zeros(n)  # held low-level output
     fallback = np.zeros(n, dtype=np.bool_)
@@ -175,25 +208,31 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     rx_ts = np.zeros(n_links)
     rx_seq = np.full(n_links, -1, dtype=np.int64)
     for lk in range(n_links):
-        j = kp.link_src[lk]
+        j = link_src[lk]
         rx[lk, 0] = p[j]
         rx[lk, 1] = v[j]
     bad = np.zeros(n_links, dtype=np.bool_)
     next_send = np.zeros(n_links)
     sent = np.zeros(n_links, dtype=np.int64)
-    fly = np.zeros((n_links, kp.cap, 4))
-    fly_ts = np.zeros((n_links, kp.cap))
-    fly_arr = np.zeros((n_links, kp.cap))
-    fly_seq = np.zeros((n_links, kp.cap), dtype=np.int64)
-    fly_live = np.zeros((n_links, kp.cap), dtype=np.bool_)
+    fly = np.zeros((n_links, cap, 4))
+    fly_ts = np.zeros((n_links, cap))
+    fly_arr = np.zeros((n_links, cap))
+    fly_seq = np.zeros((n_links, cap), dtype=np.int64)
+    fly_live = np.zeros((n_links, cap), dtype=np.bool_)
 
+    # The law gets its parameter vector and memory in scratch copies: making views of
+    # params[i] and mem[i] at every call would cost two reference-count round trips.
+    n_par = params.shape[1]
+    n_fpar = fb_params.shape[1]
+    pbuf = np.zeros(n_par)
+    fpbuf = np.zeros(n_fpar)
+    mbuf = np.zeros(kp.mem_c)
+    fmbuf = np.zeros(kp.mem_f)
     vp = np.zeros(n)
     vv = np.zeros(n)
     va = np.zeros(n)
     vu = np.zeros(n)
     known = np.zeros(n, dtype=np.bool_)
-    tmp = np.zeros(4)
-    tmp2 = np.zeros(4)
 
     met = out.metrics[r]
     for i in range(n):
@@ -213,17 +252,25 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     ll_period = kp.ll_period[r]
     law_dt = ctrl_period if ctrl_period > 0.0 else dt
     du_max = kp.du_max[r]
+    brake_t = kp.brake_t[r]
+    brake_u = kp.brake_u[r]
     leader_done = False
     u0 = kp.u0[kp.u0_row[r]]
     done = kp.n_steps + 1
 
     for k in range(kp.n_steps + 1):
         t = k * dt
-        slot = k % kp.ring
+        slot = k % ring
         # 1. measure, store in the history (u: last applied until this step's is known)
         for i in range(n):
-            mv[i] = sensors.measure(v[i], sens, sensors.SPEED, seed, i, k)
-            ma[i] = sensors.measure(a[i], sens, sensors.ACCEL, seed, i, k)
+            if speed_std > 0.0:
+                mv[i] = sensors.measure(v[i], sens, sensors.SPEED, seed, i, k)
+            else:
+                mv[i] = v[i] + speed_bias
+            if accel_std > 0.0:
+                ma[i] = sensors.measure(a[i], sens, sensors.ACCEL, seed, i, k)
+            else:
+                ma[i] = a[i] + accel_bias
             hist[slot, i, 0] = p[i]
             hist[slot, i, 1] = mv[i]
             hist[slot, i, 2] = ma[i]
@@ -231,51 +278,80 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
 
         # 2. communicate
         for lk in range(n_links):
-            j = kp.link_src[lk]
-            row = rows[lk]
-            if row[ch.BEACON] == 0.0:
-                if not ch.draw_loss(row, bad, lk, seed, k):
-                    ch.delayed_sample(
-                        hist,
-                        j,
-                        k,
-                        kp.l_q[r, lk],
-                        kp.l_coef[r, lk],
-                        t - row[ch.DELAY],
-                        kp.p_init[r, j],
-                        kp.v_init[r, j],
-                        tmp,
-                    )
-                    rx[lk, :] = tmp
-                    rx_ts[lk] = t - row[ch.DELAY]
+            j = link_src[lk]
+            if not beacon[lk]:
+                if lossy[lk] and ch.loss_at(
+                    rows[lk, ch.LMODEL],
+                    rows[lk, ch.LOSS],
+                    rows[lk, ch.P_GB],
+                    rows[lk, ch.P_BG],
+                    rows[lk, ch.L_GOOD],
+                    rows[lk, ch.L_BAD],
+                    bad,
+                    lk,
+                    seed,
+                    k,
+                ):
+                    continue
+                # the sender's state Δ ago: stored sample of step k - q advanced by s
+                ts = t - l_delay[lk]
+                q = l_q[lk]
+                if k - q < 0:
+                    rx[lk, 0] = p_init[j] + v_init[j] * ts
+                    rx[lk, 1] = v_init[j]
+                    rx[lk, 2] = 0.0
+                    rx[lk, 3] = 0.0
+                else:
+                    hs = (k - q) % ring
+                    hp = hist[hs, j, 0]
+                    hv = hist[hs, j, 1]
+                    ha = hist[hs, j, 2]
+                    hu = hist[hs, j, 3]
+                    rx[lk, 0] = hp + l_coef[lk, 4] * hv + l_coef[lk, 5] * ha + l_coef[lk, 6] * hu
+                    rx[lk, 1] = hv + l_coef[lk, 2] * ha + l_coef[lk, 3] * hu
+                    rx[lk, 2] = l_coef[lk, 0] * ha + l_coef[lk, 1] * hu
+                    rx[lk, 3] = hu
+                rx_ts[lk] = ts
                 continue
             if t >= next_send[lk] - _EPS * dt:
                 seq = sent[lk]
                 sent[lk] += 1
-                next_send[lk] += row[ch.PERIOD]
-                if not ch.draw_loss(row, bad, lk, seed, seq):
-                    s = seq % kp.cap
+                next_send[lk] += rows[lk, ch.PERIOD]
+                if not ch.loss_at(
+                    rows[lk, ch.LMODEL],
+                    rows[lk, ch.LOSS],
+                    rows[lk, ch.P_GB],
+                    rows[lk, ch.P_BG],
+                    rows[lk, ch.L_GOOD],
+                    rows[lk, ch.L_BAD],
+                    bad,
+                    lk,
+                    seed,
+                    seq,
+                ):
+                    s = seq % cap
                     fly[lk, s, 0] = p[j]
                     fly[lk, s, 1] = mv[j]
                     fly[lk, s, 2] = ma[j]
                     fly[lk, s, 3] = u_ll[j]
                     fly_ts[lk, s] = t
-                    fly_arr[lk, s] = t + ch.draw_delay(row, lk, seed, seq)
+                    fly_arr[lk, s] = t + ch.draw_delay(rows[lk], lk, seed, seq)
                     fly_seq[lk, s] = seq
                     fly_live[lk, s] = True
-            for s in range(kp.cap):
+            for s in range(cap):
                 if fly_live[lk, s] and fly_arr[lk, s] <= t + _EPS * dt:
                     fly_live[lk, s] = False
                     if fly_seq[lk, s] > rx_seq[lk]:
                         rx_seq[lk] = fly_seq[lk, s]
-                        rx[lk, :] = fly[lk, s, :]
+                        for m in range(4):
+                            rx[lk, m] = fly[lk, s, m]
                         rx_ts[lk] = fly_ts[lk, s]
 
         # 3. leader command, then the followers' laws at controller ticks
-        if t >= kp.brake_t[r] - _EPS * dt:
+        if t >= brake_t - _EPS * dt:
             if stopped[0]:
                 leader_done = True
-            u_hl[0] = 0.0 if leader_done else kp.brake_u[r]
+            u_hl[0] = 0.0 if leader_done else brake_u
         else:
             u_hl[0] = u0[k]
         tick = ctrl_period == 0.0 or t >= next_ctrl - _EPS * dt
@@ -284,52 +360,58 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         for i in range(1, n):
             if not tick:
                 break
-            if kp.delay_own:
-                ch.delayed_sample(
-                    hist,
-                    i,
-                    k,
-                    kp.own_q[r],
-                    kp.own_coef[r, i],
-                    t - own_delay,
-                    kp.p_init[r, i],
-                    kp.v_init[r, i],
-                    tmp,
-                )
-                vp[i] = tmp[0]
-                vv[i] = tmp[1]
-                va[i] = tmp[2]
+            if delay_own:
+                ts = t - own_delay
+                if k - own_q < 0:
+                    vp[i] = p_init[i] + v_init[i] * ts
+                    vv[i] = v_init[i]
+                    va[i] = 0.0
+                else:
+                    hs = (k - own_q) % ring
+                    hp = hist[hs, i, 0]
+                    hv = hist[hs, i, 1]
+                    ha = hist[hs, i, 2]
+                    hu = hist[hs, i, 3]
+                    vp[i] = hp + own_coef[i, 4] * hv + own_coef[i, 5] * ha + own_coef[i, 6] * hu
+                    vv[i] = hv + own_coef[i, 2] * ha + own_coef[i, 3] * hu
+                    va[i] = own_coef[i, 0] * ha + own_coef[i, 1] * hu
             else:
                 vp[i] = p[i]
                 vv[i] = mv[i]
                 va[i] = ma[i]
             vu[i] = u_hl[i]
             stale = False
-            for lk in range(kp.rx_start[i], kp.rx_start[i + 1]):
-                j = kp.link_src[lk]
+            first = rx_start[i]
+            last = rx_start[i + 1]
+            for lk in range(first, last):
+                j = link_src[lk]
                 age = t - rx_ts[lk]
                 if age > timeout:
                     stale = True
-                if kp.predict:
-                    ch.predict(rx[lk], age, tmp2)
+                if predict:
+                    vp[j] = rx[lk, 0] + rx[lk, 1] * age + 0.5 * rx[lk, 2] * age * age
+                    vv[j] = rx[lk, 1] + rx[lk, 2] * age
                 else:
-                    tmp2[:] = rx[lk]
-                vp[j] = tmp2[0]
-                vv[j] = tmp2[1]
-                va[j] = tmp2[2]
-                vu[j] = tmp2[3]
+                    vp[j] = rx[lk, 0]
+                    vv[j] = rx[lk, 1]
+                va[j] = rx[lk, 2]
+                vu[j] = rx[lk, 3]
                 known[j] = True
             known[i] = True
             gap = p[i - 1] - p[i] - length[i - 1]
             gap_m = sensors.measure(gap, sens, sensors.GAP, seed, i, k)
             gap_rate = v[i - 1] - v[i]
             if stale:
-                for lk in range(kp.rx_start[i], kp.rx_start[i + 1]):
-                    known[kp.link_src[lk]] = False
+                for lk in range(first, last):
+                    known[link_src[lk]] = False
                 known[i] = True
+                for m in range(n_fpar):
+                    fpbuf[m] = fb_params[i, m]
+                for m in range(kp.mem_f):
+                    fmbuf[m] = fmem[i, m]
                 cmd = fb_law(
                     i,
-                    kp.fb_nbr[i : i + 1],
+                    fb_nbr[i : i + 1],
                     vp,
                     vv,
                     va,
@@ -340,14 +422,20 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     headway,
                     standstill,
                     length,
-                    kp.fb_params[r, i],
-                    fmem[i],
+                    fpbuf,
+                    fmbuf,
                     law_dt,
                 )
+                for m in range(kp.mem_f):
+                    fmem[i, m] = fmbuf[m]
             else:
+                for m in range(n_par):
+                    pbuf[m] = params[i, m]
+                for m in range(kp.mem_c):
+                    mbuf[m] = mem[i, m]
                 cmd = law(
                     i,
-                    kp.nbr_idx[kp.rx_start[i] : kp.rx_start[i + 1]],
+                    nbr_idx[first:last],
                     vp,
                     vv,
                     va,
@@ -358,12 +446,14 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     headway,
                     standstill,
                     length,
-                    kp.params[r, i],
-                    mem[i],
+                    pbuf,
+                    mbuf,
                     law_dt,
                 )
-            for lk in range(kp.rx_start[i], kp.rx_start[i + 1]):
-                known[kp.link_src[lk]] = False
+                for m in range(kp.mem_c):
+                    mem[i, m] = mbuf[m]
+            for lk in range(first, last):
+                known[link_src[lk]] = False
             known[i] = False
             u_hl[i] = cmd
             if stale and not fallback[i]:
@@ -375,7 +465,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
             if ll_period > 0.0:
                 next_ll += ll_period
             for i in range(n):
-                u_ll[i] = limit_command(u_hl[i], u_ll[i], kp.acc_lo[r, i], kp.acc_hi[r, i], du_max)
+                u_ll[i] = limit_command(u_hl[i], u_ll[i], acc_lo[i], acc_hi[i], du_max)
 
         # 5. record, metrics, collisions, advance
         collided = False
@@ -389,7 +479,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 mode = STOPPED
             else:
                 mode = CACC
-            if out.keep:
+            if keep:
                 out.p[r, k, i] = p[i]
                 out.v[r, k, i] = v[i]
                 out.a[r, k, i] = a[i]
@@ -402,10 +492,10 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 met[i, M_EMAX] = max(met[i, M_EMAX], abs(e))
                 met[i, M_ESQ] += e * e
                 met[i, M_GAP] = min(met[i, M_GAP], gap)
-                if gap <= 0.0 and not collided and math.isnan(out.coll_t[r]):
-                    out.coll_t[r] = t
-                    out.coll_i[r] = i
                 if gap <= 0.0:
+                    if not collided and math.isnan(out.coll_t[r]):
+                        out.coll_t[r] = t
+                        out.coll_i[r] = i
                     collided = True
         if collided and kp.stop_on_collision:
             done = k + 1
@@ -413,10 +503,22 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         if k == kp.n_steps:
             break
         for i in range(n):
-            c = kp.coef[r, i]
             a_old = a[i]
-            p[i], v[i], a[i], u_app, stopped[i] = advance(
-                p[i], v[i], a[i], u_ll[i], c, kp.vmax[r, i], kp.allow_rev[r, i], stopped[i]
+            p[i], v[i], a[i], u_app, stopped[i] = advance_c(
+                p[i],
+                v[i],
+                a[i],
+                u_ll[i],
+                coef[i, 0],
+                coef[i, 1],
+                coef[i, 2],
+                coef[i, 3],
+                coef[i, 4],
+                coef[i, 5],
+                coef[i, 6],
+                vmax[i],
+                allow_rev[i],
+                stopped[i],
             )
             hist[slot, i, 3] = u_app
             met[i, M_JERK] = max(met[i, M_JERK], abs(a[i] - a_old) / dt)

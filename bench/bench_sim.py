@@ -1,0 +1,149 @@
+"""Simulation speed: the paper's single run and a batch, against a plain Python loop.
+
+Prints (all measured in this run, CPU time of this process, best of several repeats):
+
+* the single-run time of ``examples/paper_tpf.toml`` (4 vehicles, 60 s, dt = 0.01) through
+  ``platoonlab.simulate`` after compilation (target: < 50 ms), and its ratio against a plain
+  per-vehicle Python loop of the same model (exact ZOH lag, exactly Δ-delayed states);
+* batch throughput in vehicle-steps per second (linear law, Δ = 0.05 s, Bernoulli loss
+  0.1, 10 vehicles), and its ratio against the same Python loop.
+
+Run: ``.venv/bin/python bench/bench_sim.py [--runs 200]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from platoonlab import load_config, simulate
+from platoonlab.config import Config
+from platoonlab.sim.engine import run_plan
+from platoonlab.sim.plan import build
+
+PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_tpf.toml"
+
+
+def best_time(fn: Callable[[], object], repeats: int) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def python_loop(config: Config) -> int:
+    """The paper's model in plain Python, vehicle by vehicle: the peer of the engine.
+
+    Same physics as the engine's default path: exact ZOH step of tau a' + a = u, linear
+    MPF law (eq. control_input_with_uniform_delay) on states delayed by Δ, obtained from
+    the stored history with the exact lag solution. Returns the vehicle-steps done.
+    """
+    n, dt = config.n, config.sim.dt
+    steps = round(config.sim.duration / dt)
+    delay = config.delay
+    tau = [v.tau for v in config.vehicles]
+    h = [v.headway for v in config.vehicles]
+    d = [v.standstill for v in config.vehicles]
+    gains = [(v.gains.kp, v.gains.kv, v.gains.ka) for v in config.vehicles]  # type: ignore[attr-defined]
+    nbrs = config.topology.neighbors
+    q = math.ceil(delay / dt - 1e-9)
+    s = q * dt - delay
+
+    def coeffs(t: float, span: float) -> tuple[float, ...]:
+        one_e = -math.expm1(-span / t)
+        tail = t * span - t * t * one_e
+        return (1 - one_e, one_e, t * one_e, span - t * one_e, span, tail, span * span / 2 - tail)
+
+    step_c = [coeffs(t, dt) for t in tau]
+    frac_c = [coeffs(t, s) for t in tau]
+    p = [-i * d[i] for i in range(n)]
+    v = [0.0] * n
+    a = [0.0] * n
+    hist: list[list[tuple[float, float, float, float]]] = []
+    u0 = [0.1 if k * dt >= 5.0 else 0.0 for k in range(steps + 1)]
+    for k in range(steps):
+        row = [(p[i], v[i], a[i], 0.0) for i in range(n)]
+        hist.append(row)
+        u = [u0[k]] + [0.0] * (n - 1)
+        for i in range(1, n):
+            delayed = []
+            for j in (i, *nbrs[i]):
+                if k - q < 0:
+                    delayed.append((p[j] - v[j] * delay, v[j], 0.0))
+                    continue
+                hp, hv, ha, hu = hist[k - q][j]
+                c = frac_c[j]
+                delayed.append(
+                    (
+                        hp + c[4] * hv + c[5] * ha + c[6] * hu,
+                        hv + c[2] * ha + c[3] * hu,
+                        c[0] * ha + c[1] * hu,
+                    )
+                )
+            pi, vi, ai = delayed[0]
+            kp, kv, ka = gains[i]
+            total = 0.0
+            for (pj, vj, aj), j in zip(delayed[1:], nbrs[i], strict=True):
+                desired = sum(h[m] * vi + d[m] for m in range(j + 1, i + 1))
+                total += kp * (pi - pj + desired) + kv * (vi - vj) + ka * (ai - aj)
+            u[i] = -total
+        for i in range(n):
+            c = step_c[i]
+            hist[k][i] = (p[i], v[i], a[i], u[i])
+            p[i], v[i], a[i] = (
+                p[i] + c[4] * v[i] + c[5] * a[i] + c[6] * u[i],
+                v[i] + c[2] * a[i] + c[3] * u[i],
+                c[0] * a[i] + c[1] * u[i],
+            )
+    return n * steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=200, help="runs in the batch")
+    args = parser.parse_args()
+
+    paper = load_config(PAPER)
+    t0 = time.perf_counter()
+    simulate(paper)
+    print(f"first call (compile or load cache): {time.perf_counter() - t0:.2f} s")
+
+    single = best_time(lambda: simulate(paper), repeats=20)
+    peer_cfg = paper.replace({"leader.segments": [{"kind": "step", "start": 5.0, "value": 0.1}]})
+    vs_peer = python_loop(peer_cfg)
+    peer = best_time(lambda: python_loop(peer_cfg), repeats=2)
+    print(
+        f"single run, paper config (4 vehicles, 60 s, dt 0.01): {single * 1e3:.1f} ms"
+        f" (target < 50 ms)"
+    )
+    print(
+        f"  plain Python loop of the same model: {peer * 1e3:.0f} ms"
+        f"  -> engine is {peer / single:.0f}x faster"
+    )
+
+    batch_cfg = paper.replace(
+        {"platoon.vehicles": 10, "comms.loss": 0.1, "sim.stop_on_collision": False}
+    )
+    structure, plan, _ = build([batch_cfg] * args.runs, seeds=list(range(args.runs)))
+    run_plan(structure, plan, keep=False)
+    batch = best_time(lambda: run_plan(structure, plan, keep=False), repeats=3)
+    vsteps = args.runs * batch_cfg.n * (plan.n_steps + 1)
+    rate = vsteps / batch
+    peer_rate = vs_peer / peer
+    print(
+        f"batch: {args.runs} runs x 10 vehicles x 60 s, linear, delay 0.05 s, loss 0.1:"
+        f" {batch:.2f} s on one core"
+    )
+    print(
+        f"  {rate:.3g} vehicle-steps/s/core (issue 4 target 5e7)"
+        f" = {rate / peer_rate:.0f}x the Python loop ({peer_rate:.3g} vehicle-steps/s)"
+    )
+
+
+if __name__ == "__main__":
+    main()
