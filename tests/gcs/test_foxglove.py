@@ -61,8 +61,11 @@ def test_the_bridge_republishes_the_bus_bytes(buses: tuple[Bus, Bus]) -> None:
             channel = None
             deadline = time.monotonic() + 10.0
             while channel is None and time.monotonic() < deadline:
-                state(vehicle, key, 0.0)
-                msg = json.loads(ws.recv(timeout=2.0))
+                state(vehicle, key, 0.0)  # until the bus delivers one and a channel exists
+                try:
+                    msg = json.loads(ws.recv(timeout=0.5))
+                except TimeoutError:
+                    continue
                 if msg.get("op") == "advertise":
                     channel = next(c for c in msg["channels"] if c["topic"] == "/" + key)
             assert channel is not None, "channel never advertised"
@@ -73,15 +76,18 @@ def test_the_bridge_republishes_the_bus_bytes(buses: tuple[Bus, Bus]) -> None:
                     {"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channel["id"]}]}
                 )
             )
-            time.sleep(0.3)
-            sent = msgs.encode(state(vehicle, key, 42.0))
-            while True:
-                frame = ws.recv(timeout=5.0)
-                if isinstance(frame, bytes) and frame[0] == 1:
+            sent: set[bytes] = set()
+            payload, sub = b"", -1
+            deadline = time.monotonic() + 10.0
+            while payload not in sent:
+                assert time.monotonic() < deadline, "no message data for the subscription"
+                sent.add(msgs.encode(state(vehicle, key, 42.0)))
+                try:
+                    frame = ws.recv(timeout=0.5)
+                except TimeoutError:
+                    continue
+                if isinstance(frame, bytes) and frame[0] == 1:  # opcode: message data
                     sub, _log_time = struct.unpack_from("<IQ", frame, 1)
                     payload = frame[13:]
-                    if msgs.decode(payload, "VehicleState").p == 42.0:
-                        break
             assert sub == 7
-            assert payload == sent
     assert bridge.forwarded >= 2
