@@ -86,10 +86,6 @@ class Ros1Section(Section):
         default=0.15, gt=0, description="command silence before zero speed [s, wall clock]"
     )
     rate: float = Field(default=50.0, gt=0, description="cmd_vel re-send rate [Hz, wall clock]")
-    simulated: bool = Field(
-        default=False,
-        description="the robots are a simulated world that may run at [runtime] time_scale",
-    )
     robots: tuple[RobotOverride, ...] = Field(default=(), strict=False)
 
     @model_validator(mode="after")
