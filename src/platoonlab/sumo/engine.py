@@ -224,7 +224,7 @@ def _loop(
                 gap_rate[i] = v[i - 1] - v[i]
         control_step(law, fb_law, plan, 0, k, p, v, a, stopped, gap, gap_rate, st)
         u = driver.commands(ls, ids, st.u_ll, t0 + k * dt)
-        collided = rec.record(k, p, v, a, u, st, stopped, length, plan, ls.simulation)
+        collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation)
         if collided and config.sim.stop_on_collision:
             return k + 1
         if k == plan.n_steps:
@@ -270,16 +270,13 @@ def _cut_in(ls: ModuleType, ids: list[str], cut: Any, p: F, v: F, length: F) -> 
 
 
 class _Recorder:
-    """Trajectories and the native engine's metric accumulators, step by step."""
+    """Trajectories step by step; the native engine's metrics from them at the end."""
 
     def __init__(self, samples: int, n: int) -> None:
         shape = (samples, n)
         self.p, self.v, self.a, self.u = (np.full(shape, np.nan) for _ in range(4))
         self.mode = np.zeros(shape, dtype=np.int8)
-        self.met = np.zeros((n, len(METRICS)))
-        self.met[:, METRICS.index("min_gap")] = np.inf
         self.sumo_collisions: list[dict[str, Any]] = []
-        self._fb_prev = np.zeros(n, dtype=np.bool_)
 
     def record(
         self,
@@ -291,39 +288,40 @@ class _Recorder:
         st: ControlState,
         stopped: Any,
         length: F,
-        plan: KernelPlan,
         simulation: Any,
     ) -> bool:
         """Store step ``k``; true if a platoon gap is <= 0."""
         self.p[k], self.v[k], self.a[k], self.u[k] = p, v, a, u
-        mode = np.where(st.fallback, FALLBACK, np.where(stopped, STOPPED, CACC))
+        mode = self.mode[k]
+        for i in range(1, mode.shape[0]):
+            mode[i] = FALLBACK if st.fallback[i] else STOPPED if stopped[i] else CACC
         mode[0] = LEADER
-        self.mode[k] = mode
-        m, dt = self.met, plan.dt
-        m[:, METRICS.index("max_abs_accel")] = np.maximum(
-            m[:, METRICS.index("max_abs_accel")], np.abs(a)
-        )
-        if k > 0:
-            jerk = np.abs(a - self.a[k - 1]) / dt
-            m[:, METRICS.index("max_abs_jerk")] = np.maximum(
-                m[:, METRICS.index("max_abs_jerk")], jerk
-            )
-        fb = st.fallback.copy()
-        m[:, METRICS.index("fallback_time")] += np.where(fb, dt, 0.0)
-        m[:, METRICS.index("fallback_episodes")] += fb & ~self._fb_prev
-        self._fb_prev = fb
-        gap = p[:-1] - p[1:] - length[:-1]
-        e = gap - (plan.headway[0, 1:] * v[1:] + plan.standstill[0, 1:])
-        m[1:, METRICS.index("max_abs_spacing_error")] = np.maximum(
-            m[1:, METRICS.index("max_abs_spacing_error")], np.abs(e)
-        )
-        m[1:, METRICS.index("sum_sq_spacing_error")] += e * e
-        m[1:, METRICS.index("min_gap")] = np.minimum(m[1:, METRICS.index("min_gap")], gap)
         for c in simulation.getCollisions():
             self.sumo_collisions.append(
-                {"t": k * dt, "vehicle": c.collider, "other": c.victim, "type": c.type}
-            )
-        return bool(np.any(gap <= 0.0))
+                {"t": k * simulation.getDeltaT(), "vehicle": c.collider, "other": c.victim,
+                 "type": c.type}
+            )  # fmt: skip
+        return bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
+
+    def metrics(self, samples: int, gap: F, err: F, dt: float) -> F:
+        """The accumulators of :data:`platoonlab.sim.kernel.METRICS` per vehicle, as the
+        native kernel defines them (spacing-error metrics 0 and min gap inf for the leader)."""
+        a, mode = self.a[:samples], self.mode[:samples]
+        met = np.zeros((a.shape[1], len(METRICS)))
+        col = METRICS.index
+        met[:, col("max_abs_accel")] = np.max(np.abs(a), axis=0)
+        if samples > 1:
+            met[:, col("max_abs_jerk")] = np.max(np.abs(np.diff(a, axis=0)), axis=0) / dt
+        fb = mode == FALLBACK
+        met[:, col("fallback_time")] = fb.sum(axis=0) * dt
+        met[:, col("fallback_episodes")] = (
+            np.diff(fb.astype(np.int8), axis=0, prepend=0) == 1
+        ).sum(axis=0)
+        met[0, col("min_gap")] = np.inf
+        met[1:, col("max_abs_spacing_error")] = np.max(np.abs(err[:, 1:]), axis=0)
+        met[1:, col("sum_sq_spacing_error")] = np.sum(err[:, 1:] ** 2, axis=0)
+        met[1:, col("min_gap")] = np.min(gap[:, 1:], axis=0)
+        return met
 
     def result(self, config: Config, samples: int, dt: float, u_lag: int) -> SimulationResult:
         """The :class:`SimulationResult`; followers' commands read ``u_lag`` steps late
@@ -337,6 +335,7 @@ class _Recorder:
         d = np.array([veh.standstill for veh in config.vehicles])
         gap = np.full_like(p, np.nan)
         gap[:, 1:] = p[:, :-1] - p[:, 1:] - length[:-1]
+        err = gap - (h * v + d)
         mode = self.mode[:samples]
         collisions = mx.collisions(t, gap)
         platoon = {f"v{e['vehicle']}" for e in collisions}
@@ -349,12 +348,12 @@ class _Recorder:
             a=self.a[:samples],
             u=self.u[:samples],
             gap=gap,
-            spacing_error=gap - (h * v + d),
+            spacing_error=err,
             mode=mode,
             collisions=collisions,
             fallback=mx.fallback_episodes(t, mode),
             stopped_early=samples < self.p.shape[0],
-            vehicle_metrics=mx.vehicle_metrics(self.met, samples, dt),
+            vehicle_metrics=mx.vehicle_metrics(self.metrics(samples, gap, err, dt), samples, dt),
         )
 
 
