@@ -10,6 +10,7 @@ a delay distribution and Bernoulli loss.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +52,7 @@ def platoon(
     dt: float = 0.02,
     taus: list[float] | None = None,
     delay: float | None = None,
+    leader: Callable[[np.ndarray], np.ndarray] = leader_accel,
 ) -> Truth:
     n = config.n
     tau = np.array(taus if taus is not None else [v.tau for v in config.vehicles], float)
@@ -71,7 +73,7 @@ def platoon(
     u = np.zeros((steps, n))
     for i in range(1, n):
         p[0, i] = p[0, i - 1] - sd[i] - ln[i - 1]
-    u0 = leader_accel(t)
+    u0 = leader(t)
     known = np.ones(n, dtype=np.bool_)
     mem = np.zeros(0)
     nan = float("nan")

@@ -39,6 +39,9 @@ from platoonlab.experiment.recording import (
     Series,
 )
 
+STAMP_TOL = 1e-6
+"""Time stamps closer than this are the same instant [s] (float64 at a 1.7e9 s epoch)."""
+
 MAX_OFFSET = 10.0
 """Largest clock offset :func:`estimate_offsets` looks for [s]."""
 
@@ -215,8 +218,8 @@ def _mask_gaps(series: Series, grid: FloatArray, values: FloatArray, max_gap: fl
     if len(series) < 2:
         return
     holes = np.flatnonzero(np.diff(series.t) > max_gap)
-    for k in holes:
-        values[(grid > series.t[k]) & (grid < series.t[k + 1])] = np.nan
+    for k in holes:  # a grid time within STAMP_TOL of a sample is at that sample
+        values[(grid > series.t[k] + STAMP_TOL) & (grid < series.t[k + 1] - STAMP_TOL)] = np.nan
 
 
 def resample(

@@ -1,0 +1,134 @@
+"""Compare: a recording against the simulation of its own config.
+
+The synthetic experiment (tests/experiment/synth_platoon.py) runs the config's own law
+(control/linear.py) on the exact ZOH lag (model/lag.py), the same model as the simulator,
+so the replay must reproduce it down to the sensor noise: the speed difference's RMSE is
+the speed noise (0.01 m/s) and the spacing error's that of gap noise and h times the speed
+noise (sqrt(0.02^2 + (0.78 * 0.01)^2) = 0.0215 m). A wrong model (every tau = 0.4 s
+instead of 0.7..1.1 s) must show up clearly in the speeds.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from synth_platoon import DURATION, NOISE, TAUS
+
+from platoonlab.cli import main
+from platoonlab.config import Config
+from platoonlab.experiment.align import align
+from platoonlab.experiment.compare import compare
+from platoonlab.io.recording import read_recording, write_bag
+
+SPACING_NOISE = float(np.hypot(NOISE["gap"], 0.78 * NOISE["v"]))  # [m]
+
+
+def _own(paper: Config) -> Config:
+    return paper.replace(
+        {
+            "vehicles": [{"index": i, "tau": t} for i, t in enumerate(TAUS)],
+            "experiment.preset": "ros",
+            "experiment.clock_offsets": "estimate",
+            "sim.duration": DURATION,
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory: pytest.TempPathFactory, noisy) -> Path:  # type: ignore[no-untyped-def]
+    """The noisy run as one ROS 1 bag (the formats themselves are tested in test_identify)."""
+    return write_bag(noisy[0], tmp_path_factory.mktemp("compare") / "run.bag", "ros1")
+
+
+def _run(cfg: Config, path: Path):  # type: ignore[no-untyped-def]
+    rec = read_recording(path, cfg.experiment, n=cfg.n)
+    return compare(cfg, align(rec, cfg.experiment), source=str(path))
+
+
+def test_own_config_reproduces_the_run_to_the_sensor_noise(paper: Config, bag: Path) -> None:
+    result = _run(_own(paper), bag)
+    for vc in result.vehicles:
+        assert vc.rmse["speed"] < 1.3 * NOISE["v"]
+        assert vc.rmse["position"] < 0.05
+        if vc.vehicle > 0:
+            assert vc.rmse["spacing_error"] < 1.3 * SPACING_NOISE
+    assert result.leader_source == "the derivative of its speed set-point"
+    np.testing.assert_allclose(result.offsets, [0.0, 0.3, -0.2, 0.5], atol=2e-3)
+
+
+def test_a_wrong_lag_shows_in_the_speeds(paper: Config, bag: Path) -> None:
+    wrong = _own(paper).replace({"vehicles": [{"index": i, "tau": 0.4} for i in range(4)]})
+    right = _run(_own(paper), bag)
+    bad = _run(wrong, bag)
+    for r, b in zip(right.vehicles, bad.vehicles, strict=True):
+        # the lag decides how the speeds rise; the spacing errors, relative quantities, can
+        # hide a lag that is wrong for every vehicle alike
+        assert b.rmse["speed"] > 3.0 * r.rmse["speed"]
+
+
+def test_report_table_and_json_name_every_vehicle(paper: Config, bag: Path) -> None:
+    result = _run(_own(paper), bag)
+    text = str(result)
+    assert "spacing err. [m]" in text
+    assert len([ln for ln in text.splitlines() if ln.strip()[:1].isdigit()]) == 4
+    doc = json.loads(json.dumps(result.to_dict()))
+    assert [v["vehicle"] for v in doc["vehicles"]] == [0, 1, 2, 3]
+    assert len(doc["string_stability"]["empirical_peak"]) == 2
+
+
+def _cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    """``platoonlab ARGS`` in this process (tests/io/test_recording.py runs it as one)."""
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _config_file(cfg: Config, tmp: Path) -> Path:
+    from platoonlab.experiment.identified import dumps
+
+    path = tmp / "platoon.toml"
+    path.write_text(dumps(cfg.to_dict()), encoding="utf-8")
+    return path
+
+
+def test_cli_writes_json_and_figures(
+    paper: Config, bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    code, stdout, stderr = _cli(
+        capsys, "compare", str(_config_file(_own(paper), tmp_path)), str(bag), "-o", str(out)
+    )
+    assert code == 0, stderr
+    assert "vehicle" in stdout
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [
+        "comparison.json",
+        "spacing_error_overlay.png",
+        "spacing_error_side_by_side.png",
+        "states_overlay.png",
+        "states_side_by_side.png",
+        "string_stability.png",
+    ]  # and no temporary file left behind
+    doc = json.loads((out / "comparison.json").read_text())
+    assert doc["clock_offset_methods"] == ["reference", "range", "range", "range"]
+
+
+def test_cli_missing_topic_is_one_line_and_writes_nothing(
+    paper: Config, bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = _own(paper).replace({"experiment.range": {"topic": "{ns}/sonar", "field": "range"}})
+    out = tmp_path / "out"
+    code, _, stderr = _cli(
+        capsys, "compare", str(_config_file(cfg, tmp_path)), str(bag), "-o", str(out)
+    )
+    assert code == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith(
+        "platoonlab: experiment.range.topic: no topic '/robot1/sonar' in the recording"
+        " (it has /robot1/cmd_vel, /robot1/imu, /robot1/odom, /robot2/cmd_vel,"
+    )
+    assert not out.exists()
