@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from platoonlab import topology as topo
 from platoonlab.control import registry
 from platoonlab.errors import ConfigError
+from platoonlab.ros1.settings import Ros1Section
 
 NonNeg = Annotated[float, Field(ge=0)]
 Pos = Annotated[float, Field(gt=0)]
@@ -437,6 +438,7 @@ class RawConfig(Section):
     sim: SimSection
     experiment: ExperimentSection = ExperimentSection()
     runtime: RuntimeSection = RuntimeSection()
+    ros1: Ros1Section = Ros1Section()
     vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
 
 
@@ -492,6 +494,10 @@ class Config:
     @property
     def runtime(self) -> RuntimeSection:
         return self.raw.runtime
+
+    @property
+    def ros1(self) -> Ros1Section:
+        return self.raw.ros1
 
     @property
     def leader(self) -> LeaderSection:
