@@ -127,6 +127,7 @@ class GcsBackend:
         self.timeout_ns = round(config.runtime.heartbeat_timeout * 1e9)
         n = config.n
         self._lock = threading.Lock()
+        self._push_lock = threading.Lock()
         self._state = _State([VehicleView(i) for i in range(n)], [None] * n)
         self._listeners: list[Callable[[PlatoonSnapshot], None]] = []
         self._period_ns = round(1e9 / update_rate)
@@ -158,8 +159,13 @@ class GcsBackend:
                         int(ln.sender), i, ln.delay_last, ln.delay_mean, ln.loss, ln.age, ln.stale
                     )
             st.vehicles[i] = view
-        now = wall_ns()
-        if self._listeners and now - self._last_push >= self._period_ns:
+        if not self._listeners:
+            return
+        # One pusher at a time, so that listeners see snapshots in order.
+        with self._push_lock:
+            now = wall_ns()
+            if now - self._last_push < self._period_ns:
+                return
             self._last_push = now
             snap = self.snapshot()
             for cb in list(self._listeners):
