@@ -111,3 +111,34 @@ def test_unknown_driver(paper: Config) -> None:
         SimulationError, match="unknown SUMO driver 'x' \\(known: platoonlab, plexe\\)"
     ):
         simulate(paper, SumoOptions(driver="x"))
+
+
+def test_channels_and_sensors_are_the_native_ones(paper: Config) -> None:
+    # 10 Hz beacons with 30% loss, a 0.25 s timeout and noisy sensors: the channel draws
+    # depend on (seed, link, packet) only, so both engines lose the same packets and fall
+    # back to ACC over the very same episodes, while their motions agree within tolerance.
+    from platoonlab.sumo.crossval import PLANT_ATOL, PLANT_RTOL, compare
+
+    cfg = paper.replace(
+        {"comms.loss": 0.3, "comms.rate": 10.0, "comms.timeout": 0.25,
+         "sensors.gap_noise": 0.02, "sensors.speed_noise": 0.01}
+    )  # fmt: skip
+    native, cosim = platoonlab.simulate(cfg), simulate(cfg)
+    assert len(native.fallback) > 10
+    assert cosim.fallback == native.fallback
+    assert compare("lossy", native, cosim, PLANT_RTOL, PLANT_ATOL, shift=0.01).ok
+
+
+def test_ballistic_positions_are_closer_to_exact_than_euler(
+    paper: Config, paper_runs: tuple[SimulationResult, SimulationResult]
+) -> None:
+    # SUMO's Euler update p += v_{k+1} dt runs ahead by dt/2 times the speed gained; the
+    # ballistic (trapezoidal) update does not, hence the default.
+    native, ballistic = paper_runs
+    euler = simulate(paper, SumoOptions(step_method="euler"))
+    m = min(len(native.t), len(euler.t), len(ballistic.t))
+    err_b = np.max(np.abs(ballistic.p[:m] - native.p[:m]))
+    err_e = np.max(np.abs(euler.p[:m] - native.p[:m]))
+    assert err_b < err_e / 5
+    # Euler's lead is about dt/2 times the leader's speed gain (2.93 m/s in this scenario).
+    assert err_e == pytest.approx(0.5 * 0.01 * np.max(native.v[:m, 0]), rel=0.1)
