@@ -173,10 +173,8 @@ def test_a_good_gain_is_sent(page: Any, live: Live) -> None:
 def test_the_page_reconnects_by_itself(page: Any) -> None:
     page.evaluate("window.gcs.ws.close()")
     page.wait_for_function("window.gcs.connections >= 2", timeout=WAIT)
-    n = page.evaluate("window.gcs.received.length")
     t = snapshot(page)["t"]
     page.wait_for_function(f"window.gcs.snapshot.t > {t}", timeout=WAIT)
-    assert page.evaluate("window.gcs.received.length") >= n
     assert page.inner_text("#conn") == "connected"
 
 

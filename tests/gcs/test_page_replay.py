@@ -87,6 +87,28 @@ def test_gaps_below_the_threshold_raise_alarms_on_the_page(
             page.close()
 
 
+def test_the_page_reconnects_when_the_server_comes_back(
+    synthetic_run: SyntheticRun, browser: Any
+) -> None:
+    source = ReplaySource(load(synthetic_run.path))
+    server = GcsServer(source, port=0).start()
+    page = browser.new_page()
+    try:
+        page.goto(server.url)
+        page.wait_for_function("window.gcs.connections === 1", timeout=WAIT)
+        server.stop()  # the connection is lost
+        page.wait_for_function("document.body.dataset.connected === '0'", timeout=WAIT)
+        assert page.inner_text("#conn") == "reconnecting…"
+        server = GcsServer(source, port=server.port).start()  # back, same address
+        page.wait_for_function("window.gcs.connections === 2", timeout=WAIT)
+        t = page.evaluate("window.gcs.snapshot.t")
+        page.wait_for_function(f"window.gcs.snapshot.t > {t}", timeout=WAIT)  # data flows
+        assert page.inner_text("#conn") == "connected"
+    finally:
+        page.close()
+        server.stop()
+
+
 def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser: Any) -> None:
     proc = subprocess.Popen(
         [
