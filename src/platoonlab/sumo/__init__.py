@@ -14,6 +14,16 @@ from platoonlab.sumo.backend import available, libsumo
 libsumo()  # fail at import, with one clear line, when the extra is missing
 
 from platoonlab.sumo.engine import DRIVERS, SumoOptions, simulate  # noqa: E402
+from platoonlab.sumo.options import sumo_options  # noqa: E402
 from platoonlab.sumo.traffic import CutIn, HumanTraffic, Traffic  # noqa: E402
 
-__all__ = ["DRIVERS", "CutIn", "HumanTraffic", "SumoOptions", "Traffic", "available", "simulate"]
+__all__ = [
+    "DRIVERS",
+    "CutIn",
+    "HumanTraffic",
+    "SumoOptions",
+    "Traffic",
+    "available",
+    "simulate",
+    "sumo_options",
+]
