@@ -23,6 +23,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--bag", type=Path, default=None, metavar="DIR", help="record a rosbag2 (MCAP) run here"
     )
+    parser.add_argument(
+        "--gcs",
+        action="store_true",
+        help="also serve the GCS page at [runtime] gcs_host:gcs_port",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -30,7 +35,12 @@ def run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     duration = args.duration if args.duration is not None else config.sim.duration
-    result = launch(args.config, duration=duration, bag=args.bag)
+    attach = None
+    if args.gcs:
+        from platoonlab.gcs.live import serve_backend
+
+        attach = serve_backend
+    result = launch(args.config, duration=duration, bag=args.bag, attach=attach)
     codes = ", ".join(f"{i}: {rc}" for i, rc in enumerate(result.returncodes))
     print(f"ran {result.wall_time:.1f} s wall clock; vehicle exit status {codes}")
     if result.killed:

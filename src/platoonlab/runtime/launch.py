@@ -22,8 +22,11 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
@@ -197,15 +200,27 @@ class Platform:
 
 
 def launch(
-    config_path: str | Path, *, duration: float | None = None, bag: str | Path | None = None
+    config_path: str | Path,
+    *,
+    duration: float | None = None,
+    bag: str | Path | None = None,
+    attach: Callable[[GcsBackend], AbstractContextManager[Any]] | None = None,
 ) -> LaunchResult:
-    """Run the platform until ``duration`` [s, platform time] or SIGINT/SIGTERM."""
+    """Run the platform until ``duration`` [s, platform time] or SIGINT/SIGTERM.
+
+    ``attach(backend)``, if given, is entered once the backend exists and left before the
+    vehicles stop (the web GCS page: ``platoonlab.gcs.live.serve_backend``).
+    """
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with Platform(config_path, bag=bag) as platform:
-            platform.start()
-            platform.wait(duration, stop)
+            with attach(platform.backend) if attach is not None else nullcontext() as page:
+                url = getattr(page, "url", None)
+                if url is not None:
+                    print(f"GCS page: {url}", flush=True)
+                platform.start()
+                platform.wait(duration, stop)
             return platform.stop()
     finally:
         for s, handler in previous.items():
