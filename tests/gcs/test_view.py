@@ -75,4 +75,7 @@ def test_messages_of_unknown_topics_and_vehicles_are_ignored() -> None:
     view = PlatoonView(lengths=[0.0])
     assert not view.feed("command", 0, state(0, 1, 0.0), 1)
     assert not view.feed("state", 5, state(5, 1, 0.0), 1)
-    assert math.isnan(view.snapshot(2).vehicle(0).p)
+    snap = view.snapshot(2)
+    assert math.isnan(snap.vehicle(0).p)
+    assert snap.vehicle(0).mode == "LOST"  # never heard of
+    assert [a.text for a in snap.alarms] == ["vehicle 0: no heartbeat yet"]

@@ -87,10 +87,13 @@ class Snapshot:
         """Lost vehicles, stale links and gaps below ``thresholds.gap_min``."""
         out: list[Alarm] = []
         for v in self.vehicles:
-            if not v.alive and v.mode == LOST:
-                out.append(
-                    Alarm("lost", f"vehicle {v.index}: no heartbeat for {v.heartbeat_age:.1f} s")
+            if v.mode == LOST:
+                silent = (
+                    f"no heartbeat for {v.heartbeat_age:.1f} s"
+                    if math.isfinite(v.heartbeat_age)
+                    else "no heartbeat yet"
                 )
+                out.append(Alarm("lost", f"vehicle {v.index}: {silent}"))
         for ln in self.links:
             if ln.stale:
                 out.append(

@@ -101,10 +101,8 @@ class PlatoonView:
             key=lambda m: int(m.stamp_ns),
             default=None,
         )
-        if not alive and rec.heartbeat_ns is not None:
-            mode = LOST
-        else:
-            mode = mode_name(int(newest.mode)) if newest is not None else "IDLE"
+        # never heard of, or silent: LOST, as the live backend reports it
+        mode = mode_name(int(newest.mode)) if alive and newest is not None else LOST
         return VehicleView(
             index=i,
             mode=mode,
