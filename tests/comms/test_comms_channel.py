@@ -146,3 +146,10 @@ def test_counter_rng_is_a_pure_function_of_its_key() -> None:
     assert a != rng.uniform(np.uint64(1), 2, 4)
     assert a != rng.uniform(np.uint64(2), 2, 3)
     assert 0.0 <= a < 1.0
+
+
+def test_per_link_override_changes_only_that_link() -> None:
+    # comms.links: the link 1 -> 2 gets Δ = 0.1 s, every other keeps Δ = 0.05 s.
+    res = probed({"comms.delay": 0.05, "comms.links": [{"from": 1, "to": 2, "delay": 0.1}]})
+    np.testing.assert_array_equal(res.u[10:, 2], res.v[:-10, 1])  # vehicle 2 sees v_1(t - 0.1)
+    np.testing.assert_array_equal(res.u[5:, 3], res.v[:-5, 2])  # vehicle 3 sees v_2(t - 0.05)

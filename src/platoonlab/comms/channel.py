@@ -14,6 +14,17 @@ beacon (a ``rate`` or a ``jitter``)
     only); each packet carries a sequence number and its send time and arrives at
     ``send + Δ + jitter`` (the total delay kept >= 0). Packets may overtake each other;
     the receiver keeps the newest by sequence number and drops older ones arriving late.
+    In-flight packets per link are bounded (:func:`flight_capacity`, from the delay and a
+    high quantile of the jitter); a packet that would overflow it is dropped.
+
+Losses are drawn per packet and link (continuous links: one packet per step) from the
+run's seeded counter-based generator. What the receiver holds is used as is
+(``stale = "hold"``) or extrapolated over its age ``t - t_sent`` with its acceleration
+(``stale = "predict"``: ``p + v age + a age^2 / 2``, ``v + a age``); on a continuous link
+the age includes Δ, so predict also compensates the delay. At t = 0 every receiver holds
+its neighbours' initial state, sent at t = 0. A follower whose data from any neighbour is
+older than ``comms.timeout`` (by the age above) runs the fallback controller on its own
+sensors until fresh data arrives.
 """
 
 from __future__ import annotations

@@ -105,7 +105,7 @@ def spacing_error(res: SimulationResult) -> Figure:
 @figure("leader_input_command")
 def leader_input_command(res: SimulationResult) -> Figure:
     fig, (ax,) = _new()
-    ax.plot(res.t, res.leader_command, label="leader u_0", color="C0")
+    ax.plot(res.t, res.leader_command, label="leader u_0", color="C0", drawstyle="steps-post")
     _finish(ax, "commanded acceleration u_0 [m/s²]")
     ax.set_xlabel("time t [s]")
     ax.set_title("Leader input command")
