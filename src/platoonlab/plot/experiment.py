@@ -59,6 +59,14 @@ def _style(ax: Any) -> None:
     ax.grid(True, alpha=0.3)
 
 
+def _values(tr: Trajectories, quantity: str, i: int) -> Any:
+    """What to draw: the leader's own relative position is 0 (its travel would swamp the
+    followers' scale; the metrics keep it)."""
+    if quantity == "position" and i == 0:
+        return np.zeros_like(tr.t)
+    return tr.get(quantity)[:, i]
+
+
 def _vehicles(tr: Trajectories, quantity: str) -> range:
     return range(1 if quantity == "spacing_error" else 0, tr.position.shape[1])
 
@@ -81,7 +89,7 @@ def states_side_by_side(c: Comparison) -> Figure:
             ax = axes[row, col]
             lw = 0.9 if tr is c.experiment else 1.3
             for i in _vehicles(tr, q):
-                ax.plot(tr.t, tr.get(q)[:, i], color=f"C{i}", label=_label(i), linewidth=lw)
+                ax.plot(tr.t, _values(tr, q, i), color=f"C{i}", label=_label(i), linewidth=lw)
             _style(ax)
             if col == 0:
                 ax.set_ylabel(ylabel)
@@ -134,8 +142,8 @@ def states_overlay(c: Comparison) -> Figure:
     for row, (q, ylabel) in enumerate(STATES):
         ax = axes[row, 0]
         for i in _vehicles(c.experiment, q):
-            ax.plot(c.experiment.t, c.experiment.get(q)[:, i], label=_label(i), **_EXP(i))
-            ax.plot(c.simulation.t, c.simulation.get(q)[:, i], **_SIM(i))
+            ax.plot(c.experiment.t, _values(c.experiment, q, i), label=_label(i), **_EXP(i))
+            ax.plot(c.simulation.t, _values(c.simulation, q, i), **_SIM(i))
         ax.set_ylabel(ylabel)
         _style(ax)
     axes[-1, 0].set_xlabel("time t [s]")
