@@ -213,13 +213,22 @@ def fault_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
         # Attacks on the surviving vehicles.
         key_cmd = keys.gcs_command(PID)
         forged = msgs.encode(
-            msgs.make("GcsCommand", seq=2**62, stamp_ns=0, command=ESTOP, target=-1, t0_ns=0,
-                      gains_json="")
-        )  # fmt: skip
+            msgs.make(
+                "GcsCommand",
+                seq=2**62,
+                stamp_ns=0,
+                command=ESTOP,
+                target=-1,
+                t0_ns=0,
+                gains_json="",
+            )
+        )
         platform.bus.publish_raw(
-            key_cmd, forged, seq=2**62, attached=attachment(b"not the key" * 3, key_cmd, 2**62,
-                                                            forged)
-        )  # fmt: skip
+            key_cmd,
+            forged,
+            seq=2**62,
+            attached=attachment(b"not the key" * 3, key_cmd, 2**62, forged),
+        )
         old = captured[len(captured) // 2]  # a beacon vehicle 3 accepted long ago
         platform.bus.publish_raw(state2, old.data, seq=int(old.msg.seq))
         junk = b"\x00\x01\x00\x00junk"
@@ -311,5 +320,7 @@ def test_estop_stops_every_vehicle_within_one_control_period(fault_run: Run) -> 
         after = tl > rx_t
         if v[after][0] > 0.01:  # vehicles 2 and 3 were already at rest
             assert u[after][1] < 0
-        print(f"\nvehicle {i}: e-stop commanded {(t[t > rx_t][0] - rx_t) * 1e3:.0f} ms after it"
-              " arrived (platform time)")  # fmt: skip
+        print(
+            f"\nvehicle {i}: e-stop commanded {(t[t > rx_t][0] - rx_t) * 1e3:.0f} ms after it"
+            " arrived (platform time)"
+        )

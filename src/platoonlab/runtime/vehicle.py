@@ -68,6 +68,8 @@ DEFAULT_CONTROL_RATE = 10.0
 """Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
 LINKS_PERIOD = 1.0
 """Period of the link statistics [s, platform time]."""
+SWITCH_INTERVAL = 5e-4
+"""GIL switch interval of a vehicle process [s] (CPython's default is 5 ms)."""
 STOPPED_SPEED = 0.01
 """Below this estimated speed a braking vehicle counts as stopped [m/s]."""
 
@@ -475,6 +477,9 @@ def main(
     """
     config = load_config(config_path)
     rt = config.runtime
+    # Zenoh delivers in its own threads; a short GIL switch interval lets a callback in
+    # (and stamp its receive time) while a node is computing, instead of after 5 ms.
+    sys.setswitchinterval(SWITCH_INTERVAL)
     if not 0 <= vehicle_index < config.n:
         raise ConfigError(f"vehicle index: must be in 0..{config.n - 1}, got {vehicle_index}")
     key = resolve_key(rt.key, rt.key_env)

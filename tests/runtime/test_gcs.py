@@ -1,0 +1,122 @@
+"""The GCS backend's snapshot, liveness and command validation (one real Zenoh session)."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from platoonlab.config import load_config
+from platoonlab.errors import ConfigError
+from platoonlab.io import msgs
+from platoonlab.runtime import keys
+from platoonlab.runtime.bus import Bus, Received
+from platoonlab.runtime.clock import wall_ns
+from platoonlab.runtime.gcs import GcsBackend
+from platoonlab.runtime.launch import free_port
+
+PID = "platoon"
+
+
+@pytest.fixture
+def backend(paper_path: Path) -> Iterator[GcsBackend]:
+    config = load_config(paper_path)
+    with Bus([f"tcp/127.0.0.1:{free_port()}"], [], b"k" * 32) as bus:
+        yield GcsBackend(config, bus, update_rate=1e6)
+
+
+def _rx(i: int, topic: str, rx_ns: int | None = None, **fields: object) -> Received:
+    key = keys.vehicle(PID, i, topic)
+    msg = msgs.make(keys.MSGTYPE[topic], vehicle=i, seq=1, stamp_ns=0, **fields)
+    return Received(key, i, topic, msg, msgs.encode(msg), wall_ns() if rx_ns is None else rx_ns)
+
+
+def _heartbeat(i: int, rx_ns: int | None = None) -> Received:
+    mode = msgs.constant("VehicleState", "MODE_CACC")
+    return _rx(i, "heartbeat", rx_ns, t=1.0, mode=mode, started=True, recording=False)
+
+
+def test_vehicles_without_fresh_heartbeats_are_lost(backend: GcsBackend) -> None:
+    assert [v.mode for v in backend.snapshot().vehicles] == ["lost"] * 4
+    backend._rx(_heartbeat(1))
+    backend._rx(_heartbeat(2, rx_ns=wall_ns() - 2_000_000_000))  # 2 s > heartbeat_timeout
+    snap = backend.snapshot().vehicles
+    assert (snap[1].alive, snap[1].mode) == (True, "cacc")
+    assert (snap[2].alive, snap[2].mode) == (False, "lost")
+    assert snap[2].heartbeat_age >= 2.0
+
+
+def test_state_command_and_links_fill_the_snapshot(backend: GcsBackend) -> None:
+    backend._rx(_heartbeat(1))
+    acc = msgs.constant("VehicleState", "MODE_ACC")
+    backend._rx(_rx(1, "state", t=2.0, p=-0.6, v=1.0, a=0.1, u=0.2, gap=0.9, mode=acc))
+    backend._rx(
+        _rx(
+            1,
+            "cmd",
+            t=2.0,
+            u=0.2,
+            u_applied=0.2,
+            v_ref=1.0,
+            p_est=-0.6,
+            v_est=1.0,
+            a_est=0.1,
+            gap=0.9,
+            spacing_error=-0.48,
+            mode=acc,
+            period=0.1,
+        )
+    )
+    link = msgs.make(
+        "Link",
+        sender=0,
+        received=9,
+        lost=1,
+        loss=0.1,
+        delay_last=0.001,
+        delay_mean=0.002,
+        delay_max=0.003,
+        age=0.12,
+        stale=False,
+    )
+    backend._rx(_rx(1, "links", t=2.0, links=[link], forged=1, replayed=2, malformed=0))
+    snap = backend.snapshot()
+    v1 = snap.vehicles[1]
+    assert (v1.p, v1.v, v1.mode, v1.spacing_error, v1.dropped) == (-0.6, 1.0, "acc", -0.48, 3)
+    assert [(ln.sender, ln.receiver, ln.loss) for ln in snap.links] == [(0, 1, 0.1)]
+    assert snap.to_dict()["vehicles"][0]["p"] is None  # NaN -> null for JSON
+    assert math.isnan(snap.vehicles[0].p)
+
+
+def test_bad_gain_raises_and_sends_nothing(backend: GcsBackend) -> None:
+    key = keys.gcs_command(PID)
+    before = backend.bus.next_seq(key)
+    with pytest.raises(ConfigError, match=r"^controller\.kp: must be > 0, got -0\.1$"):
+        backend.set_gains({"kp": -0.1})
+    with pytest.raises(ConfigError, match=r"controller\.kq: unknown key"):
+        backend.set_gains({"kq": 0.1}, target=2)
+    assert backend.bus.next_seq(key) == before
+    backend.set_gains({"kp": 0.2}, target=2)
+    assert backend.bus.next_seq(key) == before + 1
+    assert backend.gains[2].kp == 0.2  # type: ignore[attr-defined]
+    assert backend.gains[1].kp == 0.1  # type: ignore[attr-defined]
+
+
+def test_unknown_command_and_target_are_refused(backend: GcsBackend) -> None:
+    with pytest.raises(ConfigError, match="unknown GCS command 'launch'"):
+        backend.command("launch")
+    with pytest.raises(ConfigError, match=r"target: must be -1 or 0\.\.3, got 4"):
+        backend.command("estop", target=4)
+
+
+def test_asyncio_queue_gets_snapshots(backend: GcsBackend) -> None:
+    async def main() -> int:
+        q = backend.queue(asyncio.get_running_loop())
+        backend._rx(_heartbeat(3))
+        snap = await asyncio.wait_for(q.get(), timeout=5.0)
+        return sum(v.alive for v in snap.vehicles)
+
+    assert asyncio.run(main()) == 1
