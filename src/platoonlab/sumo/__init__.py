@@ -13,7 +13,8 @@ from platoonlab.sumo.backend import available, libsumo
 
 libsumo()  # fail at import, with one clear line, when the extra is missing
 
-from platoonlab.sumo.engine import DRIVERS, SumoOptions, simulate  # noqa: E402
+from platoonlab.sumo.drivers import DRIVERS  # noqa: E402
+from platoonlab.sumo.engine import SumoOptions, simulate  # noqa: E402
 from platoonlab.sumo.options import sumo_options  # noqa: E402
 from platoonlab.sumo.traffic import CutIn, HumanTraffic, Traffic  # noqa: E402
 

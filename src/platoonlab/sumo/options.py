@@ -34,7 +34,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from platoonlab.errors import ConfigError
-from platoonlab.sumo.engine import DRIVERS, SumoOptions
+from platoonlab.sumo.drivers import DRIVERS
+from platoonlab.sumo.engine import SumoOptions
 from platoonlab.sumo.traffic import CutIn, HumanTraffic, Traffic
 
 

@@ -14,6 +14,17 @@ mode 0) so that the only interaction with the platoon is the scripted cut-in:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.errors import SimulationError
+from platoonlab.sumo.routes import ROUTE_ID
+
+F = npt.NDArray[np.float64]
+
+CUT_IN_ID = "cutin"  # SUMO id of the cut-in vehicle
 
 
 @dataclass(frozen=True)
@@ -67,3 +78,42 @@ def human_vtype(humans: HumanTraffic | None, cut_in: CutIn | None) -> dict[str, 
         "speedDev": "0",
         "minGap": "2.5",
     }
+
+
+def add_humans(ls: ModuleType, traffic: Traffic, front: float) -> list[str]:
+    """Insert the background humans (lane 1) ahead of the leader's ``front`` [m on the lane]."""
+    h = traffic.humans
+    if h is None:
+        return []
+    ids = []
+    for m in range(h.vehicles):
+        hid = f"human{m}"
+        ls.vehicle.add(
+            hid, ROUTE_ID, typeID="human", depart="now", departLane="1",
+            departPos=repr(front + h.ahead + m * h.spacing), departSpeed=repr(h.speed),
+        )  # fmt: skip
+        ids.append(hid)
+    return ids
+
+
+def add_cut_in(ls: ModuleType, ids: list[str], cut: CutIn, p: F, v: F, length: F) -> None:
+    """Insert the intruder on lane 1 beside the gap in front of follower ``cut.ahead_of``
+    (it changes lanes once SUMO has inserted it, see :func:`change_lane`)."""
+    i = cut.ahead_of
+    if not 1 <= i < len(ids):
+        raise SimulationError(f"cut_in.ahead_of: must be a follower 1..{len(ids) - 1}, got {i}")
+    lane_pos = ls.vehicle.getLanePosition(ids[i])
+    front = lane_pos + 0.5 * (p[i - 1] - length[i - 1] - p[i]) + 0.5 * cut.length
+    ls.vehicle.add(
+        CUT_IN_ID, ROUTE_ID, typeID="human", depart="now", departLane="1",
+        departPos=repr(float(front)), departSpeed=repr(float(v[i])),
+    )  # fmt: skip
+
+
+def change_lane(ls: ModuleType, cut: CutIn, dt: float) -> bool:
+    """Send the intruder into the platoon's lane once it exists; true when done."""
+    if CUT_IN_ID not in ls.vehicle.getIDList():
+        return False
+    ls.vehicle.setLaneChangeMode(CUT_IN_ID, 0)
+    ls.vehicle.changeLane(CUT_IN_ID, 0, max(cut.duration, dt))
+    return True

@@ -1,0 +1,105 @@
+"""The co-simulation's record: trajectories step by step, then the native engine's
+:class:`~platoonlab.sim.result.SimulationResult` with its metrics and events."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab.config import Config
+from platoonlab.sim import metrics as mx
+from platoonlab.sim.kernel import CACC, FALLBACK, LEADER, METRICS, STOPPED
+from platoonlab.sim.result import SimulationResult
+from platoonlab.sumo.control import ControlState
+
+F = npt.NDArray[np.float64]
+
+
+class Recorder:
+    """Trajectories step by step; the native engine's metrics from them at the end."""
+
+    def __init__(self, samples: int, n: int) -> None:
+        shape = (samples, n)
+        self.p, self.v, self.a, self.u = (np.full(shape, np.nan) for _ in range(4))
+        self.mode = np.zeros(shape, dtype=np.int8)
+        self.sumo_collisions: list[dict[str, Any]] = []
+
+    def record(
+        self,
+        k: int,
+        p: F,
+        v: F,
+        a: F,
+        u: F,
+        st: ControlState,
+        stopped: Any,
+        length: F,
+        simulation: Any,
+    ) -> bool:
+        """Store step ``k``; true if a platoon gap is <= 0."""
+        self.p[k], self.v[k], self.a[k], self.u[k] = p, v, a, u
+        mode = self.mode[k]
+        for i in range(1, mode.shape[0]):
+            mode[i] = FALLBACK if st.fallback[i] else STOPPED if stopped[i] else CACC
+        mode[0] = LEADER
+        for c in simulation.getCollisions():
+            self.sumo_collisions.append(
+                {"t": k * simulation.getDeltaT(), "vehicle": c.collider, "other": c.victim,
+                 "type": c.type}
+            )  # fmt: skip
+        return bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
+
+    def metrics(self, samples: int, gap: F, err: F, dt: float) -> F:
+        """The accumulators of :data:`platoonlab.sim.kernel.METRICS` per vehicle, as the
+        native kernel defines them (spacing-error metrics 0 and min gap inf for the leader)."""
+        a, mode = self.a[:samples], self.mode[:samples]
+        met = np.zeros((a.shape[1], len(METRICS)))
+        col = METRICS.index
+        met[:, col("max_abs_accel")] = np.max(np.abs(a), axis=0)
+        if samples > 1:
+            met[:, col("max_abs_jerk")] = np.max(np.abs(np.diff(a, axis=0)), axis=0) / dt
+        fb = mode == FALLBACK
+        met[:, col("fallback_time")] = fb.sum(axis=0) * dt
+        met[:, col("fallback_episodes")] = (
+            np.diff(fb.astype(np.int8), axis=0, prepend=0) == 1
+        ).sum(axis=0)
+        met[0, col("min_gap")] = np.inf
+        met[1:, col("max_abs_spacing_error")] = np.max(np.abs(err[:, 1:]), axis=0)
+        met[1:, col("sum_sq_spacing_error")] = np.sum(err[:, 1:] ** 2, axis=0)
+        met[1:, col("min_gap")] = np.min(gap[:, 1:], axis=0)
+        return met
+
+    def result(self, config: Config, samples: int, dt: float, u_lag: int) -> SimulationResult:
+        """The :class:`SimulationResult`; followers' commands read ``u_lag`` steps late
+        are moved back onto their step."""
+        t = np.arange(samples, dtype=np.float64) * dt
+        if u_lag:
+            self.u[: samples - u_lag, 1:] = self.u[u_lag:samples, 1:]
+        p, v = self.p[:samples], self.v[:samples]
+        length = np.array([veh.length for veh in config.vehicles])
+        h = np.array([veh.headway for veh in config.vehicles])
+        d = np.array([veh.standstill for veh in config.vehicles])
+        gap = np.full_like(p, np.nan)
+        gap[:, 1:] = p[:, :-1] - p[:, 1:] - length[:-1]
+        err = gap - (h * v + d)
+        mode = self.mode[:samples]
+        collisions = mx.collisions(t, gap)
+        platoon = {f"v{e['vehicle']}" for e in collisions}
+        collisions += [c for c in self.sumo_collisions if c["vehicle"] not in platoon]
+        return SimulationResult(
+            config=config,
+            t=t,
+            p=p,
+            v=v,
+            a=self.a[:samples],
+            u=self.u[:samples],
+            gap=gap,
+            spacing_error=err,
+            mode=mode,
+            collisions=collisions,
+            fallback=mx.fallback_episodes(t, mode),
+            stopped_early=samples < self.p.shape[0],
+            vehicle_metrics=mx.vehicle_metrics(self.metrics(samples, gap, err, dt), samples, dt),
+        )
