@@ -95,7 +95,7 @@ def test_the_page_reconnects_when_the_server_comes_back(
     page = browser.new_page()
     try:
         page.goto(server.url)
-        page.wait_for_function("window.gcs.connections === 1", timeout=WAIT)
+        page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
         server.stop()  # the connection is lost
         page.wait_for_function("document.body.dataset.connected === '0'", timeout=WAIT)
         assert page.inner_text("#conn") == "reconnecting…"
