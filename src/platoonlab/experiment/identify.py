@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.signal import lfilter
 
 from platoonlab.errors import InputError
 from platoonlab.experiment.align import Aligned, ClockOffsets
@@ -69,8 +70,6 @@ def _simulate(
     c = zoh_coefficients(np.array([tau]), dt)
     e = float(c.a_a[0])
     k = np.arange(u.size)
-    from scipy.signal import lfilter
-
     if kind == "speed":
         # tau v' + v = c  =>  v[k+1] = e v[k] + (1 - e) c[k]
         forced = lfilter([0.0, 1.0 - e], [1.0, -e], u)
@@ -318,7 +317,7 @@ def identify(rec: Recording, aligned: Aligned) -> Identification:
     """Identify ``rec`` (its signals on ``aligned``'s grid, clocks per ``aligned.offsets``)."""
     shifted = rec.shifted(aligned.offsets.offsets)
     taus = []
-    notes = []
+    notes = list(rec.notes)
     for i in range(rec.n):
         u = aligned.u[:, i]
         if not np.isfinite(u).any():

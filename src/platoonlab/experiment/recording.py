@@ -137,6 +137,7 @@ class Recording:
     links: Mapping[tuple[int, int], LinkTrack] = field(default_factory=dict)
     command_kind: CommandKind = "acceleration"
     source: str = ""
+    notes: tuple[str, ...] = ()  # what the reader knows about the data (caveats)
 
     @property
     def n(self) -> int:
@@ -164,6 +165,7 @@ class Recording:
             },
             self.command_kind,
             self.source,
+            self.notes,
         )
 
     @property

@@ -251,7 +251,13 @@ class _Collector:
             for key, (seq, sent, recv) in sorted(self.links.items())
             if key[0] < self.tmap.n
         }
-        return Recording(tuple(tracks), links, self.tmap.command_kind, source)
+        notes: tuple[str, ...] = ()
+        if self.tmap.preset == "platoonlab" and links:
+            notes = (
+                "platoonlab launch records beacons as they arrive, before its emulated [comms]"
+                " delay and loss: the V2V figures are the network's own",
+            )
+        return Recording(tuple(tracks), links, self.tmap.command_kind, source, notes)
 
 
 # --------------------------------------------------------------------------- fields
