@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from synth_platoon import DURATION, NOISE, TAUS
+from synth_platoon import DURATION, NOISE, TAUS, platoon
 
 from platoonlab.cli import main
 from platoonlab.config import Config
@@ -132,3 +132,26 @@ def test_cli_missing_topic_is_one_line_and_writes_nothing(
         " (it has /robot1/cmd_vel, /robot1/imu, /robot1/odom, /robot2/cmd_vel,"
     )
     assert not out.exists()
+
+
+def test_noise_free_csv_matches_the_simulator_to_the_millimetre(
+    paper: Config, tmp_path: Path
+) -> None:
+    # Two independent implementations of the same platoon: the test's loop
+    # (synth_platoon.py) and the compiled engine (sim/). Only v, u and the range are
+    # written: positions and accelerations are derived (and the report says so).
+    truth = platoon(paper, duration=20.0)
+    rows = ["t,vehicle,v,u,gap"]
+    for k in range(truth.t.size):
+        for i in range(paper.n):
+            gap = "" if i == 0 else f"{truth.gap[k, i]:.9f}"
+            rows.append(f"{truth.t[k]:.3f},{i},{truth.v[k, i]:.9f},{truth.u[k, i]:.9f},{gap}")
+    path = tmp_path / "run.csv"
+    path.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    result = _run(paper, path)
+    for vc in result.vehicles:
+        assert vc.rmse["position"] < 1e-3
+        assert vc.rmse["speed"] < 1e-3
+        if vc.vehicle > 0:
+            assert vc.rmse["spacing_error"] < 1e-3
+    assert any("acceleration (derivative of the speed)" in x for x in result.notes)

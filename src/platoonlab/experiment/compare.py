@@ -304,8 +304,10 @@ def compare(config: Config, aligned: Aligned, source: str = "") -> Comparison:
         )
     exp = experiment_trajectories(aligned, config, config.experiment.range_offset)
     sim, how = simulate_replay(config, aligned)
+    how = {"p": "position (integral of the speed)", "v": "speed (derivative of the position)"}
+    how["a"] = "acceleration (derivative of the speed)"
     notes = [
-        f"{name} of vehicle(s) {', '.join(map(str, idx))} not recorded: derived"
+        f"{how[name]} of vehicle(s) {', '.join(map(str, idx))}: not recorded, derived"
         for name, idx in sorted(aligned.derived.items())
     ]
     empirical = spacing_ratios(exp.spacing_error, aligned.dt) if config.n >= 3 else None

@@ -151,7 +151,10 @@ def comments(ident: Identification) -> list[str]:
         out.append("V2V: no link messages recorded; comms kept from the base")
     out.append("sensor noise std per vehicle (range [m], speed [m/s], accel [m/s^2]):")
     for nz in ident.noise:
-        out.append(f"  vehicle {nz.vehicle}: {nz.gap:.4g}, {nz.speed:.4g}, {nz.accel:.4g}")
+        cells = ", ".join(
+            f"{x:.4g}" if math.isfinite(x) else "none" for x in (nz.gap, nz.speed, nz.accel)
+        )
+        out.append(f"  vehicle {nz.vehicle}: {cells}")
     pairs = zip(ident.offsets.offsets, ident.offsets.methods, strict=True)
     out.append("clock offsets [s]: " + ", ".join(f"{x:+.4f} ({m})" for x, m in pairs))
     out.extend(f"note: {x}" for x in ident.notes)
