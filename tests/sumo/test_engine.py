@@ -142,3 +142,10 @@ def test_ballistic_positions_are_closer_to_exact_than_euler(
     assert err_b < err_e / 5
     # Euler's lead is about dt/2 times the leader's speed gain (2.93 m/s in this scenario).
     assert err_e == pytest.approx(0.5 * 0.01 * np.max(native.v[:m, 0]), rel=0.1)
+
+
+def test_progress_reports_every_hundred_steps() -> None:
+    cfg = scenario("acc", vehicles=2, duration=3.0)
+    calls: list[tuple[int, int]] = []
+    simulate(cfg, SumoOptions(progress=lambda k, total: calls.append((k, total))))
+    assert calls == [(k, 300) for k in (0, 100, 200, 300)]

@@ -27,6 +27,7 @@ the cut-in are in :mod:`platoonlab.sumo.traffic`, the record in :mod:`platoonlab
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -55,6 +56,7 @@ F = npt.NDArray[np.float64]
 RADAR_RANGE = 1000.0  # lookahead of the range sensor [m]
 REAR_MARGIN = 10.0  # road before the last vehicle's rear at t = 0 [m]
 END_MARGIN = 200.0  # road kept beyond the leader's farthest position [m]
+PROGRESS_EVERY = 100  # steps between progress callbacks
 
 
 @dataclass(frozen=True)
@@ -65,7 +67,9 @@ class SumoOptions:
     enough for the scenario); ``route``: the edges the platoon drives, in order (default:
     the network's first edge); ``step_method``: SUMO's position update; ``driver``: who
     computes the followers' commands (:data:`DRIVERS`); ``traffic``: humans and a cut-in;
-    ``workdir``: where the network and route files go (default: a temporary folder).
+    ``workdir``: where the network and route files go (default: a temporary folder);
+    ``progress``: called as ``progress(k, steps)`` every :data:`PROGRESS_EVERY` steps (for
+    a progress bar; co-simulating the paper's 60 s takes about a second).
     """
 
     net: Path | None = None
@@ -74,6 +78,7 @@ class SumoOptions:
     driver: str = "platoonlab"
     traffic: Traffic = field(default_factory=Traffic)
     workdir: Path | None = None
+    progress: Callable[[int, int], None] | None = field(default=None, compare=False)
 
 
 def simulate(config: Config, options: SumoOptions | None = None) -> SimulationResult:
@@ -202,6 +207,8 @@ def _loop(
         if i > 0:
             ls.vehicle.subscribeLeader(vid, RADAR_RANGE)
     for k in range(plan.n_steps + 1):
+        if opts.progress is not None and k % PROGRESS_EVERY == 0:
+            opts.progress(k, plan.n_steps)
         got = ls.vehicle.getAllSubscriptionResults()
         for i, vid in enumerate(ids):
             state = got[vid]
