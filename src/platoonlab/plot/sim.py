@@ -4,7 +4,7 @@
 * ``states.png``: position relative to the leader, speed and acceleration
   (fig. ``two_pf_states`` (a));
 * ``spacing_error.png``: e_i = gap - (h v_i + d) of the followers (fig. ``two_pf_spacing_error``
-  (a)), collisions marked;
+  (a)), collisions marked, fallback episodes shaded in the vehicle's colour;
 * ``leader_input_command.png``: the leader's commanded acceleration u_0
   (fig. ``leader_input_command``).
 
@@ -94,6 +94,11 @@ def spacing_error(res: SimulationResult) -> Figure:
         ax.axvline(ev["t"], color="red", linestyle=":", linewidth=1.0)
     if res.collisions:
         ax.plot([], [], color="red", linestyle=":", label="collision")
+    for ep in res.fallback:
+        end = res.t[-1] if ep["end"] is None else ep["end"]
+        ax.axvspan(ep["start"], end, color=f"C{ep['vehicle']}", alpha=0.12, linewidth=0)
+    if res.fallback:
+        ax.fill_between([], [], color="grey", alpha=0.3, label="ACC fallback")
     ax.axhline(0.0, color="black", linewidth=0.6)
     _finish(ax, "spacing error e_i [m]")
     ax.set_xlabel("time t [s]")
