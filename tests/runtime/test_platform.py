@@ -164,6 +164,15 @@ def test_gaps_follow_the_simulator(paper_run: Run) -> None:
             assert np.nanmin(gap[k]) > 0.0  # no collision, however late the loops ran
 
 
+def test_followers_run_cacc_nearly_all_the_time(paper_run: Run) -> None:
+    cacc = msgs.constant("VehicleState", "MODE_CACC")
+    for i in range(1, 4):
+        t, mode = _series(paper_run.bag / f"vehicle{i}", i, "cmd", "mode")
+        share = float(np.mean(mode[t > 0.5] == cacc))
+        print(f"\nvehicle {i}: CACC {share:.1%} of the control ticks")
+        assert share >= 0.9
+
+
 def test_loop_jitter_is_reported(paper_run: Run) -> None:
     for i in range(4):
         loops = paper_run.summary(i)["loops"]
@@ -179,7 +188,9 @@ def test_loop_jitter_is_reported(paper_run: Run) -> None:
 
 def test_gcs_snapshot_shows_the_moving_platoon(paper_run: Run) -> None:
     snap = paper_run.snaps["end"]
-    assert [v.mode for v in snap.vehicles] == ["leader", "cacc", "cacc", "cacc"]
+    # A follower may be in ACC for a moment when a loaded host stalls its predecessor.
+    assert snap.vehicles[0].mode == "leader"
+    assert all(v.mode in ("cacc", "acc") for v in snap.vehicles[1:])
     assert all(v.alive for v in snap.vehicles)
     assert all(v.v > 0.5 for v in snap.vehicles)
     assert len(snap.links) == len(paper_run.config.topology.links())
