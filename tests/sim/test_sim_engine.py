@@ -170,3 +170,33 @@ def test_sensor_noise_is_seeded() -> None:
     c = simulate(make({**upd, "comms.seed": 1}))
     assert not np.array_equal(a.p, c.p)
     assert not np.array_equal(a.p, simulate(make()).p)
+
+
+def test_public_api_and_memory_laws_through_fallback() -> None:
+    # Ploeg's law keeps a state (memory = 1); it must survive switches to the ACC fallback.
+    import platoonlab
+
+    data = paper_data()
+    data["controller"] = {"kind": "ploeg", "kp": 0.2, "kd": 0.7}
+    data["platoon"] = {"vehicles": 4, "topology": "pf"}
+    data["comms"] = {"rate": 1.0, "delay": 0.0, "timeout": 0.5}
+    res = platoonlab.simulate(parse(data))
+    assert isinstance(res, platoonlab.SimulationResult)
+    assert len(res.fallback) > 0
+    assert not res.collisions
+    assert np.all(np.isfinite(res.u))
+
+
+def test_gilbert_elliott_loss_in_the_engine_is_seeded() -> None:
+    upd = {
+        "comms.rate": 10.0,
+        "comms.timeout": 0.35,
+        "comms.loss_model": "gilbert-elliott",
+        "comms.gilbert_elliott": {"p_gb": 0.05, "p_bg": 0.3},
+    }
+    a, b = simulate(make(upd)), simulate(make(upd))
+    assert a.fallback == b.fallback
+    assert len(a.fallback) > 0
+    np.testing.assert_array_equal(a.p, b.p)
+    c = simulate(make({**upd, "comms.seed": 3}))
+    assert a.fallback != c.fallback
