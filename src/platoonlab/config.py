@@ -347,13 +347,20 @@ class ExperimentSection(Section):
     range_offset: NonNeg = Field(
         default=0.0, description="range sensor mounted this far behind the front bumper [m]"
     )
-    clock_offsets: (
-        Annotated[tuple[float, ...], Field(strict=False)] | Literal["estimate"] | None
-    ) = Field(
+    clock_offsets: Annotated[tuple[float, ...], Field(strict=False)] | str | None = Field(
         default=None,
         description="each vehicle's clock minus the leader's [s]; 'estimate' from the data",
     )
     rate: Pos = Field(default=50.0, description="resampling rate [Hz]")
+
+    @model_validator(mode="after")
+    def _check(self) -> ExperimentSection:
+        if isinstance(self.clock_offsets, str) and self.clock_offsets != "estimate":
+            raise ValueError(
+                "clock_offsets: must be a list of offsets [s] or 'estimate',"
+                f" got {self.clock_offsets!r}"
+            )
+        return self
 
 
 # --------------------------------------------------------------------------- runtime

@@ -37,6 +37,13 @@ QUANTITIES = {
 }
 """Compared quantities and their units (position is relative to the leader)."""
 
+DERIVED = {
+    "p": "position (integral of the speed)",
+    "v": "speed (derivative of the position)",
+    "a": "acceleration (derivative of the speed)",
+}
+"""How a signal that was not recorded is derived (experiment.align.resample)."""
+
 HOLD_EPS = 1e-6
 """Width of the step between held command samples in the leader's trajectory file [s]."""
 
@@ -304,10 +311,8 @@ def compare(config: Config, aligned: Aligned, source: str = "") -> Comparison:
         )
     exp = experiment_trajectories(aligned, config, config.experiment.range_offset)
     sim, how = simulate_replay(config, aligned)
-    how = {"p": "position (integral of the speed)", "v": "speed (derivative of the position)"}
-    how["a"] = "acceleration (derivative of the speed)"
     notes = [
-        f"{how[name]} of vehicle(s) {', '.join(map(str, idx))}: not recorded, derived"
+        f"{DERIVED[name]} of vehicle(s) {', '.join(map(str, idx))}: not recorded, derived"
         for name, idx in sorted(aligned.derived.items())
     ]
     empirical = spacing_ratios(exp.spacing_error, aligned.dt) if config.n >= 3 else None
