@@ -196,10 +196,6 @@ class Aligned:
     def dt(self) -> float:
         return float(self.t[1] - self.t[0])
 
-    def signal(self, name: str) -> FloatArray:
-        arr: FloatArray = getattr(self, name)
-        return arr
-
 
 def _hold(series: Series, grid: FloatArray) -> FloatArray:
     """Zero-order hold: the newest sample at or before each grid time."""
@@ -262,7 +258,6 @@ def resample(
             out[name][:, i] = col
     dt = 1.0 / rate
     for i in range(rec.n):
-        v = out["v"][:, i]
         if shifted.signal(i, "v") is None:
             out["v"][:, i] = np.gradient(out["p"][:, i], dt)
             derived.setdefault("v", []).append(i)

@@ -154,8 +154,10 @@ def read_bags(
 ) -> Recording:
     """Merge the messages of ``bags`` into one :class:`Recording` (see the module docstring)."""
     groups = _readers(bags, Path(source) if source else None)
-    readers = [_guard(str(g[0]), functools.partial(_open, g)) for g, _ in groups]
+    readers: list[Any] = []
     try:
+        for g, _ in groups:
+            readers.append(_guard(str(g[0]), functools.partial(_open, g)))
         topics: dict[str, str] = {}
         for r in readers:
             topics.update({c.topic: c.msgtype for c in r.connections})
