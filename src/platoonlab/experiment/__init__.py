@@ -5,6 +5,7 @@ compare it with the simulation of the same config (``platoonlab identify``/``com
 - :mod:`~platoonlab.experiment.topics`: which topic/field is which signal (presets);
 - :mod:`~platoonlab.experiment.align`: clock offsets and resampling on one grid;
 - :mod:`~platoonlab.experiment.identify`: tau, V2V delay/loss, sensor noise;
+- :mod:`~platoonlab.experiment.identified`: the identified platoon as a config (TOML);
 - :mod:`~platoonlab.experiment.compare`: replay the leader in the simulator, errors per vehicle;
 - :mod:`~platoonlab.experiment.stability`: empirical string stability |E_i/E_{i-1}|(jω).
 
@@ -16,3 +17,5 @@ from __future__ import annotations
 from platoonlab.experiment.recording import LinkTrack, Recording, Series, VehicleTrack
 
 __all__ = ["LinkTrack", "Recording", "Series", "VehicleTrack"]
+# The heavier parts (scipy, the simulator) are imported from their modules on use:
+# experiment.align.align, experiment.identify.identify, experiment.compare.compare.
