@@ -82,6 +82,21 @@ def test_cut_in_makes_the_acc_follower_brake() -> None:
     np.testing.assert_array_equal(cut.u[:, 1], base.u[:, 1])
 
 
+def test_cut_in_hits_a_cacc_that_trusts_v2v_only() -> None:
+    # The linear CACC uses the platoon's V2V positions, not its range sensor: it keeps
+    # closing on the gap the intruder took, and SUMO's collision ends the run
+    # (sim.stop_on_collision), reported as a collision with the intruder's SUMO id.
+    cfg = scenario("acc", vehicles=4, duration=12.0).replace(
+        {"controller": {"kind": "linear", "kp": 0.2, "kv": 0.8, "ka": 0.3}}
+    )
+    cut = simulate(cfg, SumoOptions(traffic=Traffic(cut_in=CutIn(at=6.0, ahead_of=2))))
+    assert cut.stopped_early
+    assert len(cut.collisions) == 1
+    hit = cut.collisions[0]
+    assert (hit["vehicle"], hit["other"]) == (2, "cutin")
+    assert 6.0 < hit["t"] == pytest.approx(cut.t[-1], abs=0.011)
+
+
 def test_cut_in_needs_a_follower() -> None:
     cfg = scenario("acc", vehicles=3, duration=2.0)
     with pytest.raises(SimulationError, match=r"cut_in.ahead_of: must be a follower 1..2, got 0"):

@@ -154,7 +154,7 @@ def _run(
     ]  # fmt: skip
     ids = [f"v{i}" for i in range(n)]
     p0, v0 = plan.p_init[0], plan.v_init[0]
-    rec = Recorder(steps + 1, n)
+    rec = Recorder(steps + 1, ids)
     with session(args) as ls:
         for i, vid in enumerate(ids):
             ls.vehicle.add(

@@ -20,7 +20,10 @@ F = npt.NDArray[np.float64]
 class Recorder:
     """Trajectories step by step; the native engine's metrics from them at the end."""
 
-    def __init__(self, samples: int, n: int) -> None:
+    def __init__(self, samples: int, ids: list[str]) -> None:
+        n = len(ids)
+        self.ids = {vid: i for i, vid in enumerate(ids)}
+        self._pairs: set[tuple[str, str]] = set()
         shape = (samples, n)
         self.p, self.v, self.a, self.u = (np.full(shape, np.nan) for _ in range(4))
         self.mode = np.zeros(shape, dtype=np.int8)
@@ -38,18 +41,29 @@ class Recorder:
         length: F,
         simulation: Any,
     ) -> bool:
-        """Store step ``k``; true if a platoon gap is <= 0."""
+        """Store step ``k``; true on a collision (a platoon gap <= 0, or SUMO's report of
+        a platoon vehicle hitting or hit by another vehicle: an intruder, a human)."""
         self.p[k], self.v[k], self.a[k], self.u[k] = p, v, a, u
         mode = self.mode[k]
         for i in range(1, mode.shape[0]):
             mode[i] = FALLBACK if st.fallback[i] else STOPPED if stopped[i] else CACC
         mode[0] = LEADER
+        hit = False
         for c in simulation.getCollisions():
+            pair = (c.collider, c.victim)
+            if pair in self._pairs or not (c.collider in self.ids or c.victim in self.ids):
+                continue  # SUMO repeats a collision while it lasts; humans among themselves
+            self._pairs.add(pair)
+            if c.collider in self.ids and c.victim in self.ids:
+                continue  # within the platoon: the gap <= 0 of the trajectories decides
+            platoon = c.collider if c.collider in self.ids else c.victim
             self.sumo_collisions.append(
-                {"t": k * simulation.getDeltaT(), "vehicle": c.collider, "other": c.victim,
-                 "type": c.type}
+                {"t": k * simulation.getDeltaT(), "vehicle": self.ids[platoon],
+                 "predecessor": None, "other": c.victim if platoon == c.collider else c.collider,
+                 "gap": None}
             )  # fmt: skip
-        return bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
+            hit = True
+        return hit or bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
 
     def metrics(self, samples: int, gap: F, err: F, dt: float) -> F:
         """The accumulators of :data:`platoonlab.sim.kernel.METRICS` per vehicle, as the
@@ -86,8 +100,8 @@ class Recorder:
         err = gap - (h * v + d)
         mode = self.mode[:samples]
         collisions = mx.collisions(t, gap)
-        platoon = {f"v{e['vehicle']}" for e in collisions}
-        collisions += [c for c in self.sumo_collisions if c["vehicle"] not in platoon]
+        collisions += [c for c in self.sumo_collisions if c["t"] <= t[-1]]
+        collisions.sort(key=lambda e: (e["t"], e["vehicle"]))
         return SimulationResult(
             config=config,
             t=t,
