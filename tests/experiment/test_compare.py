@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from synth_platoon import DURATION, NOISE, TAUS, platoon
+from synth_platoon import DURATION, NOISE, TAUS, platoon, record
 
 from platoonlab.cli import main
 from platoonlab.config import Config
-from platoonlab.experiment.align import align
+from platoonlab.experiment.align import align, resample
 from platoonlab.experiment.compare import compare
+from platoonlab.experiment.recording import Recording, VehicleTrack
 from platoonlab.io.recording import read_recording, write_bag
 
 SPACING_NOISE = float(np.hypot(NOISE["gap"], 0.78 * NOISE["v"]))  # [m]
@@ -155,3 +156,16 @@ def test_noise_free_csv_matches_the_simulator_to_the_millimetre(
         if vc.vehicle > 0:
             assert vc.rmse["spacing_error"] < 1e-3
     assert any("acceleration (derivative of the speed)" in x for x in result.notes)
+
+
+def test_leader_without_command_is_replayed_through_its_lag(paper: Config) -> None:
+    # No u_0 recorded: u_0 = tau a_0' + a_0 (eq. vehicel_model) from the measured a_0.
+    truth = platoon(paper, duration=20.0)
+    rec, _ = record(truth)
+    lead = rec.vehicles[0]
+    no_u = VehicleTrack(0, {k: s for k, s in lead.signals.items() if k != "u"})
+    rec = Recording((no_u, *rec.vehicles[1:]))
+    result = compare(paper, resample(rec, 50.0))
+    assert result.leader_source.startswith("its measured acceleration through its lag")
+    for vc in result.vehicles:
+        assert vc.rmse["speed"] < 5e-3
