@@ -279,6 +279,9 @@ def field_value(msg: Any, path: str, where: str) -> Any:
 
 def _forward_beam(msg: Any) -> float:
     """The range of a LaserScan straight ahead: the smallest valid range within ±5° of 0."""
+    if not hasattr(msg, "ranges"):
+        kind = getattr(msg, "__msgtype__", type(msg).__name__)
+        raise InputError(f"field 'forward' needs a sensor_msgs/LaserScan, got {kind}")
     ranges = np.asarray(msg.ranges, dtype=np.float64)
     if ranges.size == 0:
         return float("nan")
@@ -289,10 +292,16 @@ def _forward_beam(msg: Any) -> float:
     return float(ranges[window].min()) if window.any() else float("nan")
 
 
+DERIVED_FIELDS: dict[str, Callable[[Any], float]] = {"forward": _forward_beam}
+"""Registry of computed fields: name -> ``fn(message) -> float`` (``forward``: the front
+beam of a sensor_msgs/LaserScan); used when the message has no field of that name."""
+
+
 def extract(msg: Any, path: str, where: str) -> float:
-    """A float from ``msg`` at ``path``; ``forward`` means the front beam of a LaserScan."""
-    if path == "forward" and hasattr(msg, "ranges"):
-        return _forward_beam(msg)
+    """A float from ``msg`` at ``path`` (a dotted field, or a :data:`DERIVED_FIELDS` name)."""
+    derive = DERIVED_FIELDS.get(path)
+    if derive is not None and not hasattr(msg, path):
+        return derive(msg)
     value = field_value(msg, path, where)
     try:
         return float(value)
