@@ -265,7 +265,9 @@ def test_emulated_link_loss_and_delay_are_measured(fault_run: Run) -> None:
     assert links[(1, 2)].loss == 0.0
     # The newest usable beacon on 0 -> 2 is at least its emulated delay old.
     assert links[(0, 2)].age >= 0.2
-    assert not links[(0, 2)].stale
+    # Stale exactly when older than the timeout (5 beacons: 0.5 s); with 30 % loss a run
+    # of three lost beacons on top of the 0.2 s delay makes the link stale for a moment.
+    assert links[(0, 2)].stale == (links[(0, 2)].age > 0.5)
 
 
 def test_killed_vehicle_is_lost_at_the_gcs(fault_run: Run) -> None:

@@ -33,7 +33,6 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -48,73 +47,29 @@ from platoonlab.runtime.adapter import HardwareAdapter, open_adapter
 from platoonlab.runtime.auth import resolve_key
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
+from platoonlab.runtime.controller import (
+    MODE,
+    MODE_NAME,
+    STOPPED_SPEED,
+    Beacon,
+    ControllerNode,
+    beacon_rate,
+    control_rate,
+)
 from platoonlab.runtime.fusion import Estimate, Fusion
 from platoonlab.runtime.netem import LinkModel, LinkMonitor, Netem
 from platoonlab.runtime.recorder import Recorder
 from platoonlab.runtime.scheduler import LoopStats, Scheduler, loop_stats
-from platoonlab.scenario import leader_profile
 from platoonlab.sim.plan import initial_state
 
-MODE = {
-    name: msgs.constant("VehicleState", f"MODE_{name}")
-    for name in ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP")
-}
-MODE_NAME = {v: k.lower() for k, v in MODE.items()}
 CMD = {
     name: msgs.constant("GcsCommand", name)
     for name in ("START", "STOP", "ESTOP", "RECORD_START", "RECORD_STOP", "SET_GAINS")
 }
-DEFAULT_CONTROL_RATE = 10.0
-"""Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
 LINKS_PERIOD = 1.0
 """Period of the link statistics [s, platform time]."""
 SWITCH_INTERVAL = 5e-4
 """GIL switch interval of a vehicle process [s] (CPython's default is 5 ms)."""
-STOPPED_SPEED = 0.01
-"""Below this estimated speed a braking vehicle counts as stopped [m/s]."""
-
-
-def control_rate(config: Config) -> float:
-    """The controller rate of the platform [Hz]."""
-    return config.controller.rate or DEFAULT_CONTROL_RATE
-
-
-def beacon_rate(config: Config) -> float:
-    """The V2V beacon rate [Hz]."""
-    return config.comms.rate or control_rate(config)
-
-
-def neighbor_timeout(config: Config) -> float:
-    """Age after which neighbour data is stale [s]: ``comms.timeout``, else 5 beacons."""
-    return config.comms.timeout or 5.0 / beacon_rate(config)
-
-
-class LeaderCommand:
-    """u_0(t) of ``[[leader.segments]]`` (held per ``sim.dt``), brake-to-stop applied."""
-
-    def __init__(self, config: Config) -> None:
-        self.profile = leader_profile(config)
-        self.dt = config.sim.dt
-        self.at_rest = False
-
-    def __call__(self, t: float, v: float) -> float:
-        prof = self.profile
-        if t >= prof.brake_start:
-            self.at_rest = self.at_rest or v <= STOPPED_SPEED
-            return 0.0 if self.at_rest else prof.brake_value
-        k = int(t / self.dt + 1e-9)
-        return float(prof.u[k]) if k < prof.u.size else 0.0
-
-
-@dataclass
-class Beacon:
-    """A neighbour's state as delivered to the controller."""
-
-    t: float
-    p: float
-    v: float
-    a: float
-    u: float
 
 
 class Vehicle:
@@ -146,20 +101,9 @@ class Vehicle:
         self.fusion = Fusion(s.speed_noise, s.accel_noise, s.gap_noise)
         self.estimate = Estimate(0.0, self.p0, 0.0, 0.0, math.nan, math.nan)
         self.history: collections.deque[Estimate] = collections.deque(maxlen=4096)
-        self.nbrs = np.array(config.topology.neighbors[index], dtype=np.int64)
-        self.timeout = neighbor_timeout(config)
-        self.leader = LeaderCommand(config) if index == 0 else None
-        # Controller and fallback, exactly as the simulator packs them.
-        self.cls = config.controller_cls
-        self.gains = veh.gains
-        self.params = self.cls.pack(veh.gains, veh, config)
-        self.mem = np.zeros(max(1, int(getattr(self.cls, "memory", 0))))
-        self.fb_cls = config.fallback_cls
-        self.fb_params = self.fb_cls.pack(config.fallback_gains, veh, config)
-        self.fb_mem = np.zeros(max(1, int(getattr(self.fb_cls, "memory", 0))))
-        self.headway = np.array([v.headway for v in config.vehicles])
-        self.standstill = np.array([v.standstill for v in config.vehicles])
-        self.length = np.array([v.length for v in config.vehicles])
+        self.ctrl = ControllerNode(config, index)
+        self.nbrs = self.ctrl.nbrs
+        self.timeout = self.ctrl.timeout
         # V2V.
         rng = np.random.default_rng([config.comms.seed, 104729, index])
         self.netem = {
@@ -167,7 +111,6 @@ class Vehicle:
         }
         self.monitors = {int(j): LinkMonitor(int(j)) for j in self.nbrs}
         self.newest: dict[int, Beacon] = {}
-        self.last_used: dict[int, float] = {}
         self._inbox: collections.deque[Received] = collections.deque()
         # Mode and commands.
         self.mode = MODE["IDLE"]
@@ -179,21 +122,9 @@ class Vehicle:
         self._t_ctrl: float | None = None
         self._t_low: float | None = None
         self.events: list[dict[str, Any]] = []
-        self._warm_up()
         for j in self.nbrs:
             bus.subscribe(keys.vehicle(self.pid, int(j), "state"), self._inbox.append)
         bus.subscribe(keys.gcs_command(self.pid), self._inbox.append)
-
-    def _warm_up(self) -> None:
-        # Load the compiled laws now, not at the first control tick.
-        n = self.n
-        z, known = np.zeros(n), np.zeros(n, dtype=np.bool_)
-        for cls, params, mem in (
-            (self.cls, self.params, self.mem.copy()),
-            (self.fb_cls, self.fb_params, self.fb_mem.copy()),
-        ):
-            cls.law(self.i, self.nbrs, z, z, z, z, known, 1.0, 0.0,
-                    self.headway, self.standstill, self.length, params, mem, 0.1)  # fmt: skip
 
     # ------------------------------------------------------------------ inbox
     def drain(self) -> None:
@@ -244,12 +175,11 @@ class Vehicle:
     def _set_gains(self, text: str) -> None:
         try:
             update = json.loads(text)
-            gains = self.cls.Params.model_validate({**self.gains.model_dump(), **update})
+            gains = self.ctrl.cls.Params.model_validate({**self.ctrl.gains.model_dump(), **update})
         except (ValueError, TypeError, ValidationError) as exc:
             print(f"vehicle {self.i}: SET_GAINS rejected: {exc}", file=sys.stderr)
             return
-        self.gains = gains
-        self.params = self.cls.pack(gains, self.veh, self.config)
+        self.ctrl.set_gains(gains)
 
     # ------------------------------------------------------------------ lowlevel
     def tick_lowlevel(self, now_ns: int) -> None:
@@ -304,57 +234,19 @@ class Vehicle:
         period = t - self._t_ctrl if self._t_ctrl is not None else 0.0
         self._t_ctrl = t
         est = self.estimate
-        n = self.n
-        p, v, a, u = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-        known = np.zeros(n, dtype=np.bool_)
-        own = self._own_delayed(t)
-        p[self.i], v[self.i], a[self.i], u[self.i] = own.p, own.v, own.a, self.u_ctrl
-        known[self.i] = True
-        stale = False
-        predict = self.config.comms.stale == "predict"
-        for j in self.nbrs:
-            b = self.newest.get(int(j))
-            if b is None or t - b.t > self.timeout:
-                stale = True
-                continue
-            self.last_used[int(j)] = b.t
-            dt_b = max(0.0, (t - self.config.delay) - b.t) if predict else 0.0
-            p[j] = b.p + b.v * dt_b + 0.5 * b.a * dt_b * dt_b
-            v[j] = b.v + b.a * dt_b
-            a[j] = b.a
-            u[j] = b.u
-            known[j] = True
-        if self.estop:
-            mode = MODE["ESTOP"]
-        elif self.stopping:
-            mode = MODE["STOP"]
-        elif not self.clock.running():
-            mode = MODE["IDLE"]
-        elif self.leader is not None:
-            mode = MODE["LEADER"]
-            self.u_ctrl = self.leader(t, est.v)
-        elif not stale:
-            mode = MODE["CACC"]
-            self.u_ctrl = float(
-                self.cls.law(
-                    self.i, self.nbrs, p, v, a, u, known, est.gap, est.gap_rate,
-                    self.headway, self.standstill, self.length, self.params, self.mem, period,
-                )
-            )  # fmt: skip
-        elif math.isfinite(est.gap):
-            mode = MODE["ACC"]
-            known[:] = False
-            known[self.i] = True
-            v[self.i] = est.v
-            self.u_ctrl = float(
-                self.fb_cls.law(
-                    self.i, self.nbrs, p, v, a, u, known, est.gap, est.gap_rate,
-                    self.headway, self.standstill, self.length, self.fb_params, self.fb_mem,
-                    period,
-                )
-            )  # fmt: skip
-        else:
-            mode = MODE["STOP"]
+        decision = self.ctrl.decide(
+            t,
+            est,
+            self._own_delayed(t),
+            self.u_ctrl,
+            self.newest,
+            running=self.clock.running(),
+            stopping=self.stopping,
+            estop=self.estop,
+            dt=period,
+        )
+        mode = decision.mode
+        self.u_ctrl = decision.u
         if mode != self.mode:
             self.events.append({"mode": MODE_NAME[mode], "t": t})
         self.mode = mode
