@@ -9,7 +9,8 @@ Nodes (fig. ``system_achitecture_diagram``), run by one :class:`~.scheduler.Sche
 ``controller`` (``controller.rate``, 10 Hz when unset)
     builds the view arrays exactly as the simulator does (own entries from fusion, delayed
     by Δ when ``controller.delay_own_state``; neighbours' from their newest delivered
-    beacon) and calls the controller's Numba ``law``; the leader follows ``u_0(t)``.
+    beacon) and calls the controller's Numba ``law``; the leader follows ``u_0(t)``
+    (:class:`~.controller.ControllerNode`, pure).
 ``v2v`` (``comms.rate``, the controller rate when unset)
     sends the beacon; arriving beacons pass the link's emulated loss and delay
     (:mod:`~.netem`) and are measured per link; ``links`` sends the statistics at 1 Hz.
@@ -19,7 +20,10 @@ Modes and faults: a follower whose neighbour data is older than ``comms.timeout`
 missing) falls back to the ``[fallback]`` controller (ACC) on its range sensor; with the
 range sensor lost too it brakes to a stop (``runtime.brake_decel``). GCS STOP brakes to a
 stop, ESTOP brakes with ``runtime.estop_decel`` from the next low-level tick (well within one
-control period) and is latched.
+control period) and is latched (a new START does not clear it; relaunch).
+
+Entry point: ``python -m platoonlab.runtime.vehicle CONFIG INDEX --listen EP --connect EP
+... [--bag DIR] [--record]`` (what ``platoonlab launch`` runs), or :func:`main`.
 """
 
 from __future__ import annotations
