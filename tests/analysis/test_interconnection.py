@@ -183,3 +183,27 @@ def test_a_follower_without_a_path_to_the_leader_is_not_asymptotically_stable() 
     assert st_.root_at_origin
     assert not st_.stable
     assert st_.delay_margin == 0.0
+
+
+def test_stability_switches_are_counted() -> None:
+    # A 1x1 loop (s^3 + 2.38 s^2 + 1.01 s + 1.72) + e^{-Δs} (0.43 s^2 + 0.38 s - 0.40),
+    # found by search, is stable at Δ = 0, loses stability at Δ ≈ 2.43 s (a pair crosses
+    # at ω ≈ 1.062 rad/s), regains it at Δ ≈ 7.57 s (a pair returns at ω ≈ 0.699 rad/s)
+    # and loses it again at Δ ≈ 2.43 + 2π/1.062 ≈ 8.35 s. Reference: the sign of the
+    # rightmost root of the Padé(12) polynomial at each Δ.
+    a = np.array([1.72, 1.01, 2.38, 1.0])
+    b = np.array([-0.40, 0.38, 0.43, 0.0])
+    ic = ic_.Interconnection(
+        a=a[None, None, :],
+        b=b[None, None, :],
+        a0=np.zeros((1, 4)),
+        b0=np.zeros((1, 4)),
+        headway=np.zeros(1),
+        delay=0.0,
+    )
+    st0 = ic_.stability(ic)
+    assert st0.delay_margin == pytest.approx(2.4335, abs=1e-3)
+    assert sorted(c.direction for c in st0.crossings) == [-1, 1]
+    for delay, stable in [(1.0, True), (2.0, True), (5.0, False), (7.9, True), (10.0, False)]:
+        assert ic_.stability(ic, delay=delay).stable is stable
+        assert bool(pade_platoon_roots(ic, 12, delay).real.max() < 0) is stable
