@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from synth_platoon import DELAY, JITTER, TAUS
+from synth_platoon import DELAY, DURATION, JITTER, TAUS
 
 from platoonlab.cli import main
 from platoonlab.config import Config, ExperimentSection, load_config, loads
@@ -94,4 +94,10 @@ def test_cli_identify_writes_a_config_that_loads(noisy, tmp_path: Path, capsys) 
     assert "0->1" in printed
     cfg = load_config(out)
     assert cfg.vehicles[3].tau == pytest.approx(TAUS[3], rel=0.05)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["i.json", "identified.toml", "run.bag"]
+    names = sorted(p.name for p in tmp_path.iterdir())  # and no temporary file left
+    assert names == ["i.json", "identified.toml", "identified_leader.csv", "run.bag"]
+    # The recorded leader is the scenario: simulating the identified config replays the run.
+    (segment,) = cfg.leader.segments
+    assert segment.kind == "trajectory"
+    assert cfg.sim.duration == pytest.approx(DURATION, abs=0.1)
+    assert cfg.sim.initial is not None

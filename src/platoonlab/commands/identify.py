@@ -33,9 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from platoonlab.config import ExperimentSection, load_config
+    from platoonlab.config import ExperimentSection, load_config, loads
     from platoonlab.experiment.align import align
-    from platoonlab.experiment.identified import to_toml
+    from platoonlab.experiment.compare import replay
+    from platoonlab.experiment.identified import render, to_toml
     from platoonlab.experiment.identify import identify
     from platoonlab.io.recording import read_recording
     from platoonlab.io.results import atomic_dir, write_json
@@ -45,12 +46,22 @@ def run(args: argparse.Namespace) -> int:
     rec = read_recording(args.recording, section, n=base.n if base is not None else None)
     aligned = align(rec, section, estimate=args.estimate_offsets)
     ident = identify(rec, aligned)
-    text = to_toml(ident, base, duration=float(aligned.t[-1] - aligned.t[0]))
+    duration = float(aligned.t[-1] - aligned.t[0])
     print(ident)
     if args.output is not None:
+        # The recorded leader, as a trajectory next to the config, makes `simulate` of the
+        # identified config replay this very run.
+        leader = f"{args.output.stem}_leader.csv"
+        plan = replay(loads(to_toml(ident, base, duration)), aligned, leader)
         with atomic_dir(args.output.parent) as out:
+            csv = out.path(leader)
+            csv.write_text(plan.csv, encoding="utf-8")
+            # Check the config against the CSV just written (still under its temp name).
+            segment = {**plan.updates["leader.segments"][0], "file": str(csv.resolve())}
+            to_toml(ident, base, duration, {**plan.updates, "leader.segments": [segment]})
+            text = render(ident, base, duration, plan.updates)
             out.path(args.output.name).write_text(text, encoding="utf-8")
-        print(f"wrote {args.output}", file=sys.stderr)
+        print(f"wrote {args.output} and {leader} (the leader: {plan.source})", file=sys.stderr)
     if args.json is not None:
         with atomic_dir(args.json.parent) as out:
             write_json(ident.to_dict(), out.path(args.json.name))

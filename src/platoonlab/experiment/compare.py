@@ -233,37 +233,58 @@ def leader_initial_speed(aligned: Aligned, u0: FloatArray, tau: float) -> float:
     return float(np.mean(diff[ok])) if ok.any() else 0.0
 
 
-def replay_config(config: Config, aligned: Aligned, folder: Path) -> tuple[Config, str]:
-    """``config`` with the recorded leader as a trajectory segment in ``folder`` and the
-    experiment's duration and initial state."""
-    u0, how = leader_command(aligned, config.vehicles[0].tau)
+def leader_csv(aligned: Aligned, u0: FloatArray) -> str:
+    """CSV text (columns ``t`` [s], ``a`` [m/s^2]) of the leader's command from the first
+    sample, for a ``trajectory`` segment. The command is held between samples: two rows per
+    sample (at it and just before the next) make the segment's linear interpolation a
+    zero-order hold."""
     t = aligned.t - aligned.t[0]
-    csv = folder / "leader.csv"
-    # The command is held between samples: two rows per sample (start and just before the
-    # next one) make the trajectory segment's linear interpolation a zero-order hold.
     ends = np.append(t[1:] - HOLD_EPS, t[-1] + aligned.dt)
     rows = "\n".join(
         f"{ti:.9f},{ui:.9g}\n{te:.9f},{ui:.9g}" for ti, te, ui in zip(t, ends, u0, strict=True)
     )
-    csv.write_text("t,a\n" + rows + "\n", encoding="utf-8")
+    return "t,a\n" + rows + "\n"
+
+
+@dataclass(frozen=True)
+class Replay:
+    """How to replay a recording in the simulator: dotted config updates (leader segment in
+    ``leader_file``, duration, initial state), the leader CSV text and its source."""
+
+    updates: dict[str, Any]
+    csv: str
+    source: str
+
+
+def replay(config: Config, aligned: Aligned, leader_file: str) -> Replay:
+    """The :class:`Replay` of ``aligned`` for ``config`` (module docstring)."""
+    tau0 = config.vehicles[0].tau
+    u0, how = leader_command(aligned, tau0)
     length = np.array([v.length for v in config.vehicles])
     p0 = initial_positions(aligned, length, config.experiment.range_offset)
     v0 = _first_finite(aligned.v)
-    v0[0] = leader_initial_speed(aligned, u0, config.vehicles[0].tau)
+    v0[0] = leader_initial_speed(aligned, u0, tau0)
     p0 = p0 - p0[0]
     # The simulator's order check needs strictly decreasing positions.
     for i in range(1, p0.size):
         p0[i] = min(p0[i], p0[i - 1] - 1e-6)
-    duration = float(t[-1])
-    dt = min(config.sim.dt, duration)
+    duration = float(aligned.t[-1] - aligned.t[0])
     updates: dict[str, Any] = {
-        "leader.segments": [{"kind": "trajectory", "file": str(csv), "column": "a"}],
+        "leader.segments": [{"kind": "trajectory", "file": leader_file, "column": "a"}],
         "sim.duration": duration,
-        "sim.dt": dt,
+        "sim.dt": min(config.sim.dt, duration),
         "sim.stop_on_collision": False,
         "sim.initial": {"positions": [float(x) for x in p0], "speeds": [float(x) for x in v0]},
     }
-    return config.replace(updates), how
+    return Replay(updates, leader_csv(aligned, u0), how)
+
+
+def replay_config(config: Config, aligned: Aligned, folder: Path) -> tuple[Config, str]:
+    """``config`` replaying ``aligned`` (the leader's CSV written into ``folder``)."""
+    csv = folder / "leader.csv"
+    plan = replay(config, aligned, str(csv))
+    csv.write_text(plan.csv, encoding="utf-8")
+    return config.replace(plan.updates), plan.source
 
 
 def simulate_replay(config: Config, aligned: Aligned) -> tuple[Trajectories, str]:

@@ -7,7 +7,10 @@ no base, of the paper's experiment (table ``two_pf_parameters``: gains kp, kv, k
 - ``vehicle.tau`` the inverse-variance weighted mean lag, ``[[vehicles]] tau`` each vehicle's;
 - ``comms.delay`` the mean realised V2V delay, ``comms.jitter`` normal with its std,
   ``comms.loss`` the pooled loss, ``[[comms.links]]`` each link's mean delay and loss;
-- ``sensors.*_noise`` the median sensor noise over the vehicles.
+- ``sensors.*_noise`` the median sensor noise over the vehicles;
+- (``platoonlab identify -o``) the recorded leader as a ``trajectory`` segment in
+  ``<name>_leader.csv`` next to the config, with the run's duration and initial state, so
+  that ``simulate`` of the identified config replays the recorded run.
 
 The schema has no place for uncertainties, so they (and everything else found: delay
 quantiles, reordering, clock offsets) are written as TOML comments at the top.
@@ -17,12 +20,13 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from platoonlab.config import Config, loads
+from platoonlab.config import Config, loads, set_path
 from platoonlab.errors import ConfigError, InputError
 from platoonlab.experiment.identify import Identification
 
@@ -214,10 +218,27 @@ def dumps(doc: dict[str, Any], header: list[str] | None = None) -> str:
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
-def to_toml(
-    ident: Identification, base: Config | None = None, duration: float | None = None
+def render(
+    ident: Identification,
+    base: Config | None = None,
+    duration: float | None = None,
+    updates: Mapping[str, Any] | None = None,
 ) -> str:
-    """The identified config as TOML, checked to load with :func:`platoonlab.loads`."""
-    text = dumps(document(ident, base, duration), comments(ident))
+    """The identified config as TOML, dotted ``updates`` applied last (e.g. the recorded
+    leader from :func:`platoonlab.experiment.compare.replay`); not validated."""
+    doc = document(ident, base, duration)
+    for path, value in (updates or {}).items():
+        set_path(doc, path, value)
+    return dumps(doc, comments(ident))
+
+
+def to_toml(
+    ident: Identification,
+    base: Config | None = None,
+    duration: float | None = None,
+    updates: Mapping[str, Any] | None = None,
+) -> str:
+    """:func:`render`, checked to load with :func:`platoonlab.loads`."""
+    text = render(ident, base, duration, updates)
     loads(text)  # never hand out a config that does not load
     return text
