@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from synth_platoon import DELAY, JITTER, LOSS, NOISE, OFFSETS, TAUS, platoon, record
 
 from platoonlab.config import Config, ExperimentSection
@@ -127,3 +129,20 @@ def test_recording_without_commands_says_so(paper: Config) -> None:
     ident = identify(stripped, resample(stripped, 50.0))
     assert not any(e.excited for e in ident.taus)
     assert "vehicle 0: no command recorded" in ident.notes[0]
+
+
+@given(
+    kept=st.lists(st.booleans(), min_size=2, max_size=200),
+    seed=st.integers(0, 2**32 - 1),
+)
+@settings(max_examples=60, deadline=None)
+def test_loss_does_not_depend_on_arrival_order(kept: list[bool], seed: int) -> None:
+    seq = np.flatnonzero(kept) + 1
+    if seq.size == 0:
+        return
+    order = np.random.default_rng(seed).permutation(seq.size)
+    received = np.arange(seq.size, dtype=float)  # arrival times in the permuted order
+    ln = link_stats(LinkTrack.build(0, 1, seq[order], 0.1 * seq[order], received))
+    assert ln.received == seq.size
+    assert ln.lost == int(seq[-1] - seq[0] + 1 - seq.size)
+    assert ln.duplicates == 0
