@@ -98,6 +98,8 @@ def test_text_report_says_which_verdict_is_which(report: AnalysisReport) -> None
     assert "theorem2.6[l=1]" in text
     assert "1.0796" in text  # vehicle 1's ||H_1||∞
     assert "sufficient conditions" in text.lower()
+    # The paper's case: the exact criterion holds while the specification fails (vehicle 1).
+    assert any(n.startswith("Disagreement: the paper's specification fails") for n in report.notes)
 
 
 def test_figure_draws_curves_and_bounds(report: AnalysisReport, tmp_path: Path) -> None:

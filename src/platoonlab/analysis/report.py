@@ -425,6 +425,27 @@ def _notes(config: Config, vehicles: tuple[VehicleReport, ...]) -> tuple[str, ..
                 f" stability for Δ < {bound:.4g} s, but the exact margin is"
                 f" {v.delay_margin:.4g} s: the printed theorem is not sufficient here."
             )
+    failing_spec = [v.index for v in vehicles if v.specification_holds is False]
+    amplifying = [v.index for v in vehicles if v.string_stable is False]
+    if failing_spec and not amplifying and all(v.internally_stable for v in vehicles):
+        notes.append(
+            f"Disagreement: the paper's specification fails for vehicles {failing_spec}, yet"
+            " no spacing error amplifies along the string (exact): the specification is"
+            " sufficient, not necessary."
+        )
+    if amplifying and not failing_spec and any(v.mpf for v in vehicles):
+        notes.append(
+            f"Disagreement: spacing errors amplify at vehicles {amplifying} (exact) although"
+            " the paper's per-vehicle specification holds: it constrains each H_l with the"
+            " vehicle's own parameters, not the whole heterogeneous or mixed interconnection."
+        )
+    tau_h_gains = {(v.tau, v.headway, v.gains) for v in config.vehicles[1:]}
+    if len(tau_h_gains) > 1:
+        notes.append(
+            "Heterogeneous platoon: each vehicle's H_l and conditions use its own tau, h and"
+            " gains in the paper's homogeneous formulas; the exact verdicts use the true"
+            " interconnection."
+        )
     if any(not v.mpf for v in vehicles):
         notes.append(
             "Some vehicles are not predecessor-following (MPF): Theorem 1/2 and H_l do not apply"
