@@ -9,7 +9,6 @@ strictly increasing per key expression, stops replays. Pure code: no I/O.
 from __future__ import annotations
 
 import enum
-import hashlib
 import hmac
 import os
 import secrets
@@ -34,9 +33,8 @@ class Verdict(enum.Enum):
 
 def mac(key: bytes, key_expr: str, seq: int, payload: bytes) -> bytes:
     """The 32-byte HMAC-SHA256 of one message."""
-    h = hmac.new(key, key_expr.encode() + b"\0" + struct.pack(">Q", seq), hashlib.sha256)
-    h.update(payload)
-    return h.digest()
+    # hmac.digest: OpenSSL's one-shot HMAC, several times faster than hmac.new().
+    return hmac.digest(key, key_expr.encode() + b"\0" + struct.pack(">Q", seq) + payload, "sha256")
 
 
 def attachment(key: bytes, key_expr: str, seq: int, payload: bytes) -> bytes:
