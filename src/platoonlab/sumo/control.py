@@ -20,12 +20,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+from numba import njit, typeof, types
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.model.limits import limit_command
-from platoonlab.sim.kernel import KernelPlan
+from platoonlab.sim.kernel import LAW_TYPE, KernelPlan
 
 F = npt.NDArray[np.float64]
 
@@ -279,3 +279,19 @@ def control_step(
             st.u_ll[i] = limit_command(
                 st.u_hl[i], st.u_ll[i], kp.acc_lo[r, i], kp.acc_hi[r, i], kp.du_max[r]
             )
+
+
+def compiled_step(plan: KernelPlan, st: ControlState) -> Any:
+    """:func:`control_step` compiled for laws of the law *type*
+    (:data:`platoonlab.sim.kernel.LAW_TYPE`) rather than for each law object, as the
+    native engine does: one machine-code step for every controller, cached on disk across
+    processes (compiling per law object would recompile in every process)."""
+    vec = typeof(np.zeros(1))  # type: ignore[no-untyped-call]
+    flags = typeof(np.zeros(1, dtype=np.bool_))  # type: ignore[no-untyped-call]
+    sig = (
+        LAW_TYPE, LAW_TYPE, typeof(plan), types.int64, types.int64,  # type: ignore[no-untyped-call]
+        vec, vec, vec, flags, vec, vec, typeof(st),  # type: ignore[no-untyped-call]
+    )  # fmt: skip
+    if sig not in control_step.overloads:
+        control_step.compile(sig)
+    return getattr(control_step.overloads[sig], "entry_point")  # noqa: B009

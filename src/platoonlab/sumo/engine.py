@@ -44,7 +44,7 @@ from platoonlab.sim.plan import build
 from platoonlab.sim.result import SimulationResult
 from platoonlab.sumo import cc
 from platoonlab.sumo.backend import session
-from platoonlab.sumo.control import ControlState, control_step, new_state
+from platoonlab.sumo.control import ControlState, compiled_step, new_state
 from platoonlab.sumo.drivers import DRIVERS, Driver
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
@@ -196,6 +196,7 @@ def _loop(
     stopped = np.zeros(n, dtype=np.bool_)
     cut_in = opts.traffic.cut_in
     cutting = False
+    step = compiled_step(plan, st)
     t0 = ls.simulation.getTime()
     pad = {
         vid: cc.sumo_length(veh) - veh.length for vid, veh in zip(ids, config.vehicles, strict=True)
@@ -227,7 +228,7 @@ def _loop(
             else:  # nothing within range: the platoon predecessor by geometry
                 gap[i] = p[i - 1] - p[i] - length[i - 1]
                 gap_rate[i] = v[i - 1] - v[i]
-        control_step(law, fb_law, plan, 0, k, p, v, a, stopped, gap, gap_rate, st)
+        step(law, fb_law, plan, 0, k, p, v, a, stopped, gap, gap_rate, st)
         u = driver.commands(ls, ids, st.u_ll, t0 + k * dt)
         collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation)
         if collided and config.sim.stop_on_collision:
