@@ -30,8 +30,15 @@ def measure(
     true: float, sens: npt.NDArray[np.float64], which: int, seed: np.uint64, index: int, k: int
 ) -> float:
     """Measurement ``which`` (GAP, SPEED or ACCEL) of vehicle ``index`` at step ``k``."""
-    value = true + sens[which]
-    std = sens[which + 1]
+    return noisy(true, sens[which], sens[which + 1], which, seed, index, k)
+
+
+@njit(cache=True, inline="always")
+def noisy(
+    true: float, bias: float, std: float, which: int, seed: np.uint64, index: int, k: int
+) -> float:
+    """:func:`measure` with the bias and std as scalars (the engine's hot path)."""
+    value = true + bias
     if std > 0.0:
         kind = rng.GAP_NOISE + which // 2
         value += std * rng.normal(seed, kind * rng.STREAM_STRIDE + index, k)

@@ -40,7 +40,7 @@ def draw_loss(row: Any, bad: Any, link: int, seed: np.uint64, counter: int) -> b
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def loss_at(
     model: float,
     p_loss: float,
@@ -53,10 +53,10 @@ def loss_at(
     seed: np.uint64,
     counter: int,
 ) -> bool:
-    """:func:`draw_loss` on the row's values as scalars (the engine's hot path)."""
-    stream = rng.LOSS * rng.STREAM_STRIDE + link
+    """:func:`draw_loss` on the row's values as scalars."""
     if model == 0.0:
-        return bool(p_loss > 0.0 and rng.uniform(seed, stream, counter) < p_loss)
+        return bernoulli_loss(p_loss, link, seed, counter)
+    stream = rng.LOSS * rng.STREAM_STRIDE + link
     p = loss_bad if bad[link] else loss_good
     lost = rng.uniform(seed, stream, counter) < p
     w = rng.uniform(seed, rng.LOSS_STATE * rng.STREAM_STRIDE + link, counter)
@@ -66,6 +66,14 @@ def loss_at(
     elif w < p_gb:
         bad[link] = True
     return bool(lost)
+
+
+@njit(cache=True, inline="always")
+def bernoulli_loss(p_loss: float, link: int, seed: np.uint64, counter: int) -> bool:
+    """Bernoulli loss of packet ``counter`` of ``link`` (no array: the hot path)."""
+    if p_loss <= 0.0:
+        return False
+    return bool(rng.uniform(seed, rng.LOSS * rng.STREAM_STRIDE + link, counter) < p_loss)
 
 
 @njit(cache=True)

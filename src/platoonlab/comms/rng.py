@@ -34,14 +34,14 @@ SPEED_NOISE = 5
 ACCEL_NOISE = 6
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mix(z: np.uint64) -> np.uint64:
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
     return z ^ (z >> _S31)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def uniform(seed: np.uint64, stream: int, counter: int) -> float:
     """A U[0, 1) draw for ``(seed, stream, counter)``."""
     z = _mix(seed + np.uint64(stream) * _GOLDEN)
@@ -50,7 +50,7 @@ def uniform(seed: np.uint64, stream: int, counter: int) -> float:
     return float(np.int64(z >> _S11)) * _TWO_M53
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal(seed: np.uint64, stream: int, counter: int) -> float:
     """A standard normal draw (Box–Muller on two uniforms of the same stream)."""
     u1 = 1.0 - uniform(seed, stream, 2 * counter)  # (0, 1]

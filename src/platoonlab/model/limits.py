@@ -23,7 +23,7 @@ from typing import Any
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def limit_command(u: float, u_prev: float, lo: float, hi: float, du_max: float) -> float:
     """The low-level output for command ``u`` given the previous output ``u_prev`` [m/s^2]."""
     out = u

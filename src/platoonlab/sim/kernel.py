@@ -29,6 +29,7 @@ from numba.core.types import FunctionType
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.model.limits import advance_c, limit_command
+from platoonlab.sim.views import part
 
 F = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
@@ -179,13 +180,16 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     delay_own = kp.delay_own
     speed_bias, speed_std = sens[sensors.SPEED], sens[sensors.SPEED + 1]
     accel_bias, accel_std = sens[sensors.ACCEL], sens[sensors.ACCEL + 1]
+    gap_bias, gap_std = sens[sensors.GAP], sens[sensors.GAP + 1]
 
     beacon = np.zeros(n_links, dtype=np.bool_)
     lossy = np.zeros(n_links, dtype=np.bool_)
+    ge = np.zeros(n_links, dtype=np.bool_)
     l_delay = np.zeros(n_links)
     for lk in range(n_links):
         beacon[lk] = rows[lk, ch.BEACON] != 0.0
-        lossy[lk] = rows[lk, ch.LMODEL] != 0.0 or rows[lk, ch.LOSS] > 0.0
+        ge[lk] = rows[lk, ch.LMODEL] != 0.0
+        lossy[lk] = ge[lk] or rows[lk, ch.LOSS] > 0.0
         l_delay[lk] = rows[lk, ch.DELAY]
 
     p = p_init.copy()
@@ -263,14 +267,8 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         slot = k % ring
         # 1. measure, store in the history (u: last applied until this step's is known)
         for i in range(n):
-            if speed_std > 0.0:
-                mv[i] = sensors.measure(v[i], sens, sensors.SPEED, seed, i, k)
-            else:
-                mv[i] = v[i] + speed_bias
-            if accel_std > 0.0:
-                ma[i] = sensors.measure(a[i], sens, sensors.ACCEL, seed, i, k)
-            else:
-                ma[i] = a[i] + accel_bias
+            mv[i] = sensors.noisy(v[i], speed_bias, speed_std, sensors.SPEED, seed, i, k)
+            ma[i] = sensors.noisy(a[i], accel_bias, accel_std, sensors.ACCEL, seed, i, k)
             hist[slot, i, 0] = p[i]
             hist[slot, i, 1] = mv[i]
             hist[slot, i, 2] = ma[i]
@@ -280,19 +278,24 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         for lk in range(n_links):
             j = link_src[lk]
             if not beacon[lk]:
-                if lossy[lk] and ch.loss_at(
-                    rows[lk, ch.LMODEL],
-                    rows[lk, ch.LOSS],
-                    rows[lk, ch.P_GB],
-                    rows[lk, ch.P_BG],
-                    rows[lk, ch.L_GOOD],
-                    rows[lk, ch.L_BAD],
-                    bad,
-                    lk,
-                    seed,
-                    k,
-                ):
-                    continue
+                if lossy[lk]:
+                    if ge[lk]:
+                        lost = ch.loss_at(
+                            1.0,
+                            0.0,
+                            rows[lk, ch.P_GB],
+                            rows[lk, ch.P_BG],
+                            rows[lk, ch.L_GOOD],
+                            rows[lk, ch.L_BAD],
+                            bad,
+                            lk,
+                            seed,
+                            k,
+                        )
+                    else:
+                        lost = ch.bernoulli_loss(rows[lk, ch.LOSS], lk, seed, k)
+                    if lost:
+                        continue
                 # the sender's state Δ ago: stored sample of step k - q advanced by s
                 ts = t - l_delay[lk]
                 q = l_q[lk]
@@ -399,7 +402,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 known[j] = True
             known[i] = True
             gap = p[i - 1] - p[i] - length[i - 1]
-            gap_m = sensors.measure(gap, sens, sensors.GAP, seed, i, k)
+            gap_m = sensors.noisy(gap, gap_bias, gap_std, sensors.GAP, seed, i, k)
             gap_rate = v[i - 1] - v[i]
             if stale:
                 for lk in range(first, last):
@@ -411,7 +414,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     fmbuf[m] = fmem[i, m]
                 cmd = fb_law(
                     i,
-                    fb_nbr[i : i + 1],
+                    part(fb_nbr, i, i + 1),
                     vp,
                     vv,
                     va,
@@ -435,7 +438,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     mbuf[m] = mem[i, m]
                 cmd = law(
                     i,
-                    nbr_idx[first:last],
+                    part(nbr_idx, first, last),
                     vp,
                     vv,
                     va,
