@@ -126,12 +126,12 @@ def test_a_second_page_sees_the_same_data(page: Any, live: Live, browser: Any) -
     try:
         other.goto(live.server.url)
         other.wait_for_function("window.gcs.received.length >= 5", timeout=WAIT)
-        page.wait_for_timeout(300)
-        mine = {s["t"]: s for s in page.evaluate("window.gcs.received")}
-        theirs = {s["t"]: s for s in other.evaluate("window.gcs.received")}
+        mine = {r["seq"]: r["snapshot"] for r in page.evaluate("window.gcs.received")}
+        theirs = {r["seq"]: r["snapshot"] for r in other.evaluate("window.gcs.received")}
         common = sorted(set(mine) & set(theirs))
         assert common, "the two pages received no snapshot in common"
-        assert mine[common[-1]]["vehicles"] == theirs[common[-1]]["vehicles"]
+        diff = [(k, mine[k], theirs[k]) for k in common if mine[k] != theirs[k]]
+        assert not diff, diff[:1]
         other.wait_for_function(
             "document.getElementById('clients').textContent === '2 browsers'", timeout=WAIT
         )
@@ -196,13 +196,18 @@ def test_estop_from_the_page_stops_every_vehicle(page: Any, live: Live) -> None:
 
 def test_a_killed_vehicle_is_noticed_and_its_links_go_stale(page: Any, live: Live) -> None:
     victim = 2
-    # its e-stopped states reach a closed bag segment first ([runtime] bag_segment), so
-    # that the recordings test below can find them after the SIGKILL
+    # its e-stopped standstill reaches a closed bag segment first ([runtime] bag_segment),
+    # so that the recordings test below finds it after the SIGKILL
     own = {f"/platoon/platoon/vehicle/{victim}/state"}
     estop = msgs.constant("VehicleState", "MODE_ESTOP")
     deadline = time.monotonic() + 20.0
-    while not any(m.decode().mode == estop for m in _recorded(live.bag / f"vehicle{victim}", own)):
-        assert time.monotonic() < deadline, "no e-stopped state in a closed segment"
+
+    def stopped(m: bags.BagMessage) -> bool:
+        st = m.decode()
+        return bool(st.mode == estop and abs(st.v) < 0.01)
+
+    while not any(stopped(m) for m in _recorded(live.bag / f"vehicle{victim}", own)):
+        assert time.monotonic() < deadline, "no e-stopped standstill in a closed segment"
         time.sleep(0.2)
     live.platform.procs[victim].send_signal(signal.SIGKILL)
     live.killed = (victim,)

@@ -4,8 +4,8 @@
 
 - ``GET /`` the page (``static/index.html``, plain HTML/CSS/JS shipped in the package);
 - ``WS /ws`` every connected browser receives ``{"type": "hello", ...}`` with the
-  recent history (for the rolling plots), then ``{"type": "snapshot", ...}`` ``rate`` times
-  per second; all browsers get the same message;
+  recent history (for the rolling plots), then ``{"type": "snapshot", "seq": n, ...}``
+  ``rate`` times per second; all browsers get the same message for the same ``seq``;
 - ``POST /api/command`` ``{"command": "estop", "target": -1, "gains": {...}, "value": x}``:
   parsed, validated by the source and carried out; ``200 {"ok": true, "message": ...}`` or
   ``400 {"ok": false, "error": "<one line>"}`` and nothing changed;
@@ -64,7 +64,8 @@ class Hub:
             if self.history and entry["t"] is not None and entry["t"] < self.history[-1]["t"]:
                 self.history.clear()  # replay went backwards
             self.history.append(entry)
-            text = json.dumps({"type": "snapshot", "clients": len(self.clients), "snapshot": data})
+            envelope = {"type": "snapshot", "seq": self.pushed, "clients": len(self.clients)}
+            text = json.dumps({**envelope, "snapshot": data})
             await self.broadcast(text)
             self.pushed += 1
             await asyncio.sleep(self.period)

@@ -14,7 +14,7 @@ const RECONNECT_MAX = 2000;   // longest wait before reconnecting [ms]
 const state = {
   ws: null, snapshot: null, commands: new Set(), series: [], lastT: null,
   reconnectDelay: 250, gainsBuilt: false, targetsBuilt: 0, seeking: false,
-  received: [],  // the newest snapshots as received (for people and tests to inspect)
+  received: [],  // the newest pushes, {seq, snapshot} (for people and tests to inspect)
   connections: 0,
 };
 window.gcs = state;
@@ -71,7 +71,7 @@ function onHello(msg) {
 function onSnapshot(msg) {
   const s = msg.snapshot;
   state.snapshot = s;
-  state.received.push(s);
+  state.received.push({ seq: msg.seq, snapshot: s });
   if (state.received.length > KEEP_RECEIVED) state.received.shift();
   addSample({
     t: s.t,
