@@ -11,6 +11,12 @@ exits and kills only what does not exit within ``grace`` seconds::
         platform.start()
         platform.backend.command("estop")
         result = platform.wait(duration=20.0)
+
+Several hosts: give ``[runtime] gcs_listen`` and ``vehicle_listen`` reachable endpoints
+(``tcp/192.168.1.10:7447``, ...), export the same key in ``key_env`` everywhere, and start
+vehicle ``i`` on its host with ``python -m platoonlab.runtime.vehicle CONFIG i --listen
+<vehicle_listen[i]> --connect <gcs_listen> --connect <other vehicles>`` (see
+:meth:`Platform.vehicle_argv`); :class:`Platform` itself starts every vehicle locally.
 """
 
 from __future__ import annotations
