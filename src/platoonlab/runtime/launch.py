@@ -9,8 +9,9 @@ exits and kills only what does not exit within ``grace`` seconds::
 
     with Platform(config_path, bag="run1") as platform:
         platform.start()
+        platform.wait(duration=20.0)        # platform time
         platform.backend.command("estop")
-        result = platform.wait(duration=20.0)
+        result = platform.stop()            # LaunchResult: exit codes, bag
 
 Several hosts: give ``[runtime] gcs_listen`` and ``vehicle_listen`` reachable endpoints
 (``tcp/192.168.1.10:7447``, ...), export the same key in ``key_env`` everywhere, and start
