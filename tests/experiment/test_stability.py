@@ -40,3 +40,18 @@ def test_ratio_grid_stops_at_omega_max(paper: Config) -> None:
     emp = spacing_ratios(_spacing(paper, 1, 60.0), 0.02, omega_max=3.0)
     assert emp.omega.max() <= 3.0
     assert emp.ratio.shape == (emp.omega.size, paper.n - 2)
+
+
+def test_transient_record_of_the_papers_scenario(paper: Config) -> None:
+    # A real run is a few transients (step, dip, sines: synth_platoon.leader_accel), not a
+    # stationary process; with each segment's trend removed the ratio still follows the
+    # exact one to 20 % below 4 rad/s, where the leader's profile has its energy (the
+    # stationary test above holds 8 % over the whole band).
+    truth = platoon(paper, duration=60.0, dt=0.02)
+    h = np.array([v.headway for v in paper.vehicles])
+    d = np.array([v.standstill for v in paper.vehicles])
+    emp = spacing_ratios(truth.gap - (h * truth.v + d), 0.02)
+    exact = np.abs(frequency_response(paper, emp.omega).spacing_ratio)
+    band = (emp.omega >= 0.5) & (emp.omega <= 4.0) & (emp.coherence[:, 0] > 0.9)
+    assert band.sum() >= 6
+    np.testing.assert_allclose(emp.ratio[band, 0], exact[band, 0], rtol=0.2)

@@ -2,7 +2,9 @@
 
 For each follower ``i >= 2`` the ratio is the H1 estimate ``|P_{e_{i-1} e_i}| /
 P_{e_{i-1} e_{i-1}}`` from Welch's averaged periodograms (scipy.signal.csd / welch,
-Hann windows, 50 % overlap), which is unbiased by noise on ``e_i``; the coherence says
+Hann windows, 50 % overlap, each segment's straight-line trend removed: an experiment is
+a few transients whose ramps would otherwise leak into every frequency), which is
+unbiased by noise on ``e_i``; the coherence says
 at which frequencies the data carry the ratio at all (the leader must have excited
 them). The analytic curve over it is :func:`platoonlab.analysis.interconnection.
 frequency_response` of the same config (``spacing_ratio``, exact in the delay).
@@ -66,14 +68,15 @@ def spacing_ratios(
     pairs = max(e.shape[1] - 1, 0)
     if pairs == 0:
         return EmpiricalRatios(np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0)))
-    f, _ = signal.welch(e[:, 0], fs=fs, nperseg=nper)
+    opts = {"fs": fs, "nperseg": nper, "detrend": "linear"}
+    f, _ = signal.welch(e[:, 0], **opts)
     ratio = np.zeros((f.size, pairs))
     coh = np.zeros((f.size, pairs))
     for m in range(pairs):
         x, y = e[:, m], e[:, m + 1]
-        _, pxx = signal.welch(x, fs=fs, nperseg=nper)
-        _, pxy = signal.csd(x, y, fs=fs, nperseg=nper)
-        _, cxy = signal.coherence(x, y, fs=fs, nperseg=nper)
+        _, pxx = signal.welch(x, **opts)
+        _, pxy = signal.csd(x, y, **opts)
+        _, cxy = signal.coherence(x, y, **opts)
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio[:, m] = np.abs(pxy) / pxx
         coh[:, m] = cxy
