@@ -109,7 +109,7 @@ class ReplaySource:
         self._stamps = [p.stamp_ns for p in recording.messages]
         self._clock = clock
         self._lock = threading.Lock()
-        self._speed = _check_speed(speed)
+        self._speed = _check_speed(speed, "speed")
         self._paused = False
         self._position = 0.0  # [s] since the first message
         self._last = clock()
@@ -188,10 +188,10 @@ class ReplaySource:
         self._advance()
 
 
-def _check_speed(speed: float) -> float:
+def _check_speed(speed: float, where: str = "value") -> float:
     if not SPEED_MIN <= speed <= SPEED_MAX:
         raise InputError(
-            f"value: replay speed must be in [{SPEED_MIN}, {SPEED_MAX}], got {speed!r}"
+            f"{where}: replay speed must be in [{SPEED_MIN}, {SPEED_MAX}], got {speed!r}"
         )
     return float(speed)
 
