@@ -103,6 +103,12 @@ def test_cut_in_needs_a_follower() -> None:
         simulate(cfg, SumoOptions(traffic=Traffic(cut_in=CutIn(at=1.0, ahead_of=0))))
 
 
+def test_cut_in_after_the_end() -> None:
+    cfg = scenario("acc", vehicles=3, duration=2.0)
+    with pytest.raises(SimulationError, match=r"cut_in.at: must be <= sim.duration \(2 s\), got 5"):
+        simulate(cfg, SumoOptions(traffic=Traffic(cut_in=CutIn(at=5.0, ahead_of=1))))
+
+
 def test_user_network_too_short(tmp_path: Path, paper: Config) -> None:
     net = straight_road(tmp_path, 50.0)
     with pytest.raises(SimulationError, match=r"the route is 50 m long, the scenario needs \d+ m"):

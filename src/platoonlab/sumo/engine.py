@@ -49,7 +49,14 @@ from platoonlab.sumo.drivers import DRIVERS, Driver
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
 from platoonlab.sumo.routes import ROUTE_ID, write_routes
-from platoonlab.sumo.traffic import Traffic, add_cut_in, add_humans, change_lane, human_vtype
+from platoonlab.sumo.traffic import (
+    Traffic,
+    add_cut_in,
+    add_humans,
+    change_lane,
+    check_traffic,
+    human_vtype,
+)
 
 F = npt.NDArray[np.float64]
 
@@ -130,6 +137,7 @@ def _run(
     workdir: Path,
 ) -> SimulationResult:
     n, dt, steps = config.n, plan.dt, plan.n_steps
+    check_traffic(opts.traffic, n, config.sim.duration)
     offset, length = road_needed(config, plan, profile)
     net = _network(opts, workdir, length)
     driver = DRIVERS[opts.driver](config)
@@ -147,6 +155,7 @@ def _run(
         "--step-method.ballistic", "true" if opts.step_method == "ballistic" else "false",
         "--collision.action", "warn",
         "--collision.check-junctions", "false",
+        "--time-to-teleport", "-1",
         "--no-step-log", "true",
         "--no-warnings", "true",
         "--error-log", str(workdir / "sumo-errors.log"),
@@ -212,7 +221,12 @@ def _loop(
             opts.progress(k, plan.n_steps)
         got = ls.vehicle.getAllSubscriptionResults()
         for i, vid in enumerate(ids):
-            state = got[vid]
+            state = got.get(vid)
+            if state is None:
+                raise SimulationError(
+                    f"vehicle {i} left the SUMO network at t = {k * dt:.2f} s"
+                    " (the end of its route)"
+                )
             p[i] = p0[i] + state[tc.VAR_DISTANCE]
             v[i] = state[tc.VAR_SPEED]
             a[i] = state[tc.VAR_ACCELERATION]

@@ -80,6 +80,20 @@ def human_vtype(humans: HumanTraffic | None, cut_in: CutIn | None) -> dict[str, 
     }
 
 
+def check_traffic(traffic: Traffic, n: int, duration: float) -> None:
+    """:class:`SimulationError` naming the key if ``traffic`` does not fit the platoon of
+    ``n`` vehicles and the run of ``duration`` [s]."""
+    cut = traffic.cut_in
+    if cut is None:
+        return
+    if not 1 <= cut.ahead_of < n:
+        raise SimulationError(f"cut_in.ahead_of: must be a follower 1..{n - 1}, got {cut.ahead_of}")
+    if cut.at > duration:
+        raise SimulationError(
+            f"cut_in.at: must be <= sim.duration ({duration:g} s), got {cut.at:g}"
+        )
+
+
 def add_humans(ls: ModuleType, traffic: Traffic, front: float) -> list[str]:
     """Insert the background humans (lane 1) ahead of the leader's ``front`` [m on the lane]."""
     h = traffic.humans
@@ -100,8 +114,6 @@ def add_cut_in(ls: ModuleType, ids: list[str], cut: CutIn, p: F, v: F, length: F
     """Insert the intruder on lane 1 beside the gap in front of follower ``cut.ahead_of``
     (it changes lanes once SUMO has inserted it, see :func:`change_lane`)."""
     i = cut.ahead_of
-    if not 1 <= i < len(ids):
-        raise SimulationError(f"cut_in.ahead_of: must be a follower 1..{len(ids) - 1}, got {i}")
     lane_pos = ls.vehicle.getLanePosition(ids[i])
     front = lane_pos + 0.5 * (p[i - 1] - length[i - 1] - p[i]) + 0.5 * cut.length
     ls.vehicle.add(
