@@ -55,6 +55,11 @@ class SimulationResult:
         return int(self.p.shape[1])
 
     @property
+    def fallback_episodes(self) -> list[dict[str, Any]]:
+        """The fallback episodes ``{vehicle, start, end}`` (same as :attr:`fallback`)."""
+        return self.fallback
+
+    @property
     def leader_command(self) -> F:
         """The leader's command u_0 as applied [m/s^2] (fig. ``leader_input_command``)."""
         return self.u[:, 0]
