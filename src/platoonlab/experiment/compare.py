@@ -99,9 +99,18 @@ class Comparison:
     def to_dict(self) -> dict[str, Any]:
         string: dict[str, Any] | None = None
         if self.empirical is not None:
-            string = {"empirical_peak": self.empirical.to_dict()["peak_trusted"]}
-            if self.analytic_ratio is not None:
+            emp = self.empirical.to_dict()
+            string = {
+                "pairs": [f"E{m + 2}/E{m + 1}" for m in range(self.empirical.ratio.shape[1])],
+                "empirical_peak": emp["peak_trusted"],
+                "empirical": {k: emp[k] for k in ("omega", "ratio", "coherence")},
+            }
+            if self.analytic_ratio is not None and self.analytic_omega is not None:
                 string["analytic_peak"] = [float(x) for x in np.max(self.analytic_ratio, axis=0)]
+                string["analytic"] = {
+                    "omega": self.analytic_omega.tolist(),
+                    "ratio": self.analytic_ratio.T.tolist(),
+                }
         return {
             "source": self.source,
             "duration": float(self.experiment.t[-1]),

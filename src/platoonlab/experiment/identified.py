@@ -129,6 +129,11 @@ def _r(x: float) -> float:
     return float(f"{x:.6g}")
 
 
+def _binomial(p: float, n: int) -> float:
+    """Standard error of a rate ``p`` estimated from ``n`` trials."""
+    return math.sqrt(p * (1 - p) / n) if n > 0 else float("nan")
+
+
 def comments(ident: Identification) -> list[str]:
     """The uncertainties and everything else found, as comment lines (without ``#``)."""
     out = [f"identified by platoonlab identify from {ident.source}"]
@@ -143,13 +148,22 @@ def comments(ident: Identification) -> list[str]:
             out.append(f"  vehicle {e.vehicle}: not identifiable (no varying command)")
     if ident.links:
         mean, std = ident.pooled_delay()
-        out.append(f"V2V delay [s]: mean {mean:.4f}, std {std:.4f}; loss {ident.pooled_loss():.4f}")
+        count = sum(ln.received for ln in ident.links)
+        expected = sum(ln.expected for ln in ident.links)
+        loss = ident.pooled_loss()
+        out.append(
+            f"V2V delay [s]: mean {mean:.4f} ± {std / math.sqrt(count):.4f}, std {std:.4f};"
+            f" loss {loss:.4f} ± {_binomial(loss, expected):.4f}"
+            " (± standard errors: std/sqrt(n), sqrt(p(1-p)/n))"
+        )
         for ln in ident.links:
             out.append(
                 f"  {ln.sender} -> {ln.receiver}: delay min {ln.delay_min:.4f} median"
-                f" {ln.delay_median:.4f} mean {ln.delay_mean:.4f} p95 {ln.delay_p95:.4f}"
+                f" {ln.delay_median:.4f} mean {ln.delay_mean:.4f}"
+                f" ± {ln.delay_std / math.sqrt(ln.received):.4f} p95 {ln.delay_p95:.4f}"
                 f" max {ln.delay_max:.4f}; received {ln.received}, lost {ln.lost}"
-                f" ({ln.loss:.4f}), reordered {ln.reordered}, duplicates {ln.duplicates}"
+                f" ({ln.loss:.4f} ± {_binomial(ln.loss, ln.expected):.4f}), reordered"
+                f" {ln.reordered}, duplicates {ln.duplicates}"
             )
     else:
         out.append("V2V: no link messages recorded; comms kept from the base")
