@@ -95,9 +95,14 @@ class Interconnection:
     # ------------------------------------------------------------------ evaluation
     @staticmethod
     def _poly(coef: FloatArray, s: ComplexArray) -> ComplexArray:
-        """Evaluate coefficient arrays ``(..., 4)`` at every s: shape ``s.shape + coef[...]``."""
-        powers = s[..., None] ** np.arange(coef.shape[-1])
-        out: ComplexArray = np.tensordot(powers, np.moveaxis(coef, -1, 0), axes=(-1, 0))
+        """Evaluate coefficient arrays ``(..., 4)`` at every s: shape ``s.shape + coef[...]``.
+
+        Horner's scheme with plain broadcasting (no BLAS call per evaluation).
+        """
+        x = s.reshape(s.shape + (1,) * (coef.ndim - 1))
+        out: ComplexArray = np.full(s.shape + coef.shape[:-1], coef[..., -1], dtype=np.complex128)
+        for k in range(coef.shape[-1] - 2, -1, -1):
+            out = out * x + coef[..., k]
         return out
 
     def parts(self, omega: FloatArray) -> tuple[ComplexArray, ComplexArray]:
