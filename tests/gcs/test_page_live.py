@@ -25,6 +25,7 @@ from platoonlab.gcs.live import serve_backend
 from platoonlab.gcs.replay import ReplaySource, load
 from platoonlab.gcs.server import GcsServer
 from platoonlab.io import bags, msgs
+from platoonlab.runtime import keys
 from platoonlab.runtime.launch import Platform
 
 from .conftest import ARTIFACTS
@@ -168,6 +169,33 @@ def test_a_good_gain_is_sent(page: Any, live: Live) -> None:
     gains = live.platform.backend.gains
     assert gains[3].kp == 0.12  # type: ignore[attr-defined]
     assert gains[2].kp == 0.1  # type: ignore[attr-defined]  # table two_pf_parameters
+
+
+def test_a_forged_beacon_is_dropped_and_counted_on_the_page(page: Any, live: Live) -> None:
+    key = keys.vehicle("platoon", 0, "state")
+    forged = msgs.encode(
+        msgs.make(
+            "VehicleState",
+            vehicle=0,
+            seq=2**62,
+            stamp_ns=0,
+            t=0.0,
+            p=-100.0,
+            v=0.0,
+            a=0.0,
+            u=0.0,
+            gap=math.nan,
+            mode=1,
+        )
+    )
+    live.platform.bus.publish_raw(key, forged, seq=2**62, attached=bytes(40))  # no valid MAC
+    # vehicles 1 and 2 listen to the leader (MPF, r = 2) and report drops in LinkStats (1 Hz)
+    page.wait_for_function(
+        "[1, 2].every(i => window.gcs.snapshot.vehicles[i].dropped >= 1)",
+        timeout=WAIT,
+    )
+    assert page.inner_text('#vehicles tr[data-index="1"] td.dropped') != "0"
+    assert snapshot(page)["vehicles"][0]["p"] > -100.0  # the forged position was not used
 
 
 def test_the_page_reconnects_by_itself(page: Any) -> None:

@@ -118,6 +118,7 @@ def _vehicle(v: Any, length: float) -> VehicleView:
         spacing_error=float(v.spacing_error),
         length=float(length),
         heartbeat_age=float(v.heartbeat_age),
+        dropped=int(v.dropped),
     )
 
 

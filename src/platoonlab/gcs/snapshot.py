@@ -38,6 +38,7 @@ class VehicleView:
     spacing_error: float  # gap - (h v + d) [m] (DESIGN.md), negative = too close
     length: float  # vehicle length [m]
     heartbeat_age: float  # time since the last heartbeat [s, wall clock]
+    dropped: int = 0  # forged + replayed + malformed messages this vehicle dropped
 
 
 @dataclass(frozen=True)

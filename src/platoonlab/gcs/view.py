@@ -115,6 +115,7 @@ class PlatoonView:
             spacing_error=float(rec.cmd.spacing_error) if rec.cmd is not None else NAN,
             length=float(self.lengths[i]),
             heartbeat_age=hb_age,
+            dropped=_dropped(rec),
         )
 
 
@@ -124,6 +125,13 @@ def _gap(rec: _Vehicle) -> float:
     if not msgs:
         return NAN
     return float(max(msgs, key=lambda m: int(m.stamp_ns)).gap)
+
+
+def _dropped(rec: _Vehicle) -> int:
+    """Messages the vehicle dropped: forged, replayed, malformed (from its LinkStats)."""
+    if rec.links is None:
+        return 0
+    return int(rec.links.forged + rec.links.replayed + rec.links.malformed)
 
 
 def _link(receiver: int, ln: Any) -> LinkView:

@@ -129,7 +129,7 @@ function renderVehicles(s) {
       `<td>${v.index}</td><td>${modeSpan(v.mode)}</td><td class="p">${fmt(v.p)}</td>` +
       `<td class="v">${fmt(v.v)}</td><td class="a">${fmt(v.a)}</td>` +
       `<td class="gap">${fmt(v.gap)}</td><td class="e">${fmt(v.spacing_error)}</td>` +
-      `<td>${hb}</td></tr>`;
+      `<td>${hb}</td><td class="dropped${v.dropped ? " warn" : ""}">${v.dropped}</td></tr>`;
   });
   $("vehicles").tBodies[0].innerHTML = rows.join("");
 }
