@@ -200,3 +200,32 @@ def test_gilbert_elliott_loss_in_the_engine_is_seeded() -> None:
     np.testing.assert_array_equal(a.p, b.p)
     c = simulate(make({**upd, "comms.seed": 3}))
     assert a.fallback != c.fallback
+
+
+def test_a_law_with_the_wrong_signature_is_one_clear_error() -> None:
+    import dataclasses
+
+    from numba import njit
+    from simcases import Probe
+
+    @njit
+    def bad_law(i, nbrs, p, v, a, u, known, gap, gap_rate, headway, standstill, length,
+                params, mem, dt):  # fmt: skip
+        return (0.0, 1.0)  # not a float
+
+    class Bad(Probe):
+        law = bad_law
+
+    with pytest.raises(SimulationError, match=r"controller\.kind: the law must return a float"):
+        simulate(dataclasses.replace(make(), controller_cls=Bad))
+
+    @njit
+    def typo_law(i, nbrs, p, v, a, u, known, gap, gap_rate, headway, standstill, length,
+                 params, mem, dt):  # fmt: skip
+        return p.nonexistent
+
+    class Typo(Probe):
+        law = typo_law
+
+    with pytest.raises(SimulationError, match=r"does not compile .*nonexistent"):
+        simulate(dataclasses.replace(make(), controller_cls=Typo))

@@ -22,14 +22,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from numba import types
 from numba.core.errors import NumbaError
 
 from platoonlab.config import Config
 from platoonlab.errors import SimulationError
-from platoonlab.sim.kernel import METRICS, KernelOut, KernelPlan, compiled
+from platoonlab.sim.kernel import LAW_SIGNATURE, METRICS, KernelOut, KernelPlan, compiled
 from platoonlab.sim.plan import Structure, build
 
 F = npt.NDArray[np.float64]
@@ -76,6 +78,29 @@ class BatchResult:
         return np.sqrt(self.metric("sum_sq_spacing_error") * self.dt)
 
 
+_HINTS = ("No implementation", "Cannot", "Unknown attribute", "Untyped global", "Invalid use")
+
+
+def check_law(law: Any, field: str) -> None:
+    """Compile ``law`` for :data:`~platoonlab.sim.kernel.LAW_SIGNATURE` or raise one clear
+    :class:`SimulationError` naming ``field`` (a user controller's mistake, not ours)."""
+    if not hasattr(law, "compile"):
+        raise SimulationError(f"{field}: the controller's law must be a numba @njit function")
+    args = LAW_SIGNATURE.args
+    try:
+        law.compile(args)
+    except NumbaError as exc:
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        hint = next((ln for ln in lines if ln.startswith(_HINTS)), lines[-1] if lines else "")
+        raise SimulationError(
+            f"{field}: the law does not compile for the law signature"
+            f" (platoonlab.control.base.law_signature): {hint[:200]}"
+        ) from None
+    ret = law.overloads[args].signature.return_type
+    if ret != types.float64:
+        raise SimulationError(f"{field}: the law must return a float (u_i [m/s^2]), returns {ret}")
+
+
 def run_plan(structure: Structure, plan: KernelPlan, keep: bool = True) -> BatchResult:
     """Run prepared kernel arrays (see :func:`run_batch`)."""
     runs, n = plan.p_init.shape
@@ -93,15 +118,10 @@ def run_plan(structure: Structure, plan: KernelPlan, keep: bool = True) -> Batch
         coll_i=np.full(runs, -1, dtype=np.int64),
         keep=keep,
     )
+    check_law(structure.law, "controller.kind")
+    check_law(structure.fb_law, "fallback.kind")
     kernel = compiled(plan, out)
-    try:
-        kernel(structure.law, structure.fb_law, plan, out)
-    except NumbaError as exc:
-        first = str(exc).strip().splitlines()[0]
-        raise SimulationError(
-            f"controller law does not compile with the law signature"
-            f" (platoonlab.control.base.law_signature): {first}"
-        ) from None
+    kernel(structure.law, structure.fb_law, plan, out)
     return BatchResult(
         structure=structure,
         metrics=out.metrics,
