@@ -25,7 +25,7 @@ from numba import njit, typeof, types
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.model.limits import limit_command
-from platoonlab.sim.kernel import LAW_TYPE, KernelPlan
+from platoonlab.sim.kernel import LAW_SIGNATURE, LAW_TYPE, KernelPlan
 
 F = npt.NDArray[np.float64]
 
@@ -295,3 +295,20 @@ def compiled_step(plan: KernelPlan, st: ControlState) -> Any:
     if sig not in control_step.overloads:
         control_step.compile(sig)
     return getattr(control_step.overloads[sig], "entry_point")  # noqa: B009
+
+
+class LawAddress:
+    """A controller law as a first-class function whose machine-code address is resolved
+    once (Numba's wrapper address protocol). Handing the law's dispatcher to the compiled
+    step instead makes Numba look its compiled version up at every call, which costs more
+    than the step itself when called once per SUMO step from Python."""
+
+    def __init__(self, law: Any) -> None:
+        cres = law.get_compile_result(LAW_SIGNATURE)  # compiles (or loads) it if needed
+        self.law = law  # keeps the machine code alive
+        self._address = int(
+            cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+        )
+
+    def __wrapper_address__(self) -> int:
+        return self._address

@@ -44,7 +44,7 @@ from platoonlab.sim.plan import build
 from platoonlab.sim.result import SimulationResult
 from platoonlab.sumo import cc
 from platoonlab.sumo.backend import session
-from platoonlab.sumo.control import ControlState, compiled_step, new_state
+from platoonlab.sumo.control import ControlState, LawAddress, compiled_step, new_state
 from platoonlab.sumo.drivers import DRIVERS, Driver
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
@@ -206,6 +206,7 @@ def _loop(
     cut_in = opts.traffic.cut_in
     cutting = False
     step = compiled_step(plan, st)
+    law, fb_law = LawAddress(law), LawAddress(fb_law)
     t0 = ls.simulation.getTime()
     pad = {
         vid: cc.sumo_length(veh) - veh.length for vid, veh in zip(ids, config.vehicles, strict=True)
