@@ -123,3 +123,16 @@ def test_pade_frequency_response_converges_to_the_exact_one() -> None:
     assert all(b < a for a, b in itertools.pairwise(errors))
     assert errors[-1] < 1e-9
     assert errors[0] > 1e-4  # the first-order approximant is visibly off: the test can fail
+
+
+def test_grid_reaches_peaks_above_1e3_rad_s() -> None:
+    # A fast lag (tau = 1e-4 s) with a 1 ms delay resonates near ω ≈ π/Δ: 1 + r ka e^{-jωΔ}
+    # nearly vanishes at e^{-jωΔ} = -1. Reference: max over 2e6 log points up to 1e6 rad/s
+    # gives 3.33262 at 2855 rad/s; a grid stopping at 1e3 rad/s would report 1.
+    p = {"tau": 1e-4, "kp": 1.0, "kv": 2.0, "ka": 0.8, "h": 0.5, "delay": 0.001}
+    assert bool(loop_stability(r=1, **p).stable)
+    w = np.geomspace(1e-3, 1e6, 2_000_001)
+    ref = np.abs(h_l(w, r=1, l=1, **p)).max()
+    peak = hinf_h_l(r=1, l=1, **p)
+    assert float(peak.norm) == pytest.approx(ref, rel=1e-6)
+    assert float(peak.omega) == pytest.approx(2855.1, rel=1e-3)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.analysis.peaks import FloatArray, Peak, hinf
+from platoonlab.analysis.peaks import OMEGA_MAX, FloatArray, Peak, hinf, log_grid
 
 ArrayLike = npt.ArrayLike
 CHUNK = 256  # parameter sets per vectorised H∞ pass
@@ -100,14 +100,20 @@ def hinf_h_l(
     """``||H_l||∞`` and its peak frequency for every broadcast parameter set.
 
     Returns a :class:`~platoonlab.analysis.peaks.Peak` whose arrays have the broadcast shape
-    of the parameters. ``|H_l(0)| = 1/r`` is a candidate (the sup may be the ω -> 0 limit,
-    reported as ``omega = 0``). The norm is finite only for an internally stable loop; check
+    of the parameters. The default grid runs from 1e-4 rad/s to the larger of 1e3 rad/s and
+    ten times ``(1 + r ka)/tau``, beyond which |H_l| decays like ``ka/(tau ω)``.
+    ``|H_l(0)| = 1/r`` is a candidate (the sup may be the ω -> 0 limit, reported as
+    ``omega = 0``). The norm is finite only for an internally stable loop; check
     that separately (:mod:`platoonlab.analysis.margins`).
     """
     params = np.broadcast_arrays(
         *(np.asarray(x, dtype=np.float64) for x in (tau, kp, kv, ka, h, delay, r, l))
     )
     shape = params[0].shape
+    if grid is None and params[0].size:
+        # Above ω ~ (1 + r ka)/tau, |H_l| ~ ka/(tau ω) only decays: the grid must reach it.
+        top = float(np.max((1.0 + params[6] * params[3]) / params[0]))
+        grid = log_grid(hi=max(OMEGA_MAX, 10.0 * top))
     flat = [p.reshape(-1) for p in params]
     size = flat[0].size
     norm = np.empty(size)

@@ -38,7 +38,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.analysis.params import require_linear
-from platoonlab.analysis.peaks import FloatArray, Peak, hinf, log_grid
+from platoonlab.analysis.peaks import OMEGA_MAX, FloatArray, Peak, hinf, log_grid
 from platoonlab.config import Config
 from platoonlab.control.params import LinearGains
 from platoonlab.errors import AnalysisError
@@ -256,6 +256,12 @@ class StringNorms:
     spacing: Peak  # arrays of length N-2 (vehicle m + 2)
 
 
+def _corner(ic: Interconnection) -> float:
+    """``max_i (1 + Σ_j |b_ij,2|) / tau_i`` [rad/s]: above it the lag dominates every row."""
+    tau = np.diagonal(ic.a[:, :, DEGREE])
+    return float(np.max((1.0 + np.abs(ic.b[:, :, 2]).sum(axis=1)) / tau))
+
+
 OMEGA_LIMIT = 1e6  # "infinite" frequency for the high-frequency limit [rad/s]
 LIMIT_PHASES = 720  # samples of the delay factor on the unit circle at OMEGA_LIMIT
 
@@ -295,9 +301,10 @@ def string_norms(ic: Interconnection) -> StringNorms:
         use = top > peak.norm
         return Peak(norm=np.where(use, top, peak.norm), omega=np.where(use, np.inf, peak.omega))
 
-    position = with_limit(hinf(lambda w: pick(w, 0), (n,), grid=log_grid()), limit[0])
+    grid = log_grid(hi=max(OMEGA_MAX, 10.0 * _corner(ic)))
+    position = with_limit(hinf(lambda w: pick(w, 0), (n,), grid=grid), limit[0])
     if n >= 2:
-        spacing = hinf(lambda w: pick(w, 1), (n - 1,), grid=log_grid())
+        spacing = hinf(lambda w: pick(w, 1), (n - 1,), grid=grid)
         spacing = with_limit(spacing, limit[1])
     else:
         spacing = Peak(norm=np.zeros(0), omega=np.zeros(0))
