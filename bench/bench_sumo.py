@@ -5,8 +5,9 @@ linear MPF law (r = 2) with Δ = 0.05 s and 10% Bernoulli loss, single run
 (``platoonlab.simulate``) and batch (``platoonlab.sim.engine.run_batch``); SUMO: the same
 platoon on a straight road, every follower running Plexe's PLOEG inside the CC model
 with auto-feeding (SUMO reads the predecessor's data itself, no Python per vehicle), the
-leader's profile set once per step. Also our co-simulation (our laws, SUMO moving the
-vehicles). Printed as ratios measured in the same run. Run: ``python bench/bench_sumo.py``.
+leader's profile set only when it changes value (SUMO's own loop otherwise). Also our
+co-simulation (our laws, SUMO moving the vehicles). Printed as ratios measured in the
+same run. Run: ``python bench/bench_sumo.py``.
 """
 
 from __future__ import annotations
@@ -81,7 +82,8 @@ def sumo_cc(config: Any, workdir: Path) -> float:
                 cc.set_param(ls, vid, cc.USE_CONTROLLER_ACCELERATION, 1)
         t0 = time.perf_counter()
         for k in range(round(DURATION / DT)):
-            cc.set_fixed_acceleration(ls, ids[0], float(u0[k]))
+            if k == 0 or u0[k] != u0[k - 1]:  # Python only when the profile changes
+                cc.set_fixed_acceleration(ls, ids[0], float(u0[k]))
             ls.simulationStep()
         return time.perf_counter() - t0
 
