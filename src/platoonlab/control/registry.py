@@ -9,6 +9,7 @@ without touching platoonlab.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
 import sys
@@ -56,7 +57,9 @@ def _load_builtins() -> None:
 
 
 def _import_file(path: Path) -> Any:
-    mod_name = f"platoonlab_user_{abs(hash(str(path)))}"
+    # A stable name (not hash(), which changes per process): Numba's on-disk cache of a
+    # user law refers to its module by name when a later process loads it.
+    mod_name = f"platoonlab_user_{hashlib.sha1(str(path).encode()).hexdigest()[:16]}"
     if mod_name in sys.modules:
         return sys.modules[mod_name]
     spec = importlib.util.spec_from_file_location(mod_name, path)
