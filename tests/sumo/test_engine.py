@@ -170,3 +170,19 @@ def test_progress_reports_every_hundred_steps() -> None:
     calls: list[tuple[int, int]] = []
     simulate(cfg, SumoOptions(progress=lambda k, total: calls.append((k, total))))
     assert calls == [(k, 300) for k in (0, 100, 200, 300)]
+
+
+def test_two_rate_loops_and_limits_as_the_native_engine() -> None:
+    # examples/paper_tpf_platform.toml: 10 Hz controller, 50 Hz low-level loop with jerk
+    # and acceleration limits, 10 Hz lossy beacons, noisy sensors.
+    from platoonlab.sumo.crossval import PLANT_ATOL, PLANT_RTOL, compare
+
+    cfg = platoonlab.load_config(Path(__file__).parents[2] / "examples" / "paper_tpf_platform.toml")
+    native, cosim = platoonlab.simulate(cfg), simulate(cfg)
+    agreement = compare("platform", native, cosim, PLANT_RTOL, PLANT_ATOL, shift=cfg.sim.dt)
+    assert agreement.ok, str(agreement)
+    # the followers' commands change only at the 50 Hz low-level ticks (every 2 steps)
+    steps = round(1 / (cfg.lowlevel.rate * cfg.sim.dt))
+    changes = np.nonzero(np.any(np.diff(cosim.u[:, 1:], axis=0) != 0, axis=1))[0] + 1
+    assert len(changes) > 100
+    assert np.all(changes % steps == 0)
