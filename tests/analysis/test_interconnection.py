@@ -13,6 +13,7 @@ from pade_reference import pade_platoon_roots
 from platoonlab.analysis import interconnection as ic_
 from platoonlab.analysis.frequency import h_l, hinf_h_l
 from platoonlab.analysis.margins import loop_stability
+from platoonlab.analysis.platoon_stability import stability
 from platoonlab.config import Config, parse
 
 
@@ -80,7 +81,7 @@ def test_platoon_stability_is_the_closed_form_of_every_r_i(p: dict[str, float], 
     # Predecessor-only loops are triangular: det M = Π M_ii, so the platoon's exact margin
     # and verdict are those of the scalar closed forms for r_i = 1..r.
     cfg = make_config(n=r + 2, r=r, **p)
-    st_ = ic_.stability(ic_.build(cfg))
+    st_ = stability(ic_.build(cfg))
     closed = [loop_stability(r=k, **p) for k in range(1, r + 1)]
     margin = min(float(c.delay_margin) for c in closed)
     assert st_.delay_margin == pytest.approx(margin, rel=1e-7, abs=1e-9)
@@ -120,7 +121,7 @@ def test_heterogeneous_mpf_margin_is_the_smallest_own_loop() -> None:
         {"index": 3, "headway": 1.5, "ka": 0.1},
     )
     cfg = make_config(n=4, r=2, vehicles=overrides)
-    st_ = ic_.stability(ic_.build(cfg))
+    st_ = stability(ic_.build(cfg))
     own = []
     for i in range(1, 4):
         v = cfg.vehicles[i]
@@ -148,20 +149,20 @@ def test_bidirectional_margin_agrees_with_pade(topology: str, own: bool) -> None
     # half-plane just below the exact margin and in the right half-plane just above it.
     cfg = make_config(n=5, topology=topology, kp=0.5, kv=1.0, ka=0.3, h=0.5, own=own)
     ic = ic_.build(cfg)
-    st_ = ic_.stability(ic, delay=0.0)
+    st_ = stability(ic, delay=0.0)
     assert st_.rhp_at_zero == 0
     margin = st_.delay_margin
     assert np.isfinite(margin)
     assert pade_platoon_roots(ic, 6, 0.98 * margin).real.max() < 0
     assert pade_platoon_roots(ic, 6, 1.02 * margin).real.max() > 0
-    assert ic_.stability(ic, delay=0.98 * margin).stable
-    assert not ic_.stability(ic, delay=1.02 * margin).stable
+    assert stability(ic, delay=0.98 * margin).stable
+    assert not stability(ic, delay=1.02 * margin).stable
 
 
 def test_undelayed_own_states_make_predecessor_following_delay_independent() -> None:
     # delay_own_state = false on MPF: M(s) is lower triangular with delay-free diagonal.
     cfg = make_config(n=4, r=2, own=False, delay=3.0)
-    st_ = ic_.stability(ic_.build(cfg))
+    st_ = stability(ic_.build(cfg))
     assert st_.stable
     assert np.isinf(st_.delay_margin)
     assert st_.crossings == ()
@@ -179,7 +180,7 @@ def test_a_follower_without_a_path_to_the_leader_is_not_asymptotically_stable() 
             "sim": {"duration": 1.0, "dt": 0.01},
         }
     )
-    st_ = ic_.stability(ic_.build(cfg))
+    st_ = stability(ic_.build(cfg))
     assert st_.root_at_origin
     assert not st_.stable
     assert st_.delay_margin == 0.0
@@ -201,9 +202,9 @@ def test_stability_switches_are_counted() -> None:
         headway=np.zeros(1),
         delay=0.0,
     )
-    st0 = ic_.stability(ic)
+    st0 = stability(ic)
     assert st0.delay_margin == pytest.approx(2.4335, abs=1e-3)
     assert sorted(c.direction for c in st0.crossings) == [-1, 1]
     for delay, stable in [(1.0, True), (2.0, True), (5.0, False), (7.9, True), (10.0, False)]:
-        assert ic_.stability(ic, delay=delay).stable is stable
+        assert stability(ic, delay=delay).stable is stable
         assert bool(pade_platoon_roots(ic, 12, delay).real.max() < 0) is stable

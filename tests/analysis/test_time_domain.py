@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from platoonlab.analysis import interconnection as ic_
+from platoonlab.analysis.platoon_stability import stability
 from platoonlab.config import Config, parse
 from platoonlab.control.linear import LinearController
 from platoonlab.model.lag import lag_step, zoh_coefficients
@@ -123,7 +124,7 @@ def test_steady_state_phasors_match_the_interconnection(own_delayed: bool) -> No
         }
     )
     ic = ic_.build(cfg)
-    st = ic_.stability(ic)
+    st = stability(ic)
     assert st.stable
     expected = ic.positions(np.array([OMEGA]))[0]
     measured = simulate_phasors(cfg, duration=96.0, periods=4)[1:]

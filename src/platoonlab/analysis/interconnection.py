@@ -16,18 +16,10 @@ In the Laplace domain the followers' positions P = [P_1 .. P_{N-1}] obey
 
     M(s) P = b(s) P_0,      M(s) = A(s) + e^{-Δs} B(s),   b(s) = a_0(s) + e^{-Δs} b_0(s)
 
-where A, B, a_0, b_0 are polynomial (degree <= 3) and A is diagonal. Everything exact
-follows from this: frequency responses (no Padé), the coupling transfer functions
-``-M_ij / M_ii`` (the paper's ``H_l`` on homogeneous MPF), and internal stability from the
-retarded quasi-polynomial ``det M(s)``: roots at Δ = 0 from the block companion matrix of
-the polynomial matrix, imaginary-axis crossings from the ω at which the pencil
-``A(jω) + z B(jω)`` has an eigenvalue on |z| = 1, crossing delays ``Δ_k = (θ + 2πk)/ω``
-with ``z = e^{-jθ}``, and crossing directions from the left and right null vectors u, v::
-
-    sign Re ds/dΔ = sign Re[ u^H (A'(s) + z B'(s)) v / (s z u^H B(s) v) ]   at s = jω
-
-(the Δ-dependent part of (ds/dΔ)^{-1}, -Δ/s, is imaginary on the axis, so the direction is
-the same for every k).
+where A, B, a_0, b_0 are polynomial (degree <= 3) and A is diagonal. This module builds
+them and gives the exact frequency responses (no Padé), the coupling transfer functions
+``-M_ij / M_ii`` (the paper's ``H_l`` on homogeneous MPF) and the string norms;
+:mod:`platoonlab.analysis.platoon_stability` decides internal stability from ``det M(s)``.
 """
 
 from __future__ import annotations
@@ -46,12 +38,6 @@ from platoonlab.errors import AnalysisError
 ComplexArray = npt.NDArray[np.complex128]
 
 DEGREE = 3  # the highest power of s in M(s) (tau s^3)
-SCAN_OMEGA_MIN = 1e-5  # lowest frequency scanned for axis crossings [rad/s]
-SCAN_POINTS = 4000  # log-spaced scan points for axis crossings
-BISECTIONS = 60  # bisection steps refining each crossing frequency
-_SINGULAR_RTOL = 1e-12  # σ_min/σ_max of M(0) below which det M(0) = 0 [-]
-_ZERO_ROOT_TOL = 1e-6  # |λ| below which a root is the s = 0 root when det M(0) = 0 [1/s]
-_RHP_TOL = 1e-9  # relative Re λ above which a root is in the right half-plane
 
 
 def _jw(omega: npt.ArrayLike) -> ComplexArray:
@@ -309,151 +295,3 @@ def string_norms(ic: Interconnection) -> StringNorms:
     else:
         spacing = Peak(norm=np.zeros(0), omega=np.zeros(0))
     return StringNorms(position=position, spacing=spacing)
-
-
-# ---------------------------------------------------------------------- stability
-@dataclass(frozen=True)
-class Crossing:
-    """Roots ``±jω`` of det M at the delays ``delay0 + 2πk/ω``, k = 0, 1, ..."""
-
-    omega: float  # [rad/s]
-    delay0: float  # smallest crossing delay [s]
-    direction: int  # +1: into the right half-plane as Δ grows; -1: back
-    multiplicity: int = 1  # pairs crossing together (identical loops of several vehicles)
-
-    @property
-    def period(self) -> float:
-        """Spacing of the crossing delays, ``2π/ω`` [s]."""
-        return 2 * np.pi / self.omega
-
-    def passed(self, delay: float) -> int:
-        """How many crossing delays lie strictly below ``delay``."""
-        if delay <= self.delay0:
-            return 0
-        return int(np.ceil((delay - self.delay0) / self.period))
-
-
-@dataclass(frozen=True)
-class PlatoonStability:
-    """Exact internal stability of the whole loop ``det M(s) = 0``."""
-
-    stable: bool  # at the configured Δ
-    delay_margin: float  # [s]: stable for every Δ in [0, margin)
-    rhp_at_zero: int  # right-half-plane roots at Δ = 0
-    rhp: int  # right-half-plane roots at the configured Δ
-    root_at_origin: bool  # det M(0) = 0: a root at s = 0 for every Δ
-    rightmost_at_zero: float  # largest Re of the roots at Δ = 0 [1/s]
-    crossings: tuple[Crossing, ...]
-
-
-def roots_delay_free(ic: Interconnection) -> ComplexArray:
-    """Roots of ``det(A(s) + B(s))`` (Δ = 0) from the block companion matrix."""
-    n = ic.n
-    c = ic.a + ic.b
-    lead = np.diagonal(c[:, :, DEGREE])
-    if np.any(lead == 0) or np.any(c[:, :, DEGREE] - np.diag(lead)):
-        raise AnalysisError("interconnection: the s^3 coefficient must be diag(tau)")
-    comp = np.zeros((DEGREE * n, DEGREE * n))
-    for k in range(DEGREE - 1):
-        comp[k * n : (k + 1) * n, (k + 1) * n : (k + 2) * n] = np.eye(n)
-    for k in range(DEGREE):
-        comp[(DEGREE - 1) * n :, k * n : (k + 1) * n] = -c[:, :, k] / lead[:, None]
-    roots: ComplexArray = np.linalg.eigvals(comp).astype(np.complex128)
-    return roots
-
-
-def _scan_upper(ic: Interconnection) -> float:
-    """A frequency above which ``A(jω) + z B(jω)`` cannot be singular for |z| = 1 [rad/s].
-
-    A is diagonal: ``|a_ii(jω)| >= tau_i ω^3 - Σ_{k<3} |a_ii,k| ω^k`` and
-    ``||B(jω)||_2 <= Σ_k ||B_k||_2 ω^k``; beyond the largest root of the difference the
-    pencil has no eigenvalue on the unit circle.
-    """
-    diag = np.diagonal(ic.a, axis1=0, axis2=1).T  # (n, 4)
-    tau_min = float(diag[:, DEGREE].min())
-    cs = [float(np.abs(diag[:, k]).max() + np.linalg.norm(ic.b[:, :, k], 2)) for k in range(3)]
-    b3 = float(np.linalg.norm(ic.b[:, :, DEGREE], 2))
-    if b3 >= tau_min:
-        raise AnalysisError("interconnection: delayed s^3 terms are not supported")
-    roots = np.roots([tau_min - b3, -cs[2], -cs[1], -cs[0]])
-    real = roots[np.abs(roots.imag) < 1e-9 * np.maximum(1, np.abs(roots))].real
-    top = float(real.max()) if real.size else 1.0
-    return max(1.0, 1.05 * top)
-
-
-def _inside_count(ic: Interconnection, omega: FloatArray) -> npt.NDArray[np.int64]:
-    """Eigenvalues z of ``A + z B`` with |z| < 1, i.e. of ``-A^{-1} B`` with modulus > 1."""
-    a, b = ic.parts(omega)
-    w = np.linalg.eigvals(-np.linalg.solve(a, b))
-    count: npt.NDArray[np.int64] = np.sum(np.abs(w) > 1.0, axis=-1).astype(np.int64)
-    return count
-
-
-def _crossings(ic: Interconnection) -> tuple[Crossing, ...]:
-    top = _scan_upper(ic)
-    grid = np.geomspace(SCAN_OMEGA_MIN, top, SCAN_POINTS)
-    count = _inside_count(ic, grid)
-    k = np.nonzero(np.diff(count))[0]
-    lo, hi = grid[k], grid[k + 1]
-    c_lo = count[k]
-    mult = np.abs(count[k + 1] - c_lo)
-    for _ in range(BISECTIONS):
-        mid = np.sqrt(lo * hi)
-        same = _inside_count(ic, mid) == c_lo
-        lo = np.where(same, mid, lo)
-        hi = np.where(same, hi, mid)
-    out = []
-    for w, m in zip(np.sqrt(lo * hi), mult, strict=True):
-        a, b = ic.parts(np.asarray(w))
-        eig = np.linalg.eigvals(-np.linalg.solve(a, b))
-        best = eig[np.argmin(np.abs(np.abs(eig) - 1.0))]
-        z = 1.0 / best  # e^{-jωΔ} at the crossing
-        delay0 = float(np.mod(-np.angle(z), 2 * np.pi) / w)
-        out.append(
-            Crossing(
-                omega=float(w),
-                delay0=delay0,
-                direction=_direction(ic, w, z),
-                multiplicity=int(m),
-            )
-        )
-    return tuple(out)
-
-
-def _direction(ic: Interconnection, w: float, z: complex) -> int:
-    s = 1j * w
-    a, b = ic.parts(np.asarray(w))
-    u_mat, _, vh = np.linalg.svd(a + z * b)
-    u = u_mat[:, -1]
-    v = vh[-1].conj()
-    powers = np.arange(DEGREE + 1)
-    dpow = powers[1:] * s ** (powers[1:] - 1)
-    da = np.tensordot(ic.a[:, :, 1:], dpow, axes=(-1, 0))
-    db = np.tensordot(ic.b[:, :, 1:], dpow, axes=(-1, 0))
-    num = u.conj() @ (da + z * db) @ v
-    den = s * z * (u.conj() @ b @ v)
-    return int(np.sign((num / den).real))
-
-
-def stability(ic: Interconnection, delay: float | None = None) -> PlatoonStability:
-    """Exact internal stability of ``det(A(s) + e^{-Δs} B(s)) = 0`` at Δ and its margin."""
-    dl = ic.delay if delay is None else delay
-    roots = roots_delay_free(ic)
-    # det M(0) = det(A_0 + B_0) does not depend on Δ: a root at s = 0 for every delay.
-    sv = np.linalg.svd(ic.a[:, :, 0] + ic.b[:, :, 0], compute_uv=False)
-    at_origin = bool(sv[-1] <= _SINGULAR_RTOL * max(1.0, float(sv[0])))
-    moving = roots[np.abs(roots) >= _ZERO_ROOT_TOL] if at_origin else roots
-    n0 = int(np.sum(moving.real > _RHP_TOL * np.maximum(1.0, np.abs(moving))))
-    crossings = _crossings(ic) if np.any(ic.b) else ()
-    rhp = n0 + 2 * sum(c.direction * c.multiplicity * c.passed(dl) for c in crossings)
-    first = min((c.delay0 for c in crossings), default=float("inf"))
-    margin = 0.0 if (n0 > 0 or at_origin) else first
-    return PlatoonStability(
-        stable=rhp <= 0 and not at_origin,
-        delay_margin=margin,
-        rhp_at_zero=n0,
-        rhp=max(rhp, 0),
-        root_at_origin=at_origin,
-        rightmost_at_zero=float(roots.real.max()),
-        crossings=crossings,
-    )
