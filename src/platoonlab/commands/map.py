@@ -18,6 +18,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--y", required=True, help="y axis, PATH=START:STOP:NUM (e.g. controller.kv=0:2:101)"
     )
     parser.add_argument(
+        "--every-vehicle",
+        action="store_true",
+        help="also the first followers, whose r_i = i < r (default: the design r only)",
+    )
+    parser.add_argument(
         "-o", "--out", type=Path, default=Path("out/map.png"), help="figure (PNG); JSON beside it"
     )
 
@@ -29,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     x = parse_axis(args.x, "--x")
     y = parse_axis(args.y, "--y")
-    smap = stability_map(config, x, y)
+    smap = stability_map(config, x, y, every_vehicle=args.every_vehicle)
     smap.plot(args.out)
     data = smap.to_dict()
     json_path = args.out.with_suffix(".json")
