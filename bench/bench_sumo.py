@@ -94,9 +94,11 @@ def _sumo_once(config: Any) -> float:
 
 
 def main() -> int:
-    from platoonlab.sumo.backend import available
+    from platoonlab.errors import SimulationError
 
-    if not available():
+    try:
+        import platoonlab.sumo  # raises without the extra
+    except SimulationError:
         print("SUMO not installed (pip install 'platoonlab[sumo]'): nothing to compare")
         return 0
     import platoonlab

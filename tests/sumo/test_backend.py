@@ -52,7 +52,7 @@ def test_sumo_tests_fail_in_ci_and_skip_elsewhere(monkeypatch: pytest.MonkeyPatc
     assert spec.loader is not None
     conftest = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(conftest)
-    monkeypatch.setattr(conftest, "available", lambda: False)
+    monkeypatch.setattr(conftest, "installed", lambda: False)
     monkeypatch.setenv("CI", "true")
     with pytest.raises(pytest.fail.Exception, match="CI=true requires the SUMO extra"):
         conftest.require_sumo()

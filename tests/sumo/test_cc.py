@@ -17,8 +17,6 @@ from platoonlab.sumo.backend import session
 from platoonlab.sumo.network import straight_road
 from platoonlab.sumo.routes import ROUTE_ID, write_routes
 
-pytestmark = pytest.mark.usefixtures("sumo")
-
 DT = 0.01  # [s]
 TAU = 0.5  # [s]
 

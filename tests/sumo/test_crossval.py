@@ -18,8 +18,6 @@ from platoonlab.sumo.crossval import (
     scenario,
 )
 
-pytestmark = pytest.mark.usefixtures("sumo")
-
 
 @pytest.mark.parametrize("kind", ["ploeg", "acc"])
 def test_our_law_equals_plexe(kind: str) -> None:

@@ -16,8 +16,6 @@ from platoonlab.sumo import CutIn, HumanTraffic, SumoOptions, Traffic, simulate
 from platoonlab.sumo.crossval import scenario
 from platoonlab.sumo.network import straight_road
 
-pytestmark = pytest.mark.usefixtures("sumo")
-
 
 @pytest.fixture(scope="module")
 def paper() -> Config:

@@ -9,8 +9,6 @@ import pytest
 from platoonlab.errors import InputError
 from platoonlab.sumo.network import ROAD_EDGE, load_network, straight_road
 
-pytestmark = pytest.mark.usefixtures("sumo")
-
 
 def test_straight_road_has_the_requested_length_and_lanes(tmp_path: Path) -> None:
     net = straight_road(tmp_path, 1234.5, lanes=2)

@@ -10,8 +10,6 @@ import pytest
 from platoonlab.errors import ConfigError
 from platoonlab.sumo import CutIn, HumanTraffic, sumo_options
 
-pytestmark = pytest.mark.usefixtures("sumo")
-
 
 def test_full_table(tmp_path: Path) -> None:
     opts = sumo_options(
