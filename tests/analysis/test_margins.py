@@ -80,21 +80,23 @@ def test_verdict_agrees_with_the_rightmost_pade_8_root(p: dict[str, float], frac
 
 
 def test_theorem_1_delay_bound_is_not_always_below_the_exact_margin() -> None:
-    # A counterexample found by property search: tau = 1, kp = 1, kv = 0, ka = 1, h = 1,
-    # r = 1 satisfies the four conditions of eq. internal_stability_conditions, whose delay
-    # bound (eq. internal_stability_specification) promises stability for Δ < 1 s; the
-    # exact margin is 0.6213 s, confirmed by Padé(10) and by a Padé(12) root in Re s > 0 at
-    # Δ = 0.8 s. The printed Theorem 1 is therefore not sufficient here, and the report
-    # must show the exact margin next to the bound.
-    loop = {"tau": 1.0, "kp": 1.0, "kv": 0.0, "ka": 1.0, "h": 1.0, "r": 1}
-    lp = LoopParams(delay=0.8, **loop)  # type: ignore[arg-type]
-    assert all(c.holds for c in theorem1(lp))
-    assert sufficient_delay(lp) == pytest.approx(1.0)
-    exact = float(loop_stability(delay=0.8, **loop).delay_margin)
+    # A counterexample found by random search (in ~16% of 2e5 random loops whose gains
+    # satisfy Theorem 1 strictly, the exact margin is below the bound): tau = 0.1,
+    # kp = 0.15, kv = 0.01, ka = 1.9, h = 0.5, r = 1 satisfies the four conditions of
+    # eq. internal_stability_conditions strictly; eq. internal_stability_specification
+    # promises stability for Δ < 1/(kv + kp h) = 11.76 s, but the exact margin is
+    # 0.1314 s (a pair crosses at ω = 16.15 rad/s), confirmed by Padé(10), and Padé(12) has
+    # a root at Re s = +0.89 for Δ = 0.5 s. The printed Theorem 1 is not sufficient here;
+    # the report shows the exact margin next to the bound and says so.
+    loop = {"tau": 0.1, "kp": 0.15, "kv": 0.01, "ka": 1.9, "h": 0.5, "r": 1}
+    lp = LoopParams(delay=0.5, **loop)  # type: ignore[arg-type]
+    assert all(c.holds and c.value > 0.05 for c in theorem1(lp))
+    assert sufficient_delay(lp) == pytest.approx(1 / 0.085)
+    exact = float(loop_stability(delay=0.5, **loop).delay_margin)
     assert exact == pytest.approx(pade_margin(10, 3.0, **loop), rel=1e-6)
-    assert exact == pytest.approx(0.62134, abs=1e-5)
-    assert pade_loop_roots(12, 0.8, **loop).real.max() > 0
-    assert not bool(loop_stability(delay=0.8, **loop).stable)
+    assert exact == pytest.approx(0.13143, abs=1e-5)
+    assert pade_loop_roots(12, 0.5, **loop).real.max() > 0.5
+    assert not bool(loop_stability(delay=0.5, **loop).stable)
 
 
 def test_vectorised_over_headway_and_delay() -> None:
