@@ -96,6 +96,7 @@ def test_text_report_says_which_verdict_is_which(report: AnalysisReport) -> None
     assert "EXACT" in text
     assert "SUFFICIENT" in text
     assert "theorem2.6[l=1]" in text
+    assert "veh 1 theorem2.6[l=1]" in text  # the verdict names the failing condition
     assert "1.0796" in text  # vehicle 1's ||H_1||∞
     assert "sufficient conditions" in text.lower()
     # The paper's case: the exact criterion holds while the specification fails (vehicle 1).

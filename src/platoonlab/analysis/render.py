@@ -70,7 +70,7 @@ def _verdicts(rep: AnalysisReport) -> Table:
         "paper's spec ||H_l||∞ <= 1/r_i",
         "exact norm, sufficient spec",
         _yes(rep.specification_holds),
-        "; ".join(spec_bad)
+        escape("; ".join(spec_bad))
         if spec_bad
         else (not_mpf if rep.specification_holds is None else "every l of every MPF vehicle"),
     )
@@ -84,7 +84,7 @@ def _verdicts(rep: AnalysisReport) -> Table:
         "Theorem 1 + delay bound, Theorem 2",
         "SUFFICIENT",
         _yes(rep.sufficient_conditions_hold),
-        ", ".join(cond_bad) if cond_bad else (not_mpf if others else "all hold"),
+        escape(", ".join(cond_bad)) if cond_bad else (not_mpf if others else "all hold"),
     )
     t.add_row(
         "h_min (eq. hmin_criteria)",
