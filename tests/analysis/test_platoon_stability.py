@@ -108,6 +108,7 @@ def test_a_follower_without_a_path_to_the_leader_is_not_asymptotically_stable() 
     st_ = stability(ic_.build(cfg))
     assert st_.root_at_origin
     assert not st_.stable
+    assert st_.stable_intervals(10.0) == ()
     assert st_.delay_margin == 0.0
 
 
@@ -130,6 +131,10 @@ def test_stability_switches_are_counted() -> None:
     st0 = stability(ic)
     assert st0.delay_margin == pytest.approx(2.4335, abs=1e-3)
     assert sorted(c.direction for c in st0.crossings) == [-1, 1]
+    # Stable on [0, 2.4335) and (7.5713, 2.4335 + 2π/1.0621): counted through 20 s.
+    ivs = st0.stable_intervals(20.0)
+    assert len(ivs) == 2
+    np.testing.assert_allclose(ivs, [(0.0, 2.4335), (7.5713, 8.3497)], atol=1e-3)
     for delay, stable in [(1.0, True), (2.0, True), (5.0, False), (7.9, True), (10.0, False)]:
         assert stability(ic, delay=delay).stable is stable
         assert bool(pade_platoon_roots(ic, 12, delay).real.max() < 0) is stable

@@ -38,6 +38,8 @@ def test_paper_platoon_level_values(report: AnalysisReport) -> None:
     assert report.internally_stable
     r2 = float(loop_stability(r=2, **PAPER).delay_margin)
     assert report.delay_margin == pytest.approx(r2, rel=1e-7)
+    # No stability switch within 10 s: stable exactly on [0, margin).
+    assert report.stable_intervals == ((0.0, report.delay_margin),)
 
 
 def test_paper_string_stability_exact_and_per_vehicle(

@@ -68,6 +68,35 @@ class PlatoonStability:
     rightmost_at_zero: float  # largest Re of the roots at Δ = 0 [1/s]
     crossings: tuple[Crossing, ...]
 
+    def stable_intervals(self, horizon: float) -> tuple[tuple[float, float], ...]:
+        """The delays in [0, horizon] [s] with internal stability, as (start, end) intervals.
+
+        Counts the right-half-plane roots from Δ = 0 through every crossing delay, so a
+        loop that is unstable at Δ = 0, or that switches back to stability, is described
+        exactly; an interval ending at ``horizon`` may continue beyond it.
+        """
+        if self.root_at_origin:
+            return ()
+        events = sorted(
+            (c.delay0 + k * c.period, 2 * c.direction * c.multiplicity)
+            for c in self.crossings
+            for k in range(int(max(0.0, (horizon - c.delay0) / c.period)) + 1)
+            if c.delay0 + k * c.period < horizon
+        )
+        out = []
+        count = self.rhp_at_zero
+        start: float | None = 0.0 if count <= 0 else None
+        for delay, change in events:
+            count += change
+            if start is not None and count > 0:
+                out.append((start, delay))
+                start = None
+            elif start is None and count <= 0:
+                start = delay
+        if start is not None:
+            out.append((start, horizon))
+        return tuple(out)
+
 
 def roots_delay_free(ic: Interconnection) -> ComplexArray:
     """Roots of ``det(A(s) + B(s))`` (Δ = 0) from the block companion matrix."""

@@ -45,6 +45,13 @@ def _verdicts(rep: AnalysisReport) -> Table:
         _sec(rep.delay_margin),
         "stable for every Δ below it" if rep.delay_margin > 0 else "unstable at Δ = 0",
     )
+    ivs = rep.stable_intervals
+    t.add_row(
+        "stable delays",
+        "EXACT",
+        " ∪ ".join(f"[{a:.4g}, {b:.4g})" for a, b in ivs) if ivs else "none",
+        f"Δ in [0, {rep.delay_horizon:g}] s; an interval ending there may continue",
+    )
     worst = max(
         (v.spacing_ratio for v in rep.vehicles if v.spacing_ratio is not None),
         key=lambda x: x.norm,

@@ -198,6 +198,17 @@ class AnalysisReport:
         return self.platoon.delay_margin
 
     @property
+    def delay_horizon(self) -> float:
+        """How far [s] :attr:`stable_intervals` looks: max(10 s, 3 Δ, 3 margin if finite)."""
+        margin = self.delay_margin if math.isfinite(self.delay_margin) else 0.0
+        return max(10.0, 3.0 * self.delay, 3.0 * margin)
+
+    @property
+    def stable_intervals(self) -> tuple[tuple[float, float], ...]:
+        """Exact: the delays in [0, delay_horizon] for which the platoon is stable [s]."""
+        return self.platoon.stable_intervals(self.delay_horizon)
+
+    @property
     def string_stable(self) -> bool:
         """Exact: internally stable and ``||E_i/E_{i-1}||∞ <= 1`` for every i >= 2."""
         return self.internally_stable and all(v.string_stable is not False for v in self.vehicles)
@@ -236,6 +247,10 @@ class AnalysisReport:
                 "rhp_roots": self.platoon.rhp,
                 "root_at_origin": self.platoon.root_at_origin,
                 "rightmost_root_at_zero_delay": self.platoon.rightmost_at_zero,
+                "stable_delay_intervals": {
+                    "horizon": self.delay_horizon,
+                    "intervals": [list(iv) for iv in self.stable_intervals],
+                },
                 "crossings": [
                     {
                         "omega": c.omega,
