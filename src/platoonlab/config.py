@@ -279,6 +279,9 @@ class SimSection(Section):
     dt: Pos = Field(description="integration step [s]")
     stop_on_collision: bool = True
     initial: InitialSection | None = None
+    engine: Literal["native", "sumo"] = Field(
+        default="native", description="the compiled engine, or SUMO co-simulation"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> SimSection:
@@ -418,6 +421,46 @@ class RuntimeSection(Section):
     )
 
 
+# --------------------------------------------------------------------------- sumo
+class SumoHumans(Section):
+    """``[sumo.humans]``: Krauss drivers on lane 1 (see :mod:`platoonlab.sumo.traffic`)."""
+
+    vehicles: int = Field(default=5, ge=1, description="count")
+    spacing: float = Field(default=40.0, gt=0, description="between them [m]")
+    ahead: float = Field(default=20.0, description="first one ahead of the leader [m]")
+    speed: float = Field(default=0.0, ge=0, description="initial speed [m/s]")
+    sigma: float = Field(default=0.5, ge=0, le=1, description="Krauss imperfection [-]")
+    max_speed: float = Field(default=30.0, gt=0, description="[m/s]")
+    length: float = Field(default=4.5, gt=0, description="[m]")
+
+
+class SumoCutIn(Section):
+    """``[sumo.cut_in]``: a vehicle changes into the platoon's lane."""
+
+    at: float = Field(ge=0, description="time of the lane change [s]")
+    ahead_of: int = Field(ge=1, description="the follower it cuts in front of")
+    length: float = Field(default=4.5, gt=0, description="[m]")
+    duration: float = Field(default=0.0, ge=0, description="lane-change duration [s]")
+
+
+class SumoSection(Section):
+    """``[sumo]``: how ``--engine sumo`` runs the platoon (extra ``[sumo]``)."""
+
+    net: str | None = Field(default=None, description="a .net.xml, relative to the config")
+    route: tuple[str, ...] | None = Field(
+        default=None, strict=False, min_length=1, description="the platoon's edges in order"
+    )
+    step_method: Literal["ballistic", "euler"] = Field(
+        default="ballistic", description="SUMO's position update"
+    )
+    driver: str = Field(
+        default="platoonlab",
+        description="who computes the commands: our laws, or 'plexe' (Plexe's PLOEG/ACC)",
+    )
+    humans: SumoHumans | None = None
+    cut_in: SumoCutIn | None = None
+
+
 class VehicleOverride(BaseModel):
     """One ``[[vehicles]]`` table: overrides for vehicle ``index``."""
 
@@ -446,6 +489,7 @@ class RawConfig(Section):
     experiment: ExperimentSection = ExperimentSection()
     runtime: RuntimeSection = RuntimeSection()
     ros1: Ros1Section = Ros1Section()
+    sumo: SumoSection = SumoSection()
     vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
 
 
@@ -505,6 +549,10 @@ class Config:
     @property
     def ros1(self) -> Ros1Section:
         return self.raw.ros1
+
+    @property
+    def sumo(self) -> SumoSection:
+        return self.raw.sumo
 
     @property
     def leader(self) -> LeaderSection:

@@ -34,6 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="trajectory table format (default: parquet)",
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument(
+        "--engine",
+        choices=("native", "sumo"),
+        default=None,
+        help="the compiled engine, or SUMO co-simulation (extra [sumo]; default: sim.engine)",
+    )
 
 
 class _Progress:
@@ -72,10 +78,11 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.sim import simulate
 
     config = load_config(args.config)
+    engine = args.engine or config.sim.engine
     started = time.perf_counter()
     progress = _Progress(total=3)
     with progress.shown():
-        result = simulate(config)
+        result = _run_sumo(config) if engine == "sumo" else simulate(config)
         progress.step("writing trajectory")
         suffix, _ = FORMATS[args.format]
         with atomic_dir(args.output) as out:
@@ -92,6 +99,13 @@ def run(args: argparse.Namespace) -> int:
             progress.step("done")
     _report(result, args.output, suffix, figures, time.perf_counter() - started)
     return 0
+
+
+def _run_sumo(config: Any) -> Any:
+    """The co-simulation (imported here: without the extra it raises one clear line)."""
+    from platoonlab import sumo
+
+    return sumo.simulate(config, sumo.sumo_options(config.sumo, config.base_dir))
 
 
 def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: float) -> None:

@@ -29,59 +29,35 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import ValidationError
 
+from platoonlab.config import SumoCutIn, SumoHumans, SumoSection, _validation
 from platoonlab.errors import ConfigError
 from platoonlab.sumo.drivers import DRIVERS
 from platoonlab.sumo.engine import SumoOptions
 from platoonlab.sumo.traffic import CutIn, HumanTraffic, Traffic
 
-
-class _Table(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
-
-
-class HumansTable(_Table):
-    vehicles: int = Field(default=5, ge=1)
-    spacing: float = Field(default=40.0, gt=0)
-    ahead: float = 20.0
-    speed: float = Field(default=0.0, ge=0)
-    sigma: float = Field(default=0.5, ge=0, le=1)
-    max_speed: float = Field(default=30.0, gt=0)
-    length: float = Field(default=4.5, gt=0)
+# The table's models live in platoonlab.config (importable without SUMO); kept here by
+# their historical names.
+HumansTable = SumoHumans
+CutInTable = SumoCutIn
+SumoTable = SumoSection
 
 
-class CutInTable(_Table):
-    at: float = Field(ge=0)
-    ahead_of: int = Field(ge=1)
-    length: float = Field(default=4.5, gt=0)
-    duration: float = Field(default=0.0, ge=0)
-
-
-class SumoTable(_Table):
-    net: str | None = None
-    route: tuple[str, ...] | None = Field(default=None, strict=False, min_length=1)
-    step_method: Literal["ballistic", "euler"] = "ballistic"
-    driver: str = "platoonlab"
-    humans: HumansTable | None = None
-    cut_in: CutInTable | None = None
-
-
-def sumo_options(data: Mapping[str, Any], base_dir: Path | None = None) -> SumoOptions:
-    """Validate a ``[sumo]`` table into :class:`SumoOptions`; :class:`ConfigError` naming
-    the dotted key (``sumo.cut_in.ahead_of: must be >= 1, got 0``)."""
-    try:
-        table = SumoTable.model_validate(dict(data))
-    except ValidationError as exc:
-        err = exc.errors(include_url=False)[0]
-        where = ".".join(str(p) for p in ("sumo", *err["loc"]))
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        else:
-            msg = f"{err['msg'][0].lower()}{err['msg'][1:]}, got {err.get('input')!r}"
-        raise ConfigError(f"{where}: {msg}") from None
+def sumo_options(
+    data: SumoSection | Mapping[str, Any], base_dir: Path | None = None
+) -> SumoOptions:
+    """A ``[sumo]`` table (validated, or a raw mapping) as :class:`SumoOptions`;
+    :class:`ConfigError` naming the dotted key (``sumo.cut_in.ahead_of: must be >= 1, got 0``)."""
+    if isinstance(data, SumoSection):
+        table = data
+    else:
+        try:
+            table = SumoSection.model_validate(dict(data))
+        except ValidationError as exc:
+            raise _validation(exc, "sumo") from None
     if table.driver not in DRIVERS:
         raise ConfigError(f"sumo.driver: must be one of {', '.join(DRIVERS)}, got {table.driver!r}")
     net = None
