@@ -120,8 +120,12 @@ def test_commands_out_zero_before_start_and_on_close(buses: tuple[Bus, Bus]) -> 
         assert float(got[-1].u) == 0.2
         got.clear()
     a.close()
-    until(lambda: bool(got))
-    assert float(got[-1].v_ref) == 0.0
+    # Commands sent before close() may still be in flight (in order, from one publisher):
+    # wait for the zero that close() sends, then it must stay the last word.
+    until(lambda: any(float(m.v_ref) == 0.0 for m in list(got)))
+    time.sleep(0.2)
+    with lock:
+        assert float(got[-1].v_ref) == 0.0
 
 
 def test_time_scale_must_be_one() -> None:
