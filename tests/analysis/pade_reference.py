@@ -77,6 +77,8 @@ def pade_platoon_roots(ic: object, n: int, delay: float) -> npt.NDArray[np.compl
     """
     a = ic.a  # type: ignore[attr-defined]
     b = ic.b  # type: ignore[attr-defined]
+    if delay == 0.0:
+        n = 0  # e^{0} = 1 exactly; a Padé of order n would have a zero leading coefficient
     num, den = pade_delay(n, delay)
     m = a.shape[0]
     deg = 3 + n

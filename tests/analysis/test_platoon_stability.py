@@ -138,3 +138,81 @@ def test_stability_switches_are_counted() -> None:
     for delay, stable in [(1.0, True), (2.0, True), (5.0, False), (7.9, True), (10.0, False)]:
         assert stability(ic, delay=delay).stable is stable
         assert bool(pade_platoon_roots(ic, 12, delay).real.max() < 0) is stable
+
+
+@st.composite
+def topologies(draw: st.DrawFn) -> dict[str, list[int]]:
+    """Random neighbour sets of 4 vehicles; every follower hears at least one vehicle."""
+    out = {}
+    for i in range(1, 4):
+        others = [j for j in range(4) if j != i]
+        out[str(i)] = draw(st.lists(st.sampled_from(others), min_size=1, max_size=3, unique=True))
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    nbrs=topologies(),
+    p=loops,
+    own=st.booleans(),
+    delay=st.floats(0.0, 1.0),
+)
+def test_random_topology_verdict_agrees_with_pade(
+    nbrs: dict[str, list[int]], p: dict[str, float], own: bool, delay: float
+) -> None:
+    # Any topology, either delay_own_state: the exact verdict at Δ against the sign of the
+    # rightmost root of the Padé(8) polynomial matrix (skipped within 1e-4 of the axis, and
+    # for Δ < 1e-3 where Padé is degenerate, replaced by Δ = 0).
+    delay = 0.0 if delay < 1e-3 else delay
+    cfg = parse(
+        {
+            "platoon": {"vehicles": 4, "topology": "explicit", "neighbors": nbrs},
+            "vehicle": {"tau": p["tau"]},
+            "spacing": {"headway": p["h"], "standstill": 1.0},
+            "controller": {
+                "kind": "linear",
+                "kp": p["kp"],
+                "kv": p["kv"],
+                "ka": p["ka"],
+                "delay_own_state": own,
+            },
+            "comms": {"delay": delay},
+            "sim": {"duration": 1.0, "dt": 0.01},
+        }
+    )
+    ic = ic_.build(cfg)
+    exact = stability(ic)
+    assume(not exact.root_at_origin)
+    rightmost = pade_platoon_roots(ic, 8, delay).real.max()
+    assume(abs(rightmost) > 1e-4)
+    assert exact.stable == (rightmost < 0)
+
+
+def test_a_ring_of_followers_crosses_with_distinct_phases() -> None:
+    # Found by the property above: 1 hears 3 and the leader, 2 hears 1, 3 hears 2. At
+    # ω ≈ 1.456 rad/s two pencil eigenvalues reach |z| = 1 together with different
+    # phases, i.e. two different crossing delays; counting them as one missed the first
+    # destabilisation. Reference: Padé(8..16) all give a root at 0.3497 + 1.094j for
+    # Δ = 1 s (converged to 1e-12).
+    cfg = parse(
+        {
+            "platoon": {
+                "vehicles": 4,
+                "topology": "explicit",
+                "neighbors": {"1": [3, 0], "2": [1], "3": [2]},
+            },
+            "vehicle": {"tau": 0.75},
+            "spacing": {"headway": 0.0, "standstill": 1.0},
+            "controller": {"kind": "linear", "kp": 0.25, "kv": 1.0, "ka": 0.375},
+            "comms": {"delay": 1.0},
+            "sim": {"duration": 1.0, "dt": 0.01},
+        }
+    )
+    ic = ic_.build(cfg)
+    st_ = stability(ic)
+    assert not st_.stable
+    rightmost = pade_platoon_roots(ic, 12, 1.0)
+    assert rightmost.real.max() == pytest.approx(0.349714, abs=1e-5)
+    margin = st_.delay_margin
+    assert pade_platoon_roots(ic, 10, 0.98 * margin).real.max() < 0
+    assert pade_platoon_roots(ic, 10, 1.02 * margin).real.max() > 0

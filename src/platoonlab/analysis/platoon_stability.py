@@ -37,12 +37,15 @@ _RHP_TOL = 1e-9  # relative Re λ above which a root is in the right half-plane
 
 @dataclass(frozen=True)
 class Crossing:
-    """Roots ``±jω`` of det M at the delays ``delay0 + 2πk/ω``, k = 0, 1, ..."""
+    """Roots ``±jω`` of det M at the delays ``delay0 + 2πk/ω``, k = 0, 1, ...
+
+    One per pencil eigenvalue reaching the unit circle: identical loops of several vehicles
+    give several crossings with the same ω and delays.
+    """
 
     omega: float  # [rad/s]
     delay0: float  # smallest crossing delay [s]
     direction: int  # +1: into the right half-plane as Δ grows; -1: back
-    multiplicity: int = 1  # pairs crossing together (identical loops of several vehicles)
 
     @property
     def period(self) -> float:
@@ -78,7 +81,7 @@ class PlatoonStability:
         if self.root_at_origin:
             return ()
         events = sorted(
-            (c.delay0 + k * c.period, 2 * c.direction * c.multiplicity)
+            (c.delay0 + k * c.period, 2 * c.direction)
             for c in self.crossings
             for k in range(int(max(0.0, (horizon - c.delay0) / c.period)) + 1)
             if c.delay0 + k * c.period < horizon
@@ -158,17 +161,12 @@ def _crossings(ic: Interconnection) -> tuple[Crossing, ...]:
     for w, m in zip(np.sqrt(lo * hi), mult, strict=True):
         a, b = ic.parts(np.asarray(w))
         eig = np.linalg.eigvals(-np.linalg.solve(a, b))
-        best = eig[np.argmin(np.abs(np.abs(eig) - 1.0))]
-        z = 1.0 / best  # e^{-jωΔ} at the crossing
-        delay0 = float(np.mod(-np.angle(z), 2 * np.pi) / w)
-        out.append(
-            Crossing(
-                omega=float(w),
-                delay0=delay0,
-                direction=_direction(ic, w, z),
-                multiplicity=int(m),
-            )
-        )
+        # The m eigenvalues reaching the unit circle here may differ in phase (a ring of
+        # vehicles gives equal moduli, different arguments): one crossing each.
+        for best in eig[np.argsort(np.abs(np.abs(eig) - 1.0))[:m]]:
+            z = 1.0 / best  # e^{-jωΔ} at the crossing
+            delay0 = float(np.mod(-np.angle(z), 2 * np.pi) / w)
+            out.append(Crossing(omega=float(w), delay0=delay0, direction=_direction(ic, w, z)))
     return tuple(out)
 
 
@@ -197,7 +195,7 @@ def stability(ic: Interconnection, delay: float | None = None) -> PlatoonStabili
     moving = roots[np.abs(roots) >= _ZERO_ROOT_TOL] if at_origin else roots
     n0 = int(np.sum(moving.real > _RHP_TOL * np.maximum(1.0, np.abs(moving))))
     crossings = _crossings(ic) if np.any(ic.b) else ()
-    rhp = n0 + 2 * sum(c.direction * c.multiplicity * c.passed(dl) for c in crossings)
+    rhp = n0 + 2 * sum(c.direction * c.passed(dl) for c in crossings)
     first = min((c.delay0 for c in crossings), default=float("inf"))
     margin = 0.0 if (n0 > 0 or at_origin) else first
     return PlatoonStability(

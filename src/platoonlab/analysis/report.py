@@ -257,7 +257,6 @@ class AnalysisReport:
                         "delay0": c.delay0,
                         "period": c.period,
                         "direction": c.direction,
-                        "multiplicity": c.multiplicity,
                     }
                     for c in self.platoon.crossings
                 ],
