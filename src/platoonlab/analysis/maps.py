@@ -248,7 +248,7 @@ def _general(
         point = config.replace({x.path: float(x.values[ix]), y.path: float(y.values[iy])})
         report = analyze(point).to_dict()
         stable[iy, ix] = bool(report["internally_stable"])
-        hinf = [e["norm"] for e in report.get("hinf", [])]
+        hinf = [np.inf if e["norm"] is None else e["norm"] for e in report.get("hinf", [])]
         r = max(len(hinf), 1)
         if stable[iy, ix] and hinf:
             margin[iy, ix] = 1.0 / r - max(hinf)

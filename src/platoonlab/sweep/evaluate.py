@@ -116,7 +116,8 @@ def _analysis_row(config: Config) -> dict[str, Any]:
         report = analyze(config).to_dict()
     except PlatoonlabError as exc:
         return {"analysis_error": str(exc)}
-    norms = [float(e["norm"]) for e in report.get("hinf", [])]
+    # A null norm is an unbounded one (the loop is internally unstable).
+    norms = [np.inf if e["norm"] is None else float(e["norm"]) for e in report.get("hinf", [])]
     margin = report.get("delay_margin")
     return {
         "string_stable": bool(report["string_stable"]),
