@@ -141,3 +141,18 @@ def test_cli_map(tmp_path: Path, paper: platoonlab.Config) -> None:
     )
     assert bad.returncode == 2
     assert bad.stderr.strip() == "platoonlab: --y: must differ from --x, both are 'controller.kp'"
+
+
+def test_other_topologies_are_mapped_point_by_point(paper: platoonlab.Config) -> None:
+    # A bidirectional platoon has no closed form: each point is the whole interconnection.
+    bd = paper.replace({"platoon.topology": "bd", "platoon.predecessors": None})
+    smap = stability_map(
+        bd, parse_axis("controller.kp=0.1:0.2:2"), parse_axis("spacing.headway=0.8:1.6:2")
+    )
+    assert smap.method == "interconnection"
+    point = platoonlab.analyze(bd.replace({"controller.kp": 0.2, "spacing.headway": 1.6}))
+    report = point.to_dict()
+    assert bool(smap.internally_stable[1, 1]) == report["internally_stable"]
+    # Theorems 1 and 2 cover predecessor following only: not applicable (None) here.
+    assert report["sufficient_conditions_hold"] is None
+    assert not smap.sufficient.any()
