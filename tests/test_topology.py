@@ -45,7 +45,7 @@ def test_listeners_and_links() -> None:
 @pytest.mark.parametrize(
     ("neighbors", "message"),
     [
-        ({1: [0], 2: [2]}, "cannot listen to itself"),
+        ({1: [0], 2: [2]}, "cannot be its own neighbour"),
         ({1: [0], 2: [5]}, "is not a vehicle"),
         ({1: [0]}, r"followers \[2\] are not listed"),
         ({1: [0], 2: []}, "has no neighbour"),
