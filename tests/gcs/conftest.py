@@ -142,9 +142,13 @@ def synthetic_run(tmp_path_factory: pytest.TempPathFactory) -> SyntheticRun:
     return run
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def browser() -> Iterator[Any]:
-    """Debian's chromium driven by Playwright; skipped when missing (fails when CI=true)."""
+    """Debian's chromium driven by Playwright; skipped when missing (fails when CI=true).
+
+    Package scope: Playwright's sync API keeps an event loop running in this thread while
+    it is open, so it must be closed before the tests of other folders (``asyncio.run``).
+    """
     if not CHROMIUM.exists() and shutil.which("chromium") is None:
         reason = "chromium not installed (apt-get install chromium)"
         if os.environ.get("CI") == "true":
