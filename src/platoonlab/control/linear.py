@@ -29,12 +29,12 @@ from platoonlab.control.params import LinearGains
 from platoonlab.control.registry import register
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _speed_seen(k: int, i: int, v: Any, known: Any) -> float:
     return float(v[k]) if known[k] else float(v[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def linear_law(
     i: int,
     nbrs: Any,

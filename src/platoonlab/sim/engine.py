@@ -120,7 +120,7 @@ def run_plan(structure: Structure, plan: KernelPlan, keep: bool = True) -> Batch
     )
     check_law(structure.law, "controller.kind")
     check_law(structure.fb_law, "fallback.kind")
-    kernel = compiled(plan, out)
+    kernel = compiled(structure.law, plan, out)
     kernel(structure.law, structure.fb_law, plan, out)
     return BatchResult(
         structure=structure,

@@ -19,6 +19,7 @@ Per step ``k`` (``t_k = k dt``), for each run:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -28,6 +29,7 @@ from numba.core.types import FunctionType
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
+from platoonlab.control.linear import linear_law
 from platoonlab.model.limits import advance_c, limit_command
 from platoonlab.sim.views import part
 
@@ -143,6 +145,15 @@ def run_kernel(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut) -> None:
 
 
 @njit(cache=True)
+def run_kernel_linear(fb_law: Any, kp: KernelPlan, out: KernelOut) -> None:
+    """:func:`run_kernel` for the built-in linear law, called directly rather than through a
+    first-class function (which Numba cannot inline): the same law and the same arithmetic,
+    so the same results to the last bit, without the indirect call per vehicle and step."""
+    for r in range(kp.seeds.shape[0]):
+        _run_one(None, fb_law, kp, out, r)
+
+
+@njit(cache=True)
 def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> None:
     # Arrays of this run, hoisted out of the time loop (no views are made inside it).
     n = kp.p_init.shape[1]
@@ -186,11 +197,15 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     lossy = np.zeros(n_links, dtype=np.bool_)
     ge = np.zeros(n_links, dtype=np.bool_)
     l_delay = np.zeros(n_links)
+    l_loss = np.zeros(n_links)
+    l_key = np.zeros(n_links, dtype=np.uint64)  # the run's and link's loss stream, keyed once
     for lk in range(n_links):
         beacon[lk] = rows[lk, ch.BEACON] != 0.0
         ge[lk] = rows[lk, ch.LMODEL] != 0.0
         lossy[lk] = ge[lk] or rows[lk, ch.LOSS] > 0.0
         l_delay[lk] = rows[lk, ch.DELAY]
+        l_loss[lk] = rows[lk, ch.LOSS]
+        l_key[lk] = ch.loss_key(seed, lk)
 
     p = p_init.copy()
     v = v_init.copy()
@@ -262,9 +277,11 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     u0 = kp.u0[kp.u0_row[r]]
     done = kp.n_steps + 1
 
+    slot = ring - 1
     for k in range(kp.n_steps + 1):
         t = k * dt
-        slot = k % ring
+        # slot of step k in the history ring (k % ring, without a division per read)
+        slot = slot + 1 if slot + 1 < ring else 0
         # 1. measure, store in the history (u: last applied until this step's is known)
         for i in range(n):
             mv[i] = sensors.noisy(v[i], speed_bias, speed_std, sensors.SPEED, seed, i, k)
@@ -293,7 +310,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                             k,
                         )
                     else:
-                        lost = ch.bernoulli_loss(rows[lk, ch.LOSS], lk, seed, k)
+                        lost = ch.bernoulli_loss_keyed(l_loss[lk], l_key[lk], k)
                     if lost:
                         continue
                 # the sender's state Δ ago: stored sample of step k - q advanced by s
@@ -305,7 +322,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     rx[lk, 2] = 0.0
                     rx[lk, 3] = 0.0
                 else:
-                    hs = (k - q) % ring
+                    hs = slot - q if slot >= q else slot - q + ring  # (k - q) % ring
                     hp = hist[hs, j, 0]
                     hv = hist[hs, j, 1]
                     ha = hist[hs, j, 2]
@@ -370,7 +387,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     vv[i] = v_init[i]
                     va[i] = 0.0
                 else:
-                    hs = (k - own_q) % ring
+                    hs = slot - own_q if slot >= own_q else slot - own_q + ring
                     hp = hist[hs, i, 0]
                     hv = hist[hs, i, 1]
                     ha = hist[hs, i, 2]
@@ -436,23 +453,43 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     pbuf[m] = params[i, m]
                 for m in range(kp.mem_c):
                     mbuf[m] = mem[i, m]
-                cmd = law(
-                    i,
-                    part(nbr_idx, first, last),
-                    vp,
-                    vv,
-                    va,
-                    vu,
-                    known,
-                    gap_m,
-                    gap_rate,
-                    headway,
-                    standstill,
-                    length,
-                    pbuf,
-                    mbuf,
-                    law_dt,
-                )
+                # law None: the linear kernel, the branch is pruned at compile time
+                if law is None:
+                    cmd = linear_law(
+                        i,
+                        part(nbr_idx, first, last),
+                        vp,
+                        vv,
+                        va,
+                        vu,
+                        known,
+                        gap_m,
+                        gap_rate,
+                        headway,
+                        standstill,
+                        length,
+                        pbuf,
+                        mbuf,
+                        law_dt,
+                    )
+                else:
+                    cmd = law(
+                        i,
+                        part(nbr_idx, first, last),
+                        vp,
+                        vv,
+                        va,
+                        vu,
+                        known,
+                        gap_m,
+                        gap_rate,
+                        headway,
+                        standstill,
+                        length,
+                        pbuf,
+                        mbuf,
+                        law_dt,
+                    )
                 for m in range(kp.mem_c):
                     mem[i, m] = mbuf[m]
             for lk in range(first, last):
@@ -524,18 +561,43 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 stopped[i],
             )
             hist[slot, i, 3] = u_app
-            met[i, M_JERK] = max(met[i, M_JERK], abs(a[i] - a_old) / dt)
+            # max |a_{k+1} - a_k| here, divided by dt once at the end: x -> x / dt is
+            # monotonic in floating point, so the result is the max of the quotients exactly
+            met[i, M_JERK] = max(met[i, M_JERK], abs(a[i] - a_old))
+    for i in range(n):
+        met[i, M_JERK] = met[i, M_JERK] / dt
     out.done[r] = done
 
 
-def compiled(plan: KernelPlan, out: KernelOut) -> Any:
-    """The kernel compiled for laws passed as first-class functions of :data:`LAW_TYPE`.
+Kernel = Callable[[Any, Any, KernelPlan, KernelOut], None]
+"""A compiled kernel: ``kernel(law, fb_law, plan, out)``."""
+
+# Kernels specialised for one law object (called directly, inlined), by law.
+SPECIALISED: dict[Any, Any] = {linear_law: run_kernel_linear}
+
+
+def compiled(law: Any, plan: KernelPlan, out: KernelOut, *, specialise: bool = True) -> Kernel:
+    """The kernel for controller ``law``, compiled for laws of :data:`LAW_TYPE`.
 
     Compiling for the law's *type* (its signature) rather than for each law object keeps
     one machine-code kernel for every controller, cached on disk across processes; a law
-    (any ``@njit`` function) is compiled for :data:`LAW_SIGNATURE` when first passed.
+    (any ``@njit`` function) is compiled for :data:`LAW_SIGNATURE` when first passed. A law
+    with a kernel of its own in :data:`SPECIALISED` (the built-in linear law) gets that one
+    unless ``specialise`` is false: the fallback law stays a first-class function there, so
+    that kernel too is compiled once and cached on disk.
     """
-    sig = (LAW_TYPE, LAW_TYPE, typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
-    if sig not in run_kernel.overloads:
-        run_kernel.compile(sig)
-    return getattr(run_kernel.overloads[sig], "entry_point")  # noqa: B009
+    own = SPECIALISED.get(law) if specialise else None
+    if own is None:
+        sig = (LAW_TYPE, LAW_TYPE, typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
+        if sig not in run_kernel.overloads:
+            run_kernel.compile(sig)
+        return getattr(run_kernel.overloads[sig], "entry_point")  # type: ignore[no-any-return]  # noqa: B009
+    sig1 = (LAW_TYPE, typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
+    if sig1 not in own.overloads:
+        own.compile(sig1)
+    entry = getattr(own.overloads[sig1], "entry_point")  # noqa: B009
+
+    def kernel(_law: Any, fb_law: Any, kp: KernelPlan, kout: KernelOut) -> None:
+        entry(fb_law, kp, kout)
+
+    return kernel
