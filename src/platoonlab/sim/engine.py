@@ -101,8 +101,12 @@ def check_law(law: Any, field: str) -> None:
         raise SimulationError(f"{field}: the law must return a float (u_i [m/s^2]), returns {ret}")
 
 
-def run_plan(structure: Structure, plan: KernelPlan, keep: bool = True) -> BatchResult:
-    """Run prepared kernel arrays (see :func:`run_batch`)."""
+def run_plan(
+    structure: Structure, plan: KernelPlan, keep: bool = True, *, specialise: bool = True
+) -> BatchResult:
+    """Run prepared kernel arrays (see :func:`run_batch`). ``specialise=False`` runs the
+    generic kernel even for a law with a kernel of its own (the built-in linear law; see
+    :func:`platoonlab.sim.kernel.compiled`): the same results, for tests and benchmarks."""
     runs, n = plan.p_init.shape
     samples = plan.n_steps + 1 if keep else 1
     shape = (runs, samples, n)
@@ -120,7 +124,7 @@ def run_plan(structure: Structure, plan: KernelPlan, keep: bool = True) -> Batch
     )
     check_law(structure.law, "controller.kind")
     check_law(structure.fb_law, "fallback.kind")
-    kernel = compiled(structure.law, plan, out)
+    kernel = compiled(structure.law, plan, out, specialise=specialise)
     kernel(structure.law, structure.fb_law, plan, out)
     return BatchResult(
         structure=structure,
