@@ -1,23 +1,36 @@
 """Simulation speed: the paper's single run and a batch, against a plain Python loop.
 
-Prints (all measured in this run, CPU time of this process, best of several repeats):
+Prints (all measured in this run; one-core figures are CPU time of one process, best of
+several repeats; two-core figures are wall time):
 
 * the single-run time of ``examples/paper_tpf.toml`` (4 vehicles, 60 s, dt = 0.01) through
   ``platoonlab.simulate`` after compilation (target: < 50 ms), and its ratio against a plain
   per-vehicle Python loop of the same model (exact ZOH lag, exactly Δ-delayed states);
-* batch throughput in vehicle-steps per second (linear law, Δ = 0.05 s, Bernoulli loss
-  0.1, 10 vehicles), and its ratio against the same Python loop.
+* the batch of issue 4 (1,000 runs x 10 vehicles x 60 s, dt = 0.01, linear law,
+  Δ = 0.05 s, Bernoulli loss 0.1): time and vehicle-steps per second on one core, with the
+  linear law's own kernel and with the generic kernel (law as a first-class function), and
+  its ratio against the Python loop; then the same batch split in two halves over two
+  worker processes (wall time, workers started and their kernels loaded beforehand);
+* peak memory of 10,000 runs x 10 vehicles x 60 s with metrics only, in one process and
+  one plan (tracemalloc peak of the Python and NumPy allocations, and the process's peak
+  resident set size).
 
-Run: ``.venv/bin/python bench/bench_sim.py [--runs 1000]``.
+Run: ``.venv/bin/python bench/bench_sim.py [--runs 1000] [--memory-runs 10000]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
+import resource
 import time
+import tracemalloc
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 from platoonlab import load_config, simulate
 from platoonlab.config import Config
@@ -103,9 +116,59 @@ def python_loop(config: Config) -> int:
     return n * steps
 
 
+def batch_config() -> Config:
+    """Issue 4's batch platoon: the paper's MPF (r = 2) with 10 vehicles, Δ = 0.05 s, loss 0.1."""
+    return load_config(PAPER).replace(
+        {"platoon.vehicles": 10, "comms.loss": 0.1, "sim.stop_on_collision": False}
+    )
+
+
+def run_seeds(seeds: range) -> tuple[float, float]:
+    """Worker task: build and run the batch for ``seeds``; (build, run) wall times [s]."""
+    cfg = batch_config()
+    t0 = time.perf_counter()
+    structure, plan, _ = build([cfg] * len(seeds), seeds=list(seeds))
+    t1 = time.perf_counter()
+    run_plan(structure, plan, keep=False)
+    return t1 - t0, time.perf_counter() - t1
+
+
+def two_cores(runs: int) -> tuple[float, float]:
+    """Wall time [s] of ``runs`` split in two halves over two processes, and the slower
+    half's build time [s]; the workers are started and warmed (kernel loaded) first."""
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
+        list(pool.map(run_seeds, [range(1), range(1, 2)]))
+        half = runs // 2
+        t0 = time.perf_counter()
+        parts = list(pool.map(run_seeds, [range(half), range(half, runs)]))
+        wall = time.perf_counter() - t0
+    return wall, max(b for b, _ in parts)
+
+
+def peak_memory(runs: int) -> tuple[float, float, float]:
+    """(tracemalloc peak [B], peak RSS of this process [B], wall time [s]) of one batch of
+    ``runs`` runs with metrics only."""
+    cfg = batch_config()
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    structure, plan, _ = build([cfg] * runs, seeds=list(range(runs)))
+    res = run_plan(structure, plan, keep=False)
+    wall = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    if not np.isfinite(res.metrics[:, 1:]).all():  # the leader has no gap (min_gap inf)
+        raise RuntimeError("the memory batch produced non-finite metrics")
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0  # Linux: KiB
+    return float(peak), rss, wall
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000, help="runs in the batch")
+    parser.add_argument(
+        "--memory-runs", type=int, default=10_000, help="runs of the peak-memory batch"
+    )
     args = parser.parse_args()
 
     paper = load_config(PAPER)
@@ -117,6 +180,7 @@ def main() -> None:
     peer_cfg = paper.replace({"leader.segments": [{"kind": "step", "start": 5.0, "value": 0.1}]})
     vs_peer = python_loop(peer_cfg)
     peer = best_time(lambda: python_loop(peer_cfg), repeats=2)
+    peer_rate = vs_peer / peer
     print(
         f"single run, paper config (4 vehicles, 60 s, dt 0.01): {single * 1e3:.1f} ms"
         f" (target < 50 ms)"
@@ -126,26 +190,37 @@ def main() -> None:
         f"  -> engine is {peer / single:.0f}x faster"
     )
 
-    batch_cfg = paper.replace(
-        {"platoon.vehicles": 10, "comms.loss": 0.1, "sim.stop_on_collision": False}
-    )
-    structure, plan, _ = build([batch_cfg] * args.runs, seeds=list(range(args.runs)))
-    run_plan(structure, plan, keep=False)
-    batch = best_time(lambda: run_plan(structure, plan, keep=False), repeats=2)
-    vsteps = args.runs * batch_cfg.n * (plan.n_steps + 1)
-    rate = vsteps / batch
-    peer_rate = vs_peer / peer
+    cfg = batch_config()
+    structure, plan, _ = build([cfg] * args.runs, seeds=list(range(args.runs)))
+    vsteps = args.runs * cfg.n * (plan.n_steps + 1)
     print(
-        f"batch: {args.runs} runs x 10 vehicles x 60 s, linear, delay 0.05 s, loss 0.1:"
-        f" {batch:.2f} s on one core"
+        f"batch: {args.runs} runs x {cfg.n} vehicles x {cfg.sim.duration:g} s,"
+        f" dt {cfg.sim.dt:g}, linear, delay {cfg.delay:g} s, loss 0.1"
+        f" ({vsteps:.3g} vehicle-steps)"
     )
+    for label, specialise in (("linear kernel", True), ("generic kernel", False)):
+        run_plan(structure, plan, keep=False, specialise=specialise)
+        batch = best_time(
+            lambda s=specialise: run_plan(structure, plan, keep=False, specialise=s), repeats=2
+        )
+        rate = vsteps / batch
+        print(
+            f"  one core, {label}: {batch:.2f} s = {rate:.3g} vehicle-steps/s/core"
+            f" (issue 4 target 5e7) = {rate / peer_rate:.0f}x the Python loop"
+            f" ({peer_rate:.3g} vehicle-steps/s)"
+        )
+    wall, build_s = two_cores(args.runs)
     print(
-        f"  on 2 cores (runs split across processes): ~{batch / 2:.2f} s"
-        " (issue 4 target for 1,000 runs: < 5 s)"
+        f"  two cores (two processes, {args.runs // 2} runs each): {wall:.2f} s wall"
+        f" (of which building a half's plan {build_s:.2f} s; issue 4 target < 5 s)"
+        f" = {vsteps / wall:.3g} vehicle-steps/s"
     )
+
+    peak, rss, wall = peak_memory(args.memory_runs)
     print(
-        f"  {rate:.3g} vehicle-steps/s/core (issue 4 target 5e7)"
-        f" = {rate / peer_rate:.0f}x the Python loop ({peer_rate:.3g} vehicle-steps/s)"
+        f"memory: {args.memory_runs} runs x {cfg.n} vehicles x {cfg.sim.duration:g} s,"
+        f" metrics only, one process, one plan: tracemalloc peak {peak / 2**20:.1f} MiB,"
+        f" peak RSS {rss / 2**20:.0f} MiB (issue 4 target < 2 GB); {wall:.1f} s"
     )
 
 

@@ -150,10 +150,14 @@ def build(
         ]
     )
 
-    profiles = tuple(leader_profile(c) for c in configs)
+    profiles = _profiles(configs)
     u0_rows: list[F] = []
     u0_row = np.zeros(r_count, dtype=np.int64)
+    row_of: dict[int, int] = {}  # id of a profile -> its row (runs share profile objects)
     for k, prof in enumerate(profiles):
+        if id(prof) in row_of:
+            u0_row[k] = row_of[id(prof)]
+            continue
         for m, existing in enumerate(u0_rows):
             if np.array_equal(existing, prof.u):
                 u0_row[k] = m
@@ -161,6 +165,7 @@ def build(
         else:
             u0_row[k] = len(u0_rows)
             u0_rows.append(prof.u)
+        row_of[id(prof)] = int(u0_row[k])
 
     inits = [initial_state(c) for c in configs]
     engine_seeds = np.array(
@@ -214,6 +219,19 @@ def build(
         cap=channel.flight_capacity(rows.reshape(-1, len(channel.COLUMNS))),
     )
     return st, plan, profiles
+
+
+def _profiles(configs: Sequence[Config]) -> tuple[LeaderProfile, ...]:
+    """The leader profile of each run, evaluated once per distinct ``[leader]``, duration,
+    dt and config folder (a batch of 10,000 runs would otherwise hold 10,000 copies)."""
+    done: dict[tuple[Any, ...], LeaderProfile] = {}
+    out = []
+    for c in configs:
+        key = (c.leader, c.sim.duration, c.sim.dt, c.base_dir)
+        if key not in done:
+            done[key] = leader_profile(c)
+        out.append(done[key])
+    return tuple(out)
 
 
 def _stack(mats: Sequence[F]) -> F:
