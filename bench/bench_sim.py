@@ -34,6 +34,7 @@ import numpy as np
 
 from platoonlab import load_config, simulate
 from platoonlab.config import Config
+from platoonlab.sim import kernel
 from platoonlab.sim.engine import run_plan
 from platoonlab.sim.plan import build
 
@@ -133,17 +134,32 @@ def run_seeds(seeds: range) -> tuple[float, float]:
     return t1 - t0, time.perf_counter() - t1
 
 
-def two_cores(runs: int) -> tuple[float, float]:
-    """Wall time [s] of ``runs`` split in two halves over two processes, and the slower
-    half's build time [s]; the workers are started and warmed (kernel loaded) first."""
+def kernel_compiles() -> tuple[int, int]:
+    """(loads from the disk cache, compilations) of the linear kernel in this process."""
+    stats = kernel.run_kernel_linear.stats
+    return sum(stats.cache_hits.values()), sum(stats.cache_misses.values())
+
+
+def first_run() -> tuple[float, int, int]:
+    """Worker task: a fresh process's first batch run [s] and its kernel loads, compiles."""
+    t0 = time.perf_counter()
+    run_seeds(range(1))
+    return (time.perf_counter() - t0, *kernel_compiles())
+
+
+def two_cores(runs: int) -> tuple[float, float, list[tuple[float, int, int]]]:
+    """Wall time [s] of ``runs`` split in two halves over two processes, the slower half's
+    build time [s], and each fresh worker's (first run [s], kernel loads, compiles); the
+    workers are started and warmed (kernel loaded) before the timed batch."""
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
-        list(pool.map(run_seeds, [range(1), range(1, 2)]))
+        firsts = [pool.submit(first_run) for _ in range(2)]
+        warm = [f.result() for f in firsts]
         half = runs // 2
         t0 = time.perf_counter()
         parts = list(pool.map(run_seeds, [range(half), range(half, runs)]))
         wall = time.perf_counter() - t0
-    return wall, max(b for b, _ in parts)
+    return wall, max(b for b, _ in parts), warm
 
 
 def peak_memory(runs: int) -> tuple[float, float, float]:
@@ -174,7 +190,11 @@ def main() -> None:
     paper = load_config(PAPER)
     t0 = time.perf_counter()
     simulate(paper)
-    print(f"first call (compile or load cache): {time.perf_counter() - t0:.2f} s")
+    loads, compiles = kernel_compiles()
+    print(
+        f"first call: {time.perf_counter() - t0:.2f} s (linear kernel: {loads} loaded from the"
+        f" disk cache, {compiles} compiled)"
+    )
 
     single = best_time(lambda: simulate(paper), repeats=20)
     peer_cfg = paper.replace({"leader.segments": [{"kind": "step", "start": 5.0, "value": 0.1}]})
@@ -209,7 +229,12 @@ def main() -> None:
             f" (issue 4 target 5e7) = {rate / peer_rate:.0f}x the Python loop"
             f" ({peer_rate:.3g} vehicle-steps/s)"
         )
-    wall, build_s = two_cores(args.runs)
+    wall, build_s, warm = two_cores(args.runs)
+    for w, (first, loads, compiles) in enumerate(warm):
+        print(
+            f"  fresh worker {w}: first run {first:.2f} s, linear kernel {loads} loaded from"
+            f" the disk cache, {compiles} compiled"
+        )
     print(
         f"  two cores (two processes, {args.runs // 2} runs each): {wall:.2f} s wall"
         f" (of which building a half's plan {build_s:.2f} s; issue 4 target < 5 s)"
