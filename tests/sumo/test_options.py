@@ -39,7 +39,10 @@ def test_empty_table_is_the_default_road() -> None:
         ({"driver": "foo"}, "sumo.driver: must be one of platoonlab, plexe, got 'foo'"),
         ({"cut_in": {"at": 1.0, "ahead_of": 0}}, "sumo.cut_in.ahead_of: must be >= 1, got 0"),
         ({"cut_in": {"ahead_of": 1}}, "sumo.cut_in.at: required key is missing"),
-        ({"step_method": "rk4"}, "sumo.step_method: must be one of 'ballistic' or 'euler', got 'rk4'"),
+        (
+            {"step_method": "rk4"},
+            "sumo.step_method: must be one of 'ballistic' or 'euler', got 'rk4'",
+        ),
         ({"route": []}, "sumo.route: "),
     ],
 )
