@@ -244,6 +244,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     n_par = params.shape[1]
     n_fpar = fb_params.shape[1]
     pbuf = np.zeros(n_par)
+    params_flat = params.reshape(n * n_par)
     fpbuf = np.zeros(n_fpar)
     mbuf = np.zeros(kp.mem_c)
     fmbuf = np.zeros(kp.mem_f)
@@ -448,48 +449,48 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 )
                 for m in range(kp.mem_f):
                     fmem[i, m] = fmbuf[m]
+            elif law is None:
+                # the linear kernel (this branch is pruned at compile time in the generic
+                # one): the law reads its gains in place and keeps no memory
+                cmd = linear_law(
+                    i,
+                    part(nbr_idx, first, last),
+                    vp,
+                    vv,
+                    va,
+                    vu,
+                    known,
+                    gap_m,
+                    gap_rate,
+                    headway,
+                    standstill,
+                    length,
+                    part(params_flat, i * n_par, (i + 1) * n_par),
+                    mbuf,
+                    law_dt,
+                )
             else:
                 for m in range(n_par):
                     pbuf[m] = params[i, m]
                 for m in range(kp.mem_c):
                     mbuf[m] = mem[i, m]
-                # law None: the linear kernel, the branch is pruned at compile time
-                if law is None:
-                    cmd = linear_law(
-                        i,
-                        part(nbr_idx, first, last),
-                        vp,
-                        vv,
-                        va,
-                        vu,
-                        known,
-                        gap_m,
-                        gap_rate,
-                        headway,
-                        standstill,
-                        length,
-                        pbuf,
-                        mbuf,
-                        law_dt,
-                    )
-                else:
-                    cmd = law(
-                        i,
-                        part(nbr_idx, first, last),
-                        vp,
-                        vv,
-                        va,
-                        vu,
-                        known,
-                        gap_m,
-                        gap_rate,
-                        headway,
-                        standstill,
-                        length,
-                        pbuf,
-                        mbuf,
-                        law_dt,
-                    )
+                cmd = law(
+                    i,
+                    part(nbr_idx, first, last),
+                    vp,
+                    vv,
+                    va,
+                    vu,
+                    known,
+                    gap_m,
+                    gap_rate,
+                    headway,
+                    standstill,
+                    length,
+                    pbuf,
+                    mbuf,
+                    law_dt,
+                )
                 for m in range(kp.mem_c):
                     mem[i, m] = mbuf[m]
             for lk in range(first, last):
