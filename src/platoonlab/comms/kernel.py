@@ -81,8 +81,7 @@ def loss_key(seed: np.uint64, link: int) -> np.uint64:
     """The key of the loss stream of ``link`` in the run of ``seed``, for
     :func:`bernoulli_loss_keyed`: the part of :func:`platoonlab.comms.rng.uniform` that
     depends only on the seed and the stream, computed once per run and link."""
-    stream = rng.LOSS * rng.STREAM_STRIDE + link
-    return rng._mix(seed + np.uint64(stream) * rng._GOLDEN)
+    return rng.stream_key(seed, rng.LOSS * rng.STREAM_STRIDE + link)
 
 
 @njit(cache=True, inline="always")
@@ -91,8 +90,7 @@ def bernoulli_loss_keyed(p_loss: float, key: np.uint64, counter: int) -> bool:
     mixing round per packet instead of two)."""
     if p_loss <= 0.0:
         return False
-    z = rng._mix(key ^ (np.uint64(counter) * rng._GOLDEN + rng._GOLDEN))
-    return bool(float(np.int64(z >> rng._S11)) * rng._TWO_M53 < p_loss)
+    return bool(rng.uniform_keyed(key, counter) < p_loss)
 
 
 @njit(cache=True)

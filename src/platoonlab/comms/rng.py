@@ -42,12 +42,24 @@ def _mix(z: np.uint64) -> np.uint64:
 
 
 @njit(cache=True, inline="always")
-def uniform(seed: np.uint64, stream: int, counter: int) -> float:
-    """A U[0, 1) draw for ``(seed, stream, counter)``."""
-    z = _mix(seed + np.uint64(stream) * _GOLDEN)
-    z = _mix(z ^ (np.uint64(counter) * _GOLDEN + _GOLDEN))
+def stream_key(seed: np.uint64, stream: int) -> np.uint64:
+    """The part of a draw that depends only on ``(seed, stream)``: compute it once per run
+    and stream, then draw with :func:`uniform_keyed`."""
+    return _mix(seed + np.uint64(stream) * _GOLDEN)
+
+
+@njit(cache=True, inline="always")
+def uniform_keyed(key: np.uint64, counter: int) -> float:
+    """The U[0, 1) draw number ``counter`` of the stream keyed by :func:`stream_key`."""
+    z = _mix(key ^ (np.uint64(counter) * _GOLDEN + _GOLDEN))
     # 53 bits fit an int64, whose conversion to float is one instruction (uint64's is not)
     return float(np.int64(z >> _S11)) * _TWO_M53
+
+
+@njit(cache=True, inline="always")
+def uniform(seed: np.uint64, stream: int, counter: int) -> float:
+    """A U[0, 1) draw for ``(seed, stream, counter)``."""
+    return uniform_keyed(stream_key(seed, stream), counter)
 
 
 @njit(cache=True, inline="always")
