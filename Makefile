@@ -19,6 +19,8 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/platoonlab analyze examples/paper_tpf.toml --plot out/string_stability.png
 	$(BIN)/platoonlab simulate examples/paper_tpf.toml -o out
+	@echo "note: vehicle 1 (r_1 = 1) meets the leader at the end of its brake-to-stop: the table's"
+	@echo "      gains leave e = a0 (1 - kv h) / kp = -1.05 m under -0.2 m/s^2 (README, 'What make demo shows')."
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench examples
