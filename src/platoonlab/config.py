@@ -403,6 +403,9 @@ class RuntimeSection(Section):
     )
     gcs_host: str = Field(default="127.0.0.1", description="address the GCS web page binds")
     gcs_port: int = Field(default=8765, ge=0, le=65535, description="port of the GCS page")
+    gap_alarm: Pos | None = Field(
+        default=None, description="GCS alarm below this gap [m]; none: the smallest standstill"
+    )
     heartbeat_period: Pos = Field(default=0.2, description="heartbeat period [s, wall clock]")
     heartbeat_timeout: Pos = Field(
         default=1.0, description="silence after which a vehicle is lost [s, wall clock]"

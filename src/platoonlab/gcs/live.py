@@ -38,8 +38,10 @@ class Backend(Protocol):
 
 
 def default_thresholds(config: Config) -> Thresholds:
-    """Gap alarm below the smallest standstill distance d [m]: closer than the spacing
-    policy allows even at rest (DESIGN.md, desired gap ``h v + d``)."""
+    """Gap alarm below ``[runtime] gap_alarm`` [m], by default below the smallest standstill
+    distance d: closer than the spacing policy allows even at rest (desired gap ``h v + d``)."""
+    if config.runtime.gap_alarm is not None:
+        return Thresholds(gap_min=config.runtime.gap_alarm)
     return Thresholds(gap_min=min(v.standstill for v in config.vehicles))
 
 
