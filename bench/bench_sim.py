@@ -8,9 +8,11 @@ several repeats; two-core figures are wall time):
   per-vehicle Python loop of the same model (exact ZOH lag, exactly Δ-delayed states);
 * the batch of issue 4 (1,000 runs x 10 vehicles x 60 s, dt = 0.01, linear law,
   Δ = 0.05 s, Bernoulli loss 0.1): time and vehicle-steps per second on one core, with the
-  linear law's own kernel and with the generic kernel (law as a first-class function), and
-  its ratio against the Python loop; then the same batch split in two halves over two
-  worker processes (wall time, workers started and their kernels loaded beforehand);
+  lockstep kernel (blocks of runs at once, what the engine picks for this batch), the linear
+  law's own run-by-run kernel and the generic kernel (law as a first-class function), and
+  their ratios against the Python loop and against the run-by-run linear kernel; then the
+  same batch split in two halves over two worker processes (wall time, workers started and
+  their kernels loaded beforehand);
 * peak memory of 10,000 runs x 10 vehicles x 60 s with metrics only, in one process and
   one plan (tracemalloc peak of the Python and NumPy allocations, and the process's peak
   resident set size).
@@ -34,7 +36,7 @@ import numpy as np
 
 from platoonlab import load_config, simulate
 from platoonlab.config import Config
-from platoonlab.sim import kernel
+from platoonlab.sim import kernel, lockstep
 from platoonlab.sim.engine import run_plan
 from platoonlab.sim.plan import build
 
@@ -134,17 +136,18 @@ def run_seeds(seeds: range) -> tuple[float, float]:
     return t1 - t0, time.perf_counter() - t1
 
 
-def kernel_compiles() -> tuple[int, int]:
-    """(loads from the disk cache, compilations) of the linear kernel in this process."""
-    stats = kernel.run_kernel_linear.stats
+def kernel_compiles(fn: object = kernel.run_kernel_linear) -> tuple[int, int]:
+    """(loads from the disk cache, compilations) of kernel ``fn`` in this process."""
+    stats = getattr(fn, "stats")  # noqa: B009
     return sum(stats.cache_hits.values()), sum(stats.cache_misses.values())
 
 
 def first_run() -> tuple[float, int, int]:
-    """Worker task: a fresh process's first batch run [s] and its kernel loads, compiles."""
+    """Worker task: a fresh process's first batch run [s] (a batch just big enough for the
+    lockstep kernel) and that kernel's loads, compiles."""
     t0 = time.perf_counter()
-    run_seeds(range(1))
-    return (time.perf_counter() - t0, *kernel_compiles())
+    run_seeds(range(lockstep.MIN_RUNS))
+    return (time.perf_counter() - t0, *kernel_compiles(lockstep.run_lockstep))
 
 
 def two_cores(runs: int) -> tuple[float, float, list[tuple[float, int, int]]]:
@@ -218,22 +221,37 @@ def main() -> None:
         f" dt {cfg.sim.dt:g}, linear, delay {cfg.delay:g} s, loss 0.1"
         f" ({vsteps:.3g} vehicle-steps)"
     )
-    for label, specialise in (("linear kernel", True), ("generic kernel", False)):
-        run_plan(structure, plan, keep=False, specialise=specialise)
+    kernels = (
+        ("lockstep kernel", True, True),
+        ("linear kernel, run by run", True, False),
+        ("generic kernel, run by run", False, False),
+    )
+    rates = {}
+    for label, specialise, lock in kernels:
+        run_plan(structure, plan, keep=False, specialise=specialise, lockstep=lock)
         batch = best_time(
-            lambda s=specialise: run_plan(structure, plan, keep=False, specialise=s), repeats=2
+            lambda s=specialise, ls=lock: run_plan(
+                structure, plan, keep=False, specialise=s, lockstep=ls
+            ),
+            repeats=3,
         )
-        rate = vsteps / batch
+        rates[label] = rate = vsteps / batch
         print(
             f"  one core, {label}: {batch:.2f} s = {rate:.3g} vehicle-steps/s/core"
             f" (issue 4 target 5e7) = {rate / peer_rate:.0f}x the Python loop"
             f" ({peer_rate:.3g} vehicle-steps/s)"
         )
+    loads, compiles = kernel_compiles(lockstep.run_lockstep)
+    print(
+        f"  lockstep / run-by-run linear kernel:"
+        f" {rates['lockstep kernel'] / rates['linear kernel, run by run']:.2f}x"
+        f" (lockstep kernel: {loads} loaded from the disk cache, {compiles} compiled)"
+    )
     wall, build_s, warm = two_cores(args.runs)
     for w, (first, loads, compiles) in enumerate(warm):
         print(
-            f"  fresh worker {w}: first run {first:.2f} s, linear kernel {loads} loaded from"
-            f" the disk cache, {compiles} compiled"
+            f"  fresh worker {w}: first run {first:.2f} s, lockstep kernel {loads} loaded"
+            f" from the disk cache, {compiles} compiled"
         )
     print(
         f"  two cores (two processes, {args.runs // 2} runs each): {wall:.2f} s wall"

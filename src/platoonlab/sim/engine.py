@@ -31,6 +31,7 @@ from numba.core.errors import NumbaError
 
 from platoonlab.config import Config
 from platoonlab.errors import SimulationError
+from platoonlab.sim import lockstep as ls
 from platoonlab.sim.kernel import LAW_SIGNATURE, METRICS, KernelOut, KernelPlan, compiled
 from platoonlab.sim.plan import Structure, build
 
@@ -102,11 +103,23 @@ def check_law(law: Any, field: str) -> None:
 
 
 def run_plan(
-    structure: Structure, plan: KernelPlan, keep: bool = True, *, specialise: bool = True
+    structure: Structure,
+    plan: KernelPlan,
+    keep: bool = True,
+    *,
+    specialise: bool = True,
+    lockstep: bool | None = None,
 ) -> BatchResult:
-    """Run prepared kernel arrays (see :func:`run_batch`). ``specialise=False`` runs the
+    """Run prepared kernel arrays (see :func:`run_batch`).
+
+    A batch of at least :data:`~platoonlab.sim.lockstep.MIN_RUNS` runs that fits the
+    lockstep kernel (:func:`platoonlab.sim.lockstep.fits`) is stepped by it, blocks of runs
+    at once; ``lockstep=True`` uses it for any batch that fits (else raises
+    :class:`SimulationError`), ``lockstep=False`` never. ``specialise=False`` runs the
     generic kernel even for a law with a kernel of its own (the built-in linear law; see
-    :func:`platoonlab.sim.kernel.compiled`): the same results, for tests and benchmarks."""
+    :func:`platoonlab.sim.kernel.compiled`). All give the same results to the last bit;
+    the switches are for tests and benchmarks.
+    """
     runs, n = plan.p_init.shape
     samples = plan.n_steps + 1 if keep else 1
     shape = (runs, samples, n)
@@ -124,8 +137,17 @@ def run_plan(
     )
     check_law(structure.law, "controller.kind")
     check_law(structure.fb_law, "fallback.kind")
-    kernel = compiled(structure.law, plan, out, specialise=specialise)
-    kernel(structure.law, structure.fb_law, plan, out)
+    fits = specialise and ls.fits(structure.law, plan)
+    if lockstep and not fits:
+        raise SimulationError(
+            "lockstep: this batch is not the lockstep kernel's case"
+            " (see platoonlab.sim.lockstep.fits)"
+        )
+    if fits and (lockstep or (lockstep is None and runs >= ls.MIN_RUNS)):
+        ls.run_lockstep(plan, out)
+    else:
+        kernel = compiled(structure.law, plan, out, specialise=specialise)
+        kernel(structure.law, structure.fb_law, plan, out)
     return BatchResult(
         structure=structure,
         metrics=out.metrics,
@@ -153,8 +175,9 @@ def run_batch(
     for Monte-Carlo repetitions, every run then draws from its own independent streams.
     ``keep``: also return the trajectories (memory ``5 R (T+1) N`` floats); metrics are
     always accumulated on the fly. A batch of one equals :func:`platoonlab.simulate` to the
-    last bit. Runs are stepped one after the other in one thread; split a large batch
-    across processes to use more cores.
+    last bit. Runs are stepped in one thread, one after the other or, for the common case
+    of :func:`platoonlab.sim.lockstep.fits`, blocks of runs in lockstep (the same results);
+    split a large batch across processes to use more cores.
     """
     structure, plan, _ = build(configs, seeds)
     return run_plan(structure, plan, keep=keep)
