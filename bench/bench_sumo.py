@@ -21,7 +21,7 @@ from typing import Any
 VEHICLES = 10
 DT = 0.01  # [s]
 DURATION = 60.0  # [s]
-BATCH = 200  # runs in the batch measurement
+BATCH = 256  # runs: four full lockstep blocks of 64
 
 
 def platoon_doc() -> dict[str, Any]:
