@@ -22,7 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dask-local", type=int, default=None, metavar="N", help="start a local Dask cluster"
     )
-    parser.add_argument("--chunk", type=int, default=32, help="runs per task")
+    parser.add_argument(
+        "--chunk", type=int, default=64, help="runs per task (64: one lockstep block)"
+    )
     parser.add_argument(
         "--keep", choices=["trajectories"], default=None, help="also keep every trajectory"
     )

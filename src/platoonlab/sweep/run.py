@@ -42,7 +42,7 @@ def run_sweep(
     out_dir: Path,
     executor: Executor,
     *,
-    chunk_size: int = 32,
+    chunk_size: int = 64,
     keep_trajectories: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepResult:
