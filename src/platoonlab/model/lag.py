@@ -51,7 +51,7 @@ def zoh_coefficients(tau: npt.ArrayLike, dt: float) -> LagCoefficients:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lag_step(
     p: float,
     v: float,

@@ -22,6 +22,8 @@ from typing import Any
 
 from numba import njit
 
+from platoonlab.model.lag import lag_step
+
 
 @njit(cache=True, inline="always")
 def limit_command(u: float, u_prev: float, lo: float, hi: float, du_max: float) -> float:
@@ -82,9 +84,7 @@ def advance_c(
         u = 0.0
     if stopped and not allow_reverse and u <= 0.0:
         return p, 0.0, 0.0, u, True
-    p_new = p + p_v * v + p_a * a + p_u * u
-    v_new = v + v_a * a + v_u * u
-    a_new = a_a * a + a_u * u
+    p_new, v_new, a_new = lag_step(p, v, a, u, a_a, a_u, v_a, v_u, p_v, p_a, p_u)
     if v_new > vmax:
         v_new = vmax
         a_new = min(a_new, 0.0)
