@@ -40,7 +40,7 @@ def libsumo() -> ModuleType:
 def sumo_home() -> Path:
     """SUMO_HOME of the ``eclipse-sumo`` wheel."""
     try:
-        import sumo  # type: ignore[import-untyped]
+        import sumo
     except ImportError:
         raise SimulationError(MISSING) from None
     return Path(sumo.SUMO_HOME)
