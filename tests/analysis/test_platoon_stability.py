@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from analysis_configs import make_config
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from pade_reference import pade_platoon_roots
 
@@ -28,6 +28,18 @@ loops = st.fixed_dictionaries(
 
 @settings(max_examples=30, deadline=None)
 @given(p=loops, r=st.integers(1, 3))
+# Vehicles 2 and 3 share one loop: a defective pencil eigenvalue, u^H B v = 0 (was 0/0).
+@example(
+    p={
+        "tau": 0.31341475668555013,
+        "kp": 1.5,
+        "kv": 1.0224419956697486,
+        "ka": 0.31341475668555013,
+        "h": 0.0,
+        "delay": 0.0,
+    },
+    r=2,
+)
 def test_platoon_stability_is_the_closed_form_of_every_r_i(p: dict[str, float], r: int) -> None:
     # Predecessor-only loops are triangular: det M = Π M_ii, so the platoon's exact margin
     # and verdict are those of the scalar closed forms for r_i = 1..r.

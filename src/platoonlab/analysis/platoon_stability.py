@@ -33,6 +33,7 @@ BISECTIONS = 60  # bisection steps refining each crossing frequency
 _SINGULAR_RTOL = 1e-12  # σ_min/σ_max of M(0) below which det M(0) = 0 [-]
 _ZERO_ROOT_TOL = 1e-6  # |λ| below which a root is the s = 0 root when det M(0) = 0 [1/s]
 _RHP_TOL = 1e-9  # relative Re λ above which a root is in the right half-plane
+_DEFECTIVE_RTOL = 1e-9  # |u^H B v| / ||B|| below which the pencil eigenvalue is defective
 
 
 @dataclass(frozen=True)
@@ -158,7 +159,10 @@ def _crossings(ic: Interconnection) -> tuple[Crossing, ...]:
         lo = np.where(same, mid, lo)
         hi = np.where(same, hi, mid)
     out = []
-    for w, m in zip(np.sqrt(lo * hi), mult, strict=True):
+    # |λ| of -A^{-1}B falling through 1 as ω grows moves roots into the right half-plane
+    # (Cooke & van den Driessche 1986, sign F'(ω) with F = |P|^2 (1 - |λ|^2)).
+    count_sign = -np.sign(count[k + 1] - c_lo)
+    for w, m, fallback in zip(np.sqrt(lo * hi), mult, count_sign, strict=True):
         a, b = ic.parts(np.asarray(w))
         eig = np.linalg.eigvals(-np.linalg.solve(a, b))
         # The m eigenvalues reaching the unit circle here may differ in phase (a ring of
@@ -166,11 +170,19 @@ def _crossings(ic: Interconnection) -> tuple[Crossing, ...]:
         for best in eig[np.argsort(np.abs(np.abs(eig) - 1.0))[:m]]:
             z = 1.0 / best  # e^{-jωΔ} at the crossing
             delay0 = float(np.mod(-np.angle(z), 2 * np.pi) / w)
-            out.append(Crossing(omega=float(w), delay0=delay0, direction=_direction(ic, w, z)))
+            direction = _direction(ic, w, z, fallback=int(fallback))
+            out.append(Crossing(omega=float(w), delay0=delay0, direction=direction))
     return tuple(out)
 
 
-def _direction(ic: Interconnection, w: float, z: complex) -> int:
+def _direction(ic: Interconnection, w: float, z: complex, fallback: int) -> int:
+    """Crossing direction from the null vectors; ``fallback`` (the scan's count change)
+    where the eigenvalue is defective.
+
+    Identical vehicles give a repeated pencil eigenvalue with one Jordan chain: then
+    ``u^H B v = 0`` and the first-order formula is 0/0, while every copy crosses as the
+    scalar loop does, which is what the count of eigenvalues inside the circle shows.
+    """
     s = 1j * w
     a, b = ic.parts(np.asarray(w))
     u_mat, _, vh = np.linalg.svd(a + z * b)
@@ -182,7 +194,11 @@ def _direction(ic: Interconnection, w: float, z: complex) -> int:
     db = np.tensordot(ic.b[:, :, 1:], dpow, axes=(-1, 0))
     num = u.conj() @ (da + z * db) @ v
     den = s * z * (u.conj() @ b @ v)
-    return int(np.sign((num / den).real))
+    scale = abs(s) * float(np.linalg.norm(b, 2))
+    if not abs(den) > _DEFECTIVE_RTOL * scale:
+        return fallback
+    ratio = (num / den).real
+    return int(np.sign(ratio)) if np.isfinite(ratio) and ratio != 0 else fallback
 
 
 def stability(ic: Interconnection, delay: float | None = None) -> PlatoonStability:
