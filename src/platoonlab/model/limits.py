@@ -5,7 +5,12 @@ The low-level loop turns a commanded acceleration into the one the plant receive
 * jerk limit: the output moves by at most ``du_max`` [m/s^2] per low-level tick
   (``lowlevel.jerk_limit`` [m/s^3] times the tick period);
 * acceleration limits: the output is clipped to ``vehicle.accel_limits = [lo, hi]``
-  [m/s^2]; since ``tau a' + a = u`` is a first-order lag, ``a`` then stays within them too.
+  [m/s^2]; since ``tau a' + a = u`` is a first-order lag, ``a`` then stays within them too;
+* a non-finite command (NaN, ±inf: a failed law, a corrupted input) is never passed on: the
+  output brakes as hard as the jerk limit allows (``u_prev - du_max``), clipped to the
+  limits; when that is not finite either (no jerk limit, or a non-finite ``u_prev``) it is
+  ``lo``, and 0 when no finite lower limit exists. The output is finite whenever one of
+  those is; for finite inputs the result is the same, bit for bit, as without this rule.
 
 The plant step (:func:`advance`) adds two state constraints:
 
@@ -18,6 +23,7 @@ The plant step (:func:`advance`) adds two state constraints:
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from numba import njit
@@ -28,6 +34,8 @@ from platoonlab.model.lag import lag_step
 @njit(cache=True, inline="always")
 def limit_command(u: float, u_prev: float, lo: float, hi: float, du_max: float) -> float:
     """The low-level output for command ``u`` given the previous output ``u_prev`` [m/s^2]."""
+    if not math.isfinite(u):
+        return brake_command(u_prev, lo, hi, du_max)
     out = u
     if out > u_prev + du_max:
         out = u_prev + du_max
@@ -38,6 +46,16 @@ def limit_command(u: float, u_prev: float, lo: float, hi: float, du_max: float) 
     elif out < lo:
         out = lo
     return out
+
+
+@njit(cache=True, inline="always")
+def brake_command(u_prev: float, lo: float, hi: float, du_max: float) -> float:
+    """The output that replaces a non-finite command: the hardest braking the jerk limit
+    allows from ``u_prev``, within ``[lo, hi]``; ``lo`` or 0 when that is not finite."""
+    out = u_prev - du_max
+    if not math.isfinite(out):
+        out = lo if math.isfinite(lo) else 0.0
+    return max(min(out, hi), lo)
 
 
 @njit(cache=True)

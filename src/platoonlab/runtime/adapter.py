@@ -38,6 +38,7 @@ from platoonlab.model.lag import lag_step, zoh_coefficients
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
+from platoonlab.runtime.validate import Bounds, State, StateCheck
 from platoonlab.sim.plan import initial_state
 
 
@@ -122,7 +123,8 @@ class SimAdapter:
     Publishes its ground truth on ``vehicle/<i>/truth`` and measures the gap from the
     predecessor's truth, extrapolated to now with its speed and acceleration; the range is
     lost when that truth is older than ``[runtime] gap_timeout`` or the heartbeat timeout,
-    whichever is longer. Sensor noise and bias from ``[sensors]``.
+    whichever is longer; an implausible truth (:mod:`~.validate`) is ignored. Sensor noise
+    and bias from ``[sensors]``.
     """
 
     def __init__(self, config: Config, index: int, bus: Bus, clock: PlatformClock) -> None:
@@ -146,13 +148,17 @@ class SimAdapter:
         rt = config.runtime
         self.lost_after = max(rt.gap_timeout, rt.heartbeat_timeout * rt.time_scale)
         self._ahead: tuple[float, float, float, float] | None = None  # (t, p, v, a) of i-1
+        self._check = StateCheck(Bounds.of(config, index - 1)) if index > 0 else None
         self._lock = threading.Lock()
         if index > 0:
             bus.subscribe(keys.vehicle(config.runtime.platoon_id, index - 1, "truth"), self._rx)
 
     def _rx(self, rec: Received) -> None:
+        m = rec.msg
+        state = State(float(m.t), float(m.p), float(m.v), float(m.a), float(m.u), float(m.gap))
         with self._lock:
-            self._ahead = (float(rec.msg.t), float(rec.msg.p), float(rec.msg.v), float(rec.msg.a))
+            if self._check is not None and self._check(state, self.clock.at(rec.rx_ns)):
+                self._ahead = (state.t, state.p, state.v, state.a)
 
     def step(self, t: float) -> None:
         """Advance the exact ZOH solution from the previous step to ``t`` and send truth."""

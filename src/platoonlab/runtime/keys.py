@@ -1,8 +1,13 @@
-"""Zenoh key expressions of a platoon (listed in the :mod:`platoonlab.runtime` docstring)."""
+"""Zenoh key expressions of a platoon (listed in the :mod:`platoonlab.runtime` docstring).
+
+Every key expression has one *sender*, the principal whose key signs it
+(:mod:`~platoonlab.runtime.auth`): ``platoon/<id>/vehicle/<i>/...`` is ``"vehicle/<i>"``,
+``platoon/<id>/gcs/...`` is ``"gcs"``.
+"""
 
 from __future__ import annotations
 
-TOPICS = ("state", "cmd", "links", "heartbeat", "truth")
+TOPICS = ("state", "cmd", "links", "heartbeat", "truth", "status")
 """Per-vehicle topics."""
 
 MSGTYPE = {
@@ -11,9 +16,12 @@ MSGTYPE = {
     "links": "LinkStats",
     "heartbeat": "Heartbeat",
     "truth": "VehicleState",
+    "status": "VehicleStatus",
     "command": "GcsCommand",
+    "gcs_heartbeat": "Heartbeat",
 }
-"""Message type (``platoonlab_msgs/msg/<name>``) of each topic."""
+"""Message type (``platoonlab_msgs/msg/<name>``) of each topic (``gcs_heartbeat``: the GCS's
+heartbeat on ``gcs/heartbeat``)."""
 
 
 def vehicle(platoon: str, i: int, topic: str) -> str:
@@ -31,12 +39,40 @@ def gcs_command(platoon: str) -> str:
     return f"platoon/{platoon}/gcs/command"
 
 
+def gcs_heartbeat(platoon: str) -> str:
+    """``platoon/<platoon>/gcs/heartbeat``: the GCS is alive (sent by ``platoonlab launch``)."""
+    return f"platoon/{platoon}/gcs/heartbeat"
+
+
 def parse(key: str) -> tuple[int | None, str]:
     """``(vehicle index or None, topic)`` of a key expression of ours."""
     parts = key.split("/")
     if len(parts) == 5 and parts[2] == "vehicle" and parts[3].isdigit():
         return int(parts[3]), parts[4]
+    if len(parts) == 4 and parts[2] == "gcs" and parts[3] == "heartbeat":
+        return None, "gcs_heartbeat"
     return None, parts[-1]
+
+
+def principal(i: int) -> str:
+    """The principal name of vehicle ``i``: ``"vehicle/<i>"``."""
+    return f"vehicle/{i}"
+
+
+def principal_index(name: str) -> int | None:
+    """The vehicle index of a principal name (None for ``"gcs"`` and anything else)."""
+    head, _, tail = name.partition("/")
+    return int(tail) if head == "vehicle" and tail.isdigit() else None
+
+
+def sender(key: str) -> str | None:
+    """The principal that signs ``key`` (None: not a key expression of a platoon sender)."""
+    parts = key.split("/")
+    if len(parts) == 5 and parts[0] == "platoon" and parts[2] == "vehicle" and parts[3].isdigit():
+        return principal(int(parts[3]))
+    if len(parts) == 4 and parts[0] == "platoon" and parts[2] == "gcs":
+        return "gcs"
+    return None
 
 
 def bag_topic(key: str) -> str:

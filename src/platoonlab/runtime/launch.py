@@ -13,6 +13,14 @@ exits and kills only what does not exit within ``grace`` seconds::
         platform.backend.command("estop")
         result = platform.stop()            # LaunchResult: exit codes, bag
 
+Keys: the launcher keeps the platoon secret; each vehicle process gets only its own keyring
+(:class:`~.auth.Keyring`, in :data:`~.auth.KEYRING_ENV`), so it can neither pose as the GCS
+nor as another vehicle. The launcher sends a GCS heartbeat (``gcs/heartbeat``) and passes its
+pid (:data:`~.lifeline.LAUNCHER_ENV`): a vehicle whose launcher dies (even by SIGKILL) stops
+safely and exits on its own within the bound stated in :mod:`~.lifeline`. A recorder that
+fails during the run (the launcher's or a vehicle's) ends the run with :class:`LaunchError`.
+At the end :func:`launch` prints the missed deadlines of every vehicle.
+
 Several hosts: give ``[runtime] gcs_listen`` and ``vehicle_listen`` reachable endpoints
 (``tcp/192.168.1.10:7447``, ...), export the same key in ``key_env`` everywhere, and start
 vehicle ``i`` on its host with ``python -m platoonlab.runtime.vehicle CONFIG i --listen
@@ -37,10 +45,13 @@ from typing import Any
 
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
-from platoonlab.runtime.auth import new_key, resolve_key
-from platoonlab.runtime.bus import Bus
+from platoonlab.runtime import keys
+from platoonlab.runtime.auth import KEYRING_ENV, Keyring, new_key, resolve_key
+from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.gcs import GcsBackend
+from platoonlab.runtime.lifeline import LAUNCHER_ENV
 from platoonlab.runtime.recorder import Recorder
+from platoonlab.runtime.vehicle import RECORDER_EXIT
 
 
 class LaunchError(PlatoonlabError, RuntimeError):
@@ -84,6 +95,20 @@ class LaunchResult:
     killed: tuple[int, ...]
     bag: Path | None
     wall_time: float  # [s]
+    missed: tuple[dict[str, tuple[int, int]], ...] = ()  # per vehicle {loop: (ticks, missed)}
+
+    def deadline_summary(self) -> list[str]:
+        """One line per vehicle: missed deadlines of its 10 Hz and 50 Hz loops."""
+        lines = []
+        for i, loops in enumerate(self.missed):
+            parts = [
+                f"{name} {m}/{n} ({m / n:.1%})" if n else f"{name} no ticks"
+                for name, (n, m) in sorted(loops.items())
+            ]
+            lines.append(
+                f"vehicle {i}: missed deadlines " + (", ".join(parts) if parts else "unknown")
+            )
+        return lines
 
     @property
     def clean(self) -> bool:
@@ -114,21 +139,61 @@ class Platform:
         self.startup_timeout = startup_timeout
         self.endpoints = Endpoints.of(self.config)
         rt = self.config.runtime
-        self.env = dict(os.environ)
-        if rt.key is None and not self.env.get(rt.key_env):
-            self.env[rt.key_env] = new_key()
-        key = resolve_key(rt.key, rt.key_env, self.env)
+        env = dict(os.environ)
+        secret = resolve_key(rt.key, rt.key_env, env) if rt.key or env.get(rt.key_env) else None
+        self.secret = secret if secret is not None else new_key().encode()
+        # The children get their keyrings, never the platoon secret.
+        env.pop(rt.key_env, None)
+        env.pop(KEYRING_ENV, None)
+        env[LAUNCHER_ENV] = str(os.getpid())
+        self.env = env
+        n = self.config.n
         self.recorder = Recorder(self.bag / "gcs", rt.bag_segment)
         self.bus = Bus(
             [self.endpoints.gcs],
             [*self.endpoints.vehicles, *rt.connect],
-            key,
+            Keyring.of(self.secret, "gcs", n),
             multicast=rt.multicast_scouting,
             record=self.recorder.write,
         )
         self.procs: list[subprocess.Popen[bytes]] = []
         self.backend: GcsBackend
         self._started = time.monotonic()
+        self._beating = threading.Event()
+        self._heart: threading.Thread | None = None
+        self.missed: list[dict[str, tuple[int, int]]] = [{} for _ in range(n)]
+
+    def keyring(self, principal: str) -> Keyring:
+        """The keyring of ``principal`` (``"gcs"``, ``"vehicle/<i>"``) in this launch."""
+        return Keyring.of(self.secret, principal, self.config.n)
+
+    def vehicle_env(self, i: int) -> dict[str, str]:
+        """The environment of vehicle ``i``'s process: its keyring, the launcher's pid."""
+        return {**self.env, KEYRING_ENV: self.keyring(keys.principal(i)).to_env()}
+
+    def _status(self, rec: Received) -> None:
+        i = rec.vehicle
+        if i is not None and 0 <= i < self.config.n:
+            m = rec.msg
+            self.missed[i] = {
+                "controller": (int(m.controller_ticks), int(m.controller_missed)),
+                "lowlevel": (int(m.lowlevel_ticks), int(m.lowlevel_missed)),
+            }
+
+    def _heartbeat(self) -> None:
+        # The GCS heartbeat: the vehicles' lifeline (runtime.lifeline).
+        rt = self.config.runtime
+        key = keys.gcs_heartbeat(rt.platoon_id)
+        while not self._beating.wait(rt.heartbeat_period):
+            self.bus.send(
+                key,
+                "Heartbeat",
+                vehicle=0,
+                t=0.0,
+                mode=0,
+                started=bool(self.procs),
+                recording=self.recorder.recording,
+            )
 
     def vehicle_argv(self, i: int) -> list[str]:
         """The command line of vehicle ``i``'s process."""
@@ -148,10 +213,13 @@ class Platform:
             raise ConfigError(f"--bag: {self.bag} exists and is not empty")
         self.bus.__enter__()
         self.backend = GcsBackend(self.config, self.bus, recorder=self.recorder)
+        self.bus.subscribe(keys.vehicles(self.config.runtime.platoon_id, "status"), self._status)
         if self.record:
             self.recorder.start()
+        self._heart = threading.Thread(target=self._heartbeat, name="gcs-heartbeat", daemon=True)
+        self._heart.start()
         for i in range(self.config.n):
-            self.procs.append(subprocess.Popen(self.vehicle_argv(i), env=self.env))
+            self.procs.append(subprocess.Popen(self.vehicle_argv(i), env=self.vehicle_env(i)))
         return self
 
     def start(self) -> None:
@@ -176,7 +244,18 @@ class Platform:
         while not stop.is_set():
             if wall is not None and time.monotonic() - self._started >= wall:
                 return
+            self.check()
             stop.wait(0.05)
+
+    def check(self) -> None:
+        """:class:`LaunchError` when a recorder failed (here, or a vehicle's)."""
+        if self.recorder.error is not None:
+            raise LaunchError(self.recorder.error)
+        for i, p in enumerate(self.procs):
+            if p.poll() == RECORDER_EXIT:
+                raise LaunchError(
+                    f"recorder of vehicle {i} failed: cannot write the bag into {self.bag}"
+                )
 
     def stop(self) -> LaunchResult:
         """SIGINT every vehicle process, wait ``grace`` s, SIGKILL the rest."""
@@ -197,11 +276,15 @@ class Platform:
             tuple(killed),
             self.bag if self.bag.is_dir() else None,
             time.monotonic() - self._started,
+            tuple(dict(m) for m in self.missed),
         )
 
     def __exit__(self, *exc: object) -> None:
         if any(p.poll() is None for p in self.procs):
             self.stop()
+        self._beating.set()
+        if self._heart is not None:
+            self._heart.join()
         self.bus.__exit__()
         self.recorder.stop()
 
@@ -228,7 +311,11 @@ def launch(
                     print(f"GCS page: {url}", flush=True)
                 platform.start()
                 platform.wait(duration, stop)
-            return platform.stop()
+            result = platform.stop()
+            platform.check()  # a recorder that failed at the very end
+            for line in result.deadline_summary():
+                print(line, flush=True)
+            return result
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)

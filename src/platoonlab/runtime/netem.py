@@ -11,12 +11,18 @@ network adds its own, measured, delay. Pure code: the caller passes times in.
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from platoonlab.config import CommsSection, GilbertElliott, LinkSection
+
+MAX_HELD = 10_000
+"""Beacons held on one link at most (a 10 Hz link with 1000 s of delay); beyond, dropped."""
+MAX_SEQ_GAP = 100_000
+"""A sequence number this far from the previous one is a restart, not a loss."""
 
 
 @dataclass(frozen=True)
@@ -80,10 +86,16 @@ class Netem:
         return bool(self.rng.random() < m.loss)
 
     def offer(self, t_sent: float, item: Any) -> bool:
-        """Take a beacon sent at platform time ``t_sent``; False when it is dropped."""
-        if self.lost():
+        """Take a beacon sent at platform time ``t_sent``; False when it is dropped.
+
+        A non-finite ``t_sent`` is dropped too: its release time would never come, and a
+        NaN in the heap would hold every later beacon back.
+        """
+        if not math.isfinite(t_sent) or len(self._held) >= MAX_HELD or self.lost():
             return False
         release = t_sent + max(0.0, self.model.delay + _jitter(self.model.jitter, self.rng))
+        if not math.isfinite(release):
+            return False
         heapq.heappush(self._held, (release, self._n, item))
         self._n += 1
         return True
@@ -110,9 +122,11 @@ class LinkMonitor:
 
     def arrived(self, seq: int, delay: float) -> None:
         """Account for beacon ``seq`` that took ``delay`` [s] on the network."""
-        if self.last_seq is not None and seq > self.last_seq + 1:
-            self.lost += seq - self.last_seq - 1
-        self.last_seq = seq if self.last_seq is None else max(seq, self.last_seq)
+        last = self.last_seq
+        if last is not None and last + 1 < seq <= last + MAX_SEQ_GAP:
+            self.lost += seq - last - 1
+        if last is None or seq > last or seq < last - MAX_SEQ_GAP or seq > last + MAX_SEQ_GAP:
+            self.last_seq = seq  # newer, or a restart (a new boot counts from 1 again)
         self.received += 1
         self.delay_last = delay
         self.delay_sum += delay

@@ -3,7 +3,9 @@
 Nodes never wait for the disk: :meth:`Recorder.write` only queues the message; the thread
 writes it into a :class:`~platoonlab.io.bags.SegmentedWriter` and closes a segment every
 ``[runtime] bag_segment`` seconds even when nothing arrives, so a SIGKILL loses at most
-that much.
+that much. A recorder that cannot write (disk full, folder gone) stops, keeps the reason in
+:attr:`Recorder.error` (one line) and drops what comes after; its process reads it and ends
+the run (``platoonlab launch`` then exits non-zero with that line).
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import queue
 import threading
 import time
 from pathlib import Path
+
+from rosbags.rosbag2.errors import WriterError
 
 from platoonlab.io.bags import SegmentedWriter
 
@@ -27,6 +31,7 @@ class Recorder:
         self._queue: queue.SimpleQueue[tuple[str, str, bytes, int] | None] = queue.SimpleQueue()
         self._thread: threading.Thread | None = None
         self.count = 0
+        self.error: str | None = None
 
     @property
     def recording(self) -> bool:
@@ -50,10 +55,22 @@ class Recorder:
 
     def write(self, topic: str, msgtype: str, data: bytes, timestamp: int) -> None:
         """Queue one message (called from any thread; dropped when not recording)."""
-        if self._thread is not None:
+        if self._thread is not None and self.error is None:
             self._queue.put((topic, msgtype, data, timestamp))
 
     def _run(self) -> None:
+        try:
+            self._write()
+        except (OSError, WriterError) as exc:
+            self.error = f"recorder: cannot write the bag {self.root} ({exc})"
+            while True:  # drain, so that stop() does not wait on a full queue
+                try:
+                    if self._queue.get_nowait() is _STOP:
+                        return
+                except queue.Empty:
+                    return
+
+    def _write(self) -> None:
         assert self.root is not None
         with SegmentedWriter(self.root, self.segment) as writer:
             opened = time.monotonic()

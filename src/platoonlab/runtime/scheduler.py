@@ -2,7 +2,9 @@
 
 Deadlines lie on an absolute grid ``start + k period`` (no drift); a tick that is late by
 more than a period skips the missed ones instead of bursting. Every task keeps the measured
-periods between its ticks, from which :class:`LoopStats` reports the jitter.
+periods between its ticks, from which :class:`LoopStats` reports the jitter, and counts its
+*missed deadlines*: a tick that starts more than half a period after its deadline misses
+it, and every grid point skipped after a long stall counts as one more miss.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ class LoopStats:
     std: float
     p99_dev: float
     max_dev: float
+    missed: int = 0  # deadlines missed (see the module docstring)
 
     def to_dict(self) -> dict[str, float | int | str]:
         return dict(self.__dict__)
@@ -34,16 +37,17 @@ class LoopStats:
         return (
             f"{self.name}: {1 / self.nominal:.1f} Hz, {self.ticks} ticks, period"
             f" {self.mean * 1e3:.2f} ms ± {self.std * 1e3:.2f} ms,"
-            f" |dev| p99 {self.p99_dev * 1e3:.2f} ms, max {self.max_dev * 1e3:.2f} ms"
+            f" |dev| p99 {self.p99_dev * 1e3:.2f} ms, max {self.max_dev * 1e3:.2f} ms,"
+            f" {self.missed} missed deadlines"
         )
 
 
-def loop_stats(name: str, nominal: float, periods: list[float]) -> LoopStats:
+def loop_stats(name: str, nominal: float, periods: list[float], missed: int = 0) -> LoopStats:
     """Jitter of a loop from its measured periods ``periods`` [s] (nominal ``nominal``)."""
     x = np.asarray(periods, dtype=float)
     if x.size == 0:
         nan = float("nan")
-        return LoopStats(name, nominal, 0, nan, nan, nan, nan)
+        return LoopStats(name, nominal, 0, nan, nan, nan, nan, missed)
     dev = np.abs(x - nominal)
     return LoopStats(
         name,
@@ -53,6 +57,7 @@ def loop_stats(name: str, nominal: float, periods: list[float]) -> LoopStats:
         float(x.std()),
         float(np.quantile(dev, 0.99)),
         float(dev.max()),
+        missed,
     )
 
 
@@ -66,6 +71,8 @@ class Task:
     next_ns: int = 0
     last_ns: int | None = None
     periods: list[float] = field(default_factory=list)
+    ticks: int = 0  # ticks while measuring
+    missed: int = 0  # missed deadlines while measuring
 
 
 class Scheduler:
@@ -101,11 +108,16 @@ class Scheduler:
                 self.idle()
             now = time.time_ns()
             measuring = self.measure is None or self.measure()
+            period_ns = round(task.period * 1e9)
             if task.last_ns is not None and measuring:
                 task.periods.append((now - task.last_ns) * 1e-9)
+            if measuring:
+                task.ticks += 1
+                task.missed += int(now - task.next_ns > period_ns // 2)
             task.last_ns = now if measuring else None
             task.fn(now)
-            period_ns = round(task.period * 1e9)
             task.next_ns += period_ns
             if task.next_ns < now - period_ns:
+                if measuring:  # the grid points jumped over are missed too
+                    task.missed += (now - task.next_ns) // period_ns
                 task.next_ns = now + period_ns

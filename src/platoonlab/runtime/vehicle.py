@@ -22,6 +22,22 @@ range sensor lost too it brakes to a stop (``runtime.brake_decel``). GCS STOP br
 stop, ESTOP brakes with ``runtime.estop_decel`` from the next low-level tick (well within one
 control period) and is latched (a new START does not clear it; relaunch).
 
+What a vehicle takes in is checked: every message by the bus (:mod:`~.auth`: sender, MAC,
+size, freshness, replays); every beacon against its sender's physical bounds and last state
+(:mod:`~.validate`: refused ones are dropped and counted per sender); every SET_GAINS against
+the run-time ranges and the exact analysis (:mod:`~.gains`, on a worker thread, so the
+loops never wait for it: refused ones leave an event, a log line and an alarm). The
+low-level stage never passes on a non-finite or out-of-limit command: a non-finite input
+(estimate, command) latches mode ``FAULT``, which brakes with ``runtime.brake_decel``
+through the jerk and acceleration limits (:func:`platoonlab.model.limits.limit_command`),
+with an event, a log line and the alarm in ``status`` and the heartbeat's mode. Without
+declared ``accel_limits`` the output stays within ±:data:`~.validate.MAX_ACCEL`.
+
+Status (``vehicle/<i>/status``, 1 Hz): alarm, missed deadlines of the 10 Hz and 50 Hz loops,
+gain changes, and per sender what was accepted and dropped. A vehicle started by
+``platoonlab launch`` stops safely and exits on its own when the launcher or the GCS is gone
+(:mod:`~.lifeline`, which states the time bound).
+
 Entry point: ``python -m platoonlab.runtime.vehicle CONFIG INDEX --listen EP --connect EP
 ... [--bag DIR] [--record]`` (what ``platoonlab launch`` runs), or :func:`main`.
 """
@@ -33,22 +49,25 @@ import collections
 import json
 import math
 import os
+import queue
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import ValidationError
 
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.io import msgs
+from platoonlab.model.limits import limit_command
+from platoonlab.redact import redact_text
 from platoonlab.runtime import keys
 from platoonlab.runtime.adapter import HardwareAdapter, open_adapter
-from platoonlab.runtime.auth import resolve_key
+from platoonlab.runtime.auth import resolve_keyring
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
 from platoonlab.runtime.controller import (
@@ -61,9 +80,12 @@ from platoonlab.runtime.controller import (
     control_rate,
 )
 from platoonlab.runtime.fusion import Estimate, Fusion
+from platoonlab.runtime.gains import GainsRefusedError, PlatoonGains, Verdict, parse_update
+from platoonlab.runtime.lifeline import LAUNCHER_ENV, Lifeline
 from platoonlab.runtime.netem import LinkModel, LinkMonitor, Netem
 from platoonlab.runtime.recorder import Recorder
-from platoonlab.runtime.scheduler import LoopStats, Scheduler, loop_stats
+from platoonlab.runtime.scheduler import LoopStats, Scheduler, Task, loop_stats
+from platoonlab.runtime.validate import MAX_ACCEL, Bounds, State, StateCheck
 from platoonlab.sim.plan import initial_state
 
 CMD = {
@@ -71,7 +93,24 @@ CMD = {
     for name in ("START", "STOP", "ESTOP", "RECORD_START", "RECORD_STOP", "SET_GAINS")
 }
 LINKS_PERIOD = 1.0
-"""Period of the link statistics [s, platform time]."""
+"""Period of the link statistics and of the status [s, platform time]."""
+MODE_FAULT = msgs.constant("VehicleState", "MODE_FAULT")
+ALARM = {
+    name: msgs.constant("VehicleStatus", f"ALARM_{name}")
+    for name in ("NONE", "FAULT", "DEADLINE", "GAINS_REFUSED", "INVALID")
+}
+MAX_EVENTS = 10_000
+"""Events kept for summary.json (the oldest are dropped beyond)."""
+
+
+class RunError(PlatoonlabError, RuntimeError):
+    """A vehicle process had to end its run (its recorder failed)."""
+
+    exit_code = 3
+
+
+RECORDER_EXIT = RunError.exit_code
+"""Exit status of a vehicle whose recorder failed (``platoonlab launch`` reports it)."""
 SWITCH_INTERVAL = 5e-4
 """GIL switch interval of a vehicle process [s] (CPython's default is 5 ms)."""
 
@@ -114,8 +153,31 @@ class Vehicle:
             int(j): Netem(LinkModel.of(config.comms, int(j), index), rng) for j in self.nbrs
         }
         self.monitors = {int(j): LinkMonitor(int(j)) for j in self.nbrs}
+        self.checks = {int(j): StateCheck(Bounds.of(config, int(j))) for j in self.nbrs}
         self.newest: dict[int, Beacon] = {}
-        self._inbox: collections.deque[Received] = collections.deque()
+        self._inbox: collections.deque[Received] = collections.deque(maxlen=4096)
+        # Low-level limits: declared, else the physical bound; jerk per second.
+        lim = self.veh.accel_limits
+        self.acc_lo, self.acc_hi = lim if lim is not None else (-MAX_ACCEL, MAX_ACCEL)
+        self.jerk = config.lowlevel.jerk_limit
+        # Run-time gains: checked on a worker thread, applied by the controller tick.
+        self.platoon_gains = PlatoonGains(config)
+        self._gain_jobs: queue.Queue[tuple[str, list[int]] | None] = queue.Queue(maxsize=8)
+        self._gain_results: collections.deque[tuple[str, Verdict | str, list[int]]] = (
+            collections.deque()
+        )
+        self._gain_worker = threading.Thread(target=self._check_gains, daemon=True)
+        self._gain_worker.start()
+        self.gains_accepted = 0
+        self.gains_refused = 0
+        self.fault: str | None = None
+        self.alarm = (ALARM["NONE"], "")
+        self.lifeline = Lifeline.from_env(config.runtime.heartbeat_timeout)
+        self.failure: str | None = None
+        self._stop = threading.Event()
+        self.tasks: dict[str, Task] = {}
+        self._dropped_before = 0
+        self._missed_before = 0
         # Mode and commands.
         self.mode = MODE["IDLE"]
         self.stopping = False
@@ -125,10 +187,15 @@ class Vehicle:
         self.v_ref = 0.0
         self._t_ctrl: float | None = None
         self._t_low: float | None = None
-        self.events: list[dict[str, Any]] = []
+        self.events: collections.deque[dict[str, Any]] = collections.deque(maxlen=MAX_EVENTS)
         for j in self.nbrs:
             bus.subscribe(keys.vehicle(self.pid, int(j), "state"), self._inbox.append)
         bus.subscribe(keys.gcs_command(self.pid), self._inbox.append)
+        bus.subscribe(keys.gcs_heartbeat(self.pid), lambda rec: self.lifeline.gcs_alive(rec.rx_ns))
+
+    def log(self, text: str) -> None:
+        """One line on stderr, never a secret."""
+        print(redact_text(f"vehicle {self.i}: {text}"), file=sys.stderr, flush=True)
 
     # ------------------------------------------------------------------ inbox
     def drain(self) -> None:
@@ -150,8 +217,11 @@ class Vehicle:
         j = int(m.vehicle)
         if j not in self.monitors or rec.vehicle != j:
             return
+        state = State(float(m.t), float(m.p), float(m.v), float(m.a), float(m.u), float(m.gap))
+        if not self.checks[j](state, self.clock.at(rec.rx_ns)):
+            return
         self.monitors[j].arrived(int(m.seq), (rec.rx_ns - int(m.stamp_ns)) * 1e-9)
-        beacon = Beacon(float(m.t), float(m.p), float(m.v), float(m.a), float(m.u))
+        beacon = Beacon(state.t, state.p, state.v, state.a, state.u)
         if not self.clock.running():
             # Before platform time 0 nothing moves: no emulated channel, newest state wins.
             self.newest[j] = beacon
@@ -159,9 +229,12 @@ class Vehicle:
             self.monitors[j].dropped()
 
     def _command(self, m: Any) -> None:
+        cmd = int(m.command)
+        if cmd == CMD["SET_GAINS"]:
+            # Every vehicle checks every change, to keep the platoon-wide view of the gains.
+            self._queue_gains(str(m.gains_json), int(m.target))
         if int(m.target) not in (-1, self.i):
             return
-        cmd = int(m.command)
         self.events.append({"command": cmd, "rx_t": self.clock.now(), "stamp_ns": m.stamp_ns})
         if cmd == CMD["START"] and not self.clock.started:
             self.clock.start(int(m.t0_ns))
@@ -173,17 +246,51 @@ class Vehicle:
             self.recorder.start()
         elif cmd == CMD["RECORD_STOP"]:
             self.recorder.stop()
-        elif cmd == CMD["SET_GAINS"]:
-            self._set_gains(str(m.gains_json))
 
-    def _set_gains(self, text: str) -> None:
-        try:
-            update = json.loads(text)
-            gains = self.ctrl.cls.Params.model_validate({**self.ctrl.gains.model_dump(), **update})
-        except (ValueError, TypeError, ValidationError) as exc:
-            print(f"vehicle {self.i}: SET_GAINS rejected: {exc}", file=sys.stderr)
+    # ------------------------------------------------------------------ run-time gains
+    def _queue_gains(self, text: str, target: int) -> None:
+        if target != -1 and not 0 <= target < self.n:
             return
-        self.ctrl.set_gains(gains)
+        targets = list(range(self.n)) if target == -1 else [target]
+        try:
+            self._gain_jobs.put_nowait((text, targets))
+        except queue.Full:
+            self._gain_results.append(("refused", "too many gain changes pending", targets))
+
+    def _check_gains(self) -> None:
+        # The worker: the exact analysis takes about 0.1 s, the loops never wait for it.
+        while (job := self._gain_jobs.get()) is not None:
+            text, targets = job
+            try:
+                verdict = self.platoon_gains.check(parse_update(text), targets)
+            except GainsRefusedError as exc:
+                self._gain_results.append(("refused", str(exc), targets))
+                continue
+            self.platoon_gains.apply(verdict)
+            self._gain_results.append(("accepted", verdict, targets))
+
+    def _gain_outcomes(self) -> None:
+        t = self.clock.now()
+        while self._gain_results:
+            _, detail, targets = self._gain_results.popleft()
+            if self.i not in targets:
+                continue
+            if isinstance(detail, Verdict):
+                gains = detail.gains[self.i]
+                self.ctrl.set_gains(gains)
+                self.gains_accepted += 1
+                self.events.append({"gains": gains.model_dump(), "note": detail.note, "t": t})
+                self.log(f"SET_GAINS applied {gains.model_dump()} ({detail.note})")
+            else:
+                self.gains_refused += 1
+                self.alarm = (ALARM["GAINS_REFUSED"], f"SET_GAINS refused: {detail}")
+                self.events.append({"gains_refused": detail, "t": t})
+                self.log(f"SET_GAINS refused: {detail}")
+
+    def close(self) -> None:
+        """End the worker thread."""
+        self._gain_jobs.put(None)
+        self._gain_worker.join(timeout=5.0)
 
     # ------------------------------------------------------------------ lowlevel
     def tick_lowlevel(self, now_ns: int) -> None:
@@ -194,27 +301,39 @@ class Vehicle:
         self.adapter.step(t)
         r = self.adapter.read(t)
         est = self.fusion.step(t, r.odom_p + self.p0, r.odom_v, r.imu_a, r.gap)
+        if not all(math.isfinite(x) for x in (est.p, est.v, est.a)):
+            self._fail(t, f"non-finite estimate p={est.p} v={est.v} a={est.a}")
+            est = self.estimate  # the last finite one
         self.estimate = est
         self.history.append(est)
+        if not math.isfinite(self.u_ctrl):
+            self._fail(t, f"non-finite command u={self.u_ctrl}")
         target = self._target(est.v)
-        jerk = self.config.lowlevel.jerk_limit
-        if jerk is not None and not self.estop and dt > 0:
-            step = jerk * dt
-            target = min(max(target, self.u_applied - step), self.u_applied + step)
-        limits = self.veh.accel_limits
-        if limits is not None:
-            target = min(max(target, limits[0]), limits[1])
-        self.u_applied = target
+        # The one low-level stage of the simulator: jerk, then acceleration limits; a
+        # non-finite target brakes within them. An e-stop is not jerk-limited.
+        du_max = self.jerk * dt if self.jerk is not None and not self.estop else math.inf
+        u = limit_command(target, self.u_applied, self.acc_lo, self.acc_hi, du_max)
+        if not math.isfinite(u):  # unreachable with finite limits; never pass it on
+            u = self.acc_lo
+        self.u_applied = u
         if not self.clock.running():
-            self.v_ref = est.v
+            self.v_ref = est.v if math.isfinite(est.v) else 0.0
         else:
-            self.v_ref = max(0.0, self.v_ref + target * dt)
-        self.adapter.command(t, target, self.v_ref)
+            v_ref = self.v_ref + u * dt
+            self.v_ref = max(0.0, v_ref) if math.isfinite(v_ref) else 0.0
+        self.adapter.command(t, u, self.v_ref)
+
+    def _fail(self, t: float, why: str) -> None:
+        if self.fault is None:
+            self.fault = why
+            self.alarm = (ALARM["FAULT"], f"fault: {why}; braking to a stop")
+            self.events.append({"fault": why, "t": t})
+            self.log(f"FAULT: {why}; braking to a stop (latched)")
 
     def _target(self, v: float) -> float:
         if self.estop:
             return -self.config.runtime.estop_decel if v > STOPPED_SPEED else 0.0
-        if self.mode == MODE["STOP"] or self.stopping:
+        if self.fault is not None or self.mode == MODE["STOP"] or self.stopping:
             return -self.config.runtime.brake_decel if v > STOPPED_SPEED else 0.0
         if not self.clock.running():
             return 0.0
@@ -237,6 +356,7 @@ class Vehicle:
         t = self.clock.at(now_ns)
         period = t - self._t_ctrl if self._t_ctrl is not None else 0.0
         self._t_ctrl = t
+        self._gain_outcomes()
         est = self.estimate
         decision = self.ctrl.decide(
             t,
@@ -245,12 +365,16 @@ class Vehicle:
             self.u_ctrl,
             self.newest,
             running=self.clock.running(),
-            stopping=self.stopping,
+            stopping=self.stopping or self.fault is not None,
             estop=self.estop,
             dt=period,
         )
         mode = decision.mode
+        if self.fault is not None and not self.estop:
+            mode = MODE_FAULT
         self.u_ctrl = decision.u
+        if not math.isfinite(self.u_ctrl):  # the law failed: the low-level stage brakes
+            self._fail(t, f"the controller returned u={self.u_ctrl}")
         if mode != self.mode:
             self.events.append({"mode": MODE_NAME[mode], "t": t})
         self.mode = mode
@@ -272,6 +396,10 @@ class Vehicle:
             mode=mode,
             period=period,
         )
+        if self.lifeline.gone(now_ns) is not None and not self.stopping:
+            self.stopping = True
+            self.events.append({"alone": self.lifeline.reason, "t": t})
+            self.log(f"{self.lifeline.reason}: braking to a stop, then exiting")
 
     # ------------------------------------------------------------------ v2v, liveness
     def tick_beacon(self, now_ns: int) -> None:
@@ -312,6 +440,7 @@ class Vehicle:
                 )
             )
         dropped = self.bus.dropped()
+        dropped["malformed"] += sum(c.refused for c in self.checks.values())
         self.bus.send(
             keys.vehicle(self.pid, self.i, "links"),
             "LinkStats",
@@ -320,8 +449,77 @@ class Vehicle:
             links=links,
             **dropped,
         )
+        self.send_status(now_ns, sum(dropped.values()))
+
+    def sender_stats(self) -> dict[str, dict[str, int]]:
+        """Per sender: accepted, forged, replayed, malformed, oversize, invalid."""
+        out = {}
+        for sender, row in sorted(self.bus.sender_counts().items()):
+            j = keys.principal_index(sender)
+            check = self.checks.get(j) if j is not None else None
+            invalid = check.refused if check is not None else 0
+            out[sender] = {
+                "accepted": row["ok"] - invalid,
+                "forged": row["forged"],
+                "replayed": row["replayed"],
+                "malformed": row["malformed"],
+                "oversize": row["oversize"],
+                "invalid": invalid,
+            }
+        return out
+
+    def missed(self) -> dict[str, tuple[int, int]]:
+        """``{loop: (ticks, missed deadlines)}`` of the controller and low-level loops."""
+        return {
+            name: (task.ticks, task.missed)
+            for name, task in self.tasks.items()
+            if name in ("controller", "lowlevel")
+        }
+
+    def send_status(self, now_ns: int, dropped: int) -> None:
+        """The status: the alarm now, missed deadlines, gain changes, per-sender counts."""
+        missed = self.missed()
+        alarm, text = self.alarm
+        lost = sum(m for _, m in missed.values())
+        if self.fault is not None:
+            alarm, text = ALARM["FAULT"], f"fault: {self.fault}; braking to a stop"
+        elif alarm == ALARM["NONE"] and lost > self._missed_before:
+            alarm = ALARM["DEADLINE"]
+            text = f"{lost - self._missed_before} deadlines missed in the last second"
+        elif alarm == ALARM["NONE"] and dropped > self._dropped_before:
+            alarm = ALARM["INVALID"]
+            text = f"{dropped - self._dropped_before} received messages dropped in the last second"
+        self._missed_before, self._dropped_before = lost, dropped
+        if self.fault is None:
+            self.alarm = (ALARM["NONE"], "")  # a refused gain change alarms for one period
+        senders = [msgs.make("SenderStats", sender=s, **c) for s, c in self.sender_stats().items()]
+        ctrl, low = missed.get("controller", (0, 0)), missed.get("lowlevel", (0, 0))
+        self.bus.send(
+            keys.vehicle(self.pid, self.i, "status"),
+            "VehicleStatus",
+            vehicle=self.i,
+            t=self.clock.at(now_ns),
+            mode=self.mode,
+            alarm=alarm,
+            alarm_text=text,
+            controller_ticks=ctrl[0],
+            controller_missed=ctrl[1],
+            lowlevel_ticks=low[0],
+            lowlevel_missed=low[1],
+            gains_accepted=self.gains_accepted,
+            gains_refused=self.gains_refused,
+            senders=senders,
+        )
 
     def tick_heartbeat(self, now_ns: int) -> None:
+        """Liveness out; the recorder's health and the lifeline in."""
+        if self.recorder.error is not None:
+            self.failure = self.recorder.error
+            self._stop.set()
+        if self.lifeline.gone(now_ns) is not None and (
+            (self.stopping and self.estimate.v <= STOPPED_SPEED) or self.lifeline.overdue()
+        ):
+            self._stop.set()
         self.bus.send(
             keys.vehicle(self.pid, self.i, "heartbeat"),
             "Heartbeat",
@@ -336,6 +534,7 @@ class Vehicle:
     def run(self, stop: threading.Event) -> dict[str, LoopStats]:
         """Run every node until ``stop`` is set; return the loops' measured periods."""
         scale = self.config.runtime.time_scale
+        self._stop = stop
         sched = Scheduler(idle=self.drain, measure=self.clock.running)
         rates = {
             "lowlevel": self.config.lowlevel.rate,
@@ -347,10 +546,14 @@ class Vehicle:
         sched.add("v2v", 1.0 / rates["v2v"] / scale, self.tick_beacon)
         sched.add("links", LINKS_PERIOD / scale, self.tick_links)
         sched.add("heartbeat", self.config.runtime.heartbeat_period, self.tick_heartbeat)
+        self.tasks = {task.name: task for task in sched.tasks}
         sched.run(stop)
+        self.send_status(time.time_ns(), sum(self.bus.dropped().values()))  # the final one
         # Platform-time periods (wall periods times the scale).
         return {
-            name: loop_stats(name, 1.0 / rates[name], [x * scale for x in task.periods])
+            name: loop_stats(
+                name, 1.0 / rates[name], [x * scale for x in task.periods], task.missed
+            )
             for task in sched.tasks
             if (name := task.name) in rates
         }
@@ -378,25 +581,42 @@ def main(
     sys.setswitchinterval(SWITCH_INTERVAL)
     if not 0 <= vehicle_index < config.n:
         raise ConfigError(f"vehicle index: must be in 0..{config.n - 1}, got {vehicle_index}")
-    key = resolve_key(rt.key, rt.key_env)
+    keyring = resolve_keyring(rt.key, rt.key_env, keys.principal(vehicle_index), config.n)
     root = Path(bag) / f"vehicle{vehicle_index}" if bag is not None else None
     recorder = Recorder(root, rt.bag_segment)
     stop = stop or threading.Event()
+    holder: list[Vehicle] = []
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
-    with Bus(listen, connect, key, multicast=rt.multicast_scouting, record=recorder.write) as bus:
+
+        def orphaned(*_: object) -> None:  # the parent-death signal: stop safely, then exit
+            if holder:
+                holder[0].lifeline.lost("launcher died (SIGHUP)")
+
+        signal.signal(signal.SIGHUP, orphaned)
+    bus = Bus(listen, connect, keyring, multicast=rt.multicast_scouting, record=recorder.write)
+    with bus:
         vehicle = Vehicle(config, vehicle_index, bus, recorder)
+        holder.append(vehicle)
         if record:
             recorder.start()
-        stats = vehicle.run(stop)
-        vehicle.adapter.close()
+        try:
+            stats = vehicle.run(stop)
+        finally:
+            vehicle.close()
+            vehicle.adapter.close()
         dropped = bus.dropped()
     recorder.stop()
     summary = {
         "vehicle": vehicle_index,
         "loops": {k: s.to_dict() for k, s in stats.items()},
+        "missed_deadlines": {k: s.missed for k, s in stats.items()},
         "dropped": dropped,
+        "senders": vehicle.sender_stats(),
+        "gains": {"accepted": vehicle.gains_accepted, "refused": vehicle.gains_refused},
+        "fault": vehicle.fault,
+        "alone": vehicle.lifeline.reason,
         "links": {
             str(j): {
                 "received": m.received,
@@ -406,13 +626,21 @@ def main(
             }
             for j, m in vehicle.monitors.items()
         },
-        "events": vehicle.events,
+        "events": list(vehicle.events),
         "written": recorder.count,
     }
-    if root is not None and root.is_dir():  # something was recorded
-        (root / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    if root is not None and root.is_dir() and recorder.error is None:  # something recorded
+        try:
+            (root / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+        except OSError as exc:
+            vehicle.failure = f"recorder: cannot write {root / 'summary.json'} ({exc})"
     for s in stats.values():
         print(f"vehicle {vehicle_index} {s}", flush=True)
+    if vehicle.failure is not None:
+        raise RunError(vehicle.failure)
+    if vehicle.lifeline.reason is not None:
+        print(f"vehicle {vehicle_index}: {vehicle.lifeline.reason}; stopped", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -435,7 +663,9 @@ def _cli(argv: Sequence[str] | None = None) -> int:
             record=args.record,
         )
     except PlatoonlabError as exc:
-        print(f"platoonlab vehicle {args.index}: {exc}", file=sys.stderr)
+        # Launched, a failed recorder is reported once, by the launcher.
+        if not (isinstance(exc, RunError) and os.environ.get(LAUNCHER_ENV)):
+            print(redact_text(f"platoonlab vehicle {args.index}: {exc}"), file=sys.stderr)
         return exc.exit_code
 
 

@@ -24,8 +24,17 @@ from rosbags.typesys.store import Typestore
 from platoonlab.errors import InputError
 
 PACKAGE = "platoonlab_msgs"
-NAMES = ("Link", "VehicleState", "ControlCommand", "LinkStats", "Heartbeat", "GcsCommand")
-"""Our message types (``Link`` first: ``LinkStats`` holds an array of it)."""
+NAMES = (
+    "Link",
+    "SenderStats",
+    "VehicleState",
+    "ControlCommand",
+    "LinkStats",
+    "Heartbeat",
+    "GcsCommand",
+    "VehicleStatus",
+)
+"""Our message types (``Link`` and ``SenderStats`` first: others hold arrays of them)."""
 
 
 def msgtype(name: str) -> str:

@@ -6,8 +6,9 @@ uint8 MODE_CACC=2
 uint8 MODE_ACC=3
 uint8 MODE_STOP=4
 uint8 MODE_ESTOP=5
+uint8 MODE_FAULT=6      # a non-finite value reached the low-level stage: safe stop, latched
 uint16 vehicle        # index i (0 = leader)
-uint64 seq            # sender's sequence number, strictly increasing
+uint64 seq            # sender's sequence number, from 1 per process start (boot)
 int64 stamp_ns        # send time, wall clock (CLOCK_REALTIME) [ns]
 float64 t             # platform time of the state [s]
 float64 p             # position of the front bumper [m]
