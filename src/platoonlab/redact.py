@@ -34,16 +34,21 @@ def remember(secret: str | bytes) -> None:
         _seen.add(text)
 
 
-def redact(doc: Any) -> Any:
-    """A copy of ``doc`` with every secret field's value replaced (module docstring)."""
+def _secret(name: Any, value: Any) -> bool:
+    return str(name).lower() in SECRET_FIELDS and isinstance(value, str | bytes)
+
+
+def redact(doc: Any, *, drop: bool = False) -> Any:
+    """A copy of ``doc`` with every secret field's value replaced (module docstring);
+    with ``drop`` the secret fields are left out (a config document to be loaded again)."""
     if isinstance(doc, Mapping):
         return {
-            k: (REDACTED if str(k).lower() in SECRET_FIELDS and isinstance(v, str | bytes)
-                else redact(v))
+            k: REDACTED if _secret(k, v) else redact(v, drop=drop)
             for k, v in doc.items()
-        }  # fmt: skip
+            if not (drop and _secret(k, v))
+        }
     if isinstance(doc, list | tuple):
-        return [redact(v) for v in doc]
+        return [redact(v, drop=drop) for v in doc]
     if isinstance(doc, str):
         return redact_text(doc) if _seen else doc
     return doc

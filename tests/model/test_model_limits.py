@@ -121,3 +121,31 @@ def test_jerk_limit_bounds_command_changes() -> None:
     assert du.max() <= 0.5 * 0.01 + 1e-12
     unlimited = simulate(make())
     assert np.abs(np.diff(unlimited.u, axis=0)).max() > 0.5 * 0.01
+
+
+# --------------------------------------------------------------------------- non-finite
+INF = float("inf")
+NAN = float("nan")
+
+
+@pytest.mark.parametrize("u", [NAN, INF, -INF])
+def test_a_non_finite_command_brakes_within_the_jerk_and_acceleration_limits(u: float) -> None:
+    # Issue 13: NaN went through the clamp to the adapter. Now the hardest braking the jerk
+    # limit allows from the previous output (0.5 - 0.1), inside [lo, hi].
+    assert limit_command(u, 0.5, -2.0, 2.0, 0.1) == pytest.approx(0.4)
+    assert limit_command(u, -1.95, -2.0, 2.0, 0.1) == -2.0  # clipped to lo
+
+
+@pytest.mark.parametrize("u", [NAN, INF, -INF])
+def test_a_non_finite_command_without_limits_is_still_finite(u: float) -> None:
+    assert limit_command(u, 0.5, -3.0, 2.0, INF) == -3.0  # no jerk limit: lo
+    assert limit_command(u, 0.5, -INF, INF, INF) == 0.0  # no limit at all: neither way
+    assert limit_command(u, NAN, -INF, INF, 0.1) == 0.0
+
+
+def test_finite_commands_are_limited_as_before() -> None:
+    cases = itertools.product([-5.0, -0.3, 0.0, 0.2, 7.0], [-1.0, 0.0, 1.5], [0.05, INF])
+    for u, prev, du in cases:
+        expected = min(max(u, prev - du), prev + du)
+        expected = min(max(expected, -2.0), 1.0)
+        assert limit_command(u, prev, -2.0, 1.0, du) == expected

@@ -29,6 +29,7 @@ import numpy as np
 from platoonlab.config import Config, loads, set_path
 from platoonlab.errors import ConfigError, InputError
 from platoonlab.experiment.identify import Identification
+from platoonlab.redact import redact
 
 PAPER_BASE: dict[str, Any] = {
     "platoon": {"vehicles": 4, "topology": "mpf", "predecessors": 2},
@@ -77,7 +78,7 @@ def document(
     if base is not None:
         if base.n != ident.n:
             raise InputError(f"the recording has {ident.n} vehicles, the base config {base.n}")
-        doc = base.to_dict()
+        doc = redact(base.to_dict(), drop=True)  # a config to load again: no key at all
         for seg in doc.get("leader", {}).get("segments", []):
             if "file" in seg and not Path(seg["file"]).is_absolute():
                 seg["file"] = str(base.base_dir / seg["file"])  # valid wherever we write

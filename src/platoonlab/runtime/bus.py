@@ -11,6 +11,7 @@ Bounded work under a flood: Zenoh itself refuses messages over :data:`MAX_MESSAG
 (``transport/link/rx/max_message_size``) before they reach Python, and a subscription
 looks at the payload's length before copying or hashing it (:data:`~.auth.MAX_PAYLOAD`).
 """
+
 from __future__ import annotations
 
 import json

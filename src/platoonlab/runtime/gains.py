@@ -57,7 +57,7 @@ def parse_update(text: str) -> dict[str, float]:
     except (ValueError, RecursionError) as exc:
         raise GainsRefusedError(f"gains_json: not JSON ({exc})") from None
     if not isinstance(doc, dict) or not doc:
-        raise GainsRefusedError("gains_json: must be a non-empty object {\"gain\": number}")
+        raise GainsRefusedError('gains_json: must be a non-empty object {"gain": number}')
     out = {}
     for name, value in doc.items():
         if isinstance(value, bool) or not isinstance(value, int | float):

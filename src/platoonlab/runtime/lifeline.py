@@ -81,9 +81,7 @@ class Lifeline:
         if self.reason is None:
             if self.parent is not None and os.getppid() != self.parent:
                 self.lost(f"launcher (pid {self.parent}) is gone")
-            elif (
-                self.gcs_seen_ns is not None and (now_ns - self.gcs_seen_ns) * 1e-9 > self.timeout
-            ):
+            elif self.gcs_seen_ns is not None and (now_ns - self.gcs_seen_ns) * 1e-9 > self.timeout:
                 self.lost(f"no GCS heartbeat for {self.timeout:g} s")
         return self.reason
 

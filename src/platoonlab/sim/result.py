@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.config import Config
+from platoonlab.redact import redact
 from platoonlab.sim import metrics as mx
 
 if TYPE_CHECKING:
@@ -100,7 +101,7 @@ class SimulationResult:
             "fallback_episodes": self.fallback,
             "stopped_early": self.stopped_early,
             "duration": float(self.t[-1]),
-            "config": self.config.to_dict(),
+            "config": redact(self.config.to_dict()),
         }
 
     def plot(self, directory: str | Path) -> list[Path]:
