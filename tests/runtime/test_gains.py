@@ -66,7 +66,8 @@ def test_bad_gains_are_refused_with_the_reason(
 
 def test_stable_gains_are_accepted_and_remembered(platoon: PlatoonGains) -> None:
     verdict = platoon.check({"kp": 0.2}, [2])
-    assert verdict.analysed and "0 right-half-plane roots" in verdict.note
+    assert verdict.analysed
+    assert "0 right-half-plane roots" in verdict.note
     platoon.apply(verdict)
     assert platoon.gains[2].model_dump()["kp"] == 0.2
     assert platoon.gains[1].model_dump()["kp"] == 0.1

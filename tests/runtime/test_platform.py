@@ -31,6 +31,7 @@ from platoonlab.io import bags, msgs
 from platoonlab.runtime import keys
 from platoonlab.runtime.auth import attachment
 from platoonlab.runtime.bus import Received
+from platoonlab.runtime.clock import wall_ns
 from platoonlab.runtime.gcs import PlatoonSnapshot
 from platoonlab.runtime.launch import LaunchResult, Platform
 
@@ -238,13 +239,18 @@ def fault_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
             key_cmd,
             forged,
             seq=2**62,
-            attached=attachment(b"not the key" * 3, key_cmd, 2**62, forged),
-        )
+            attached=attachment(
+                b"not the key" * 3, key_cmd, forged, boot=1, seq=2**62, stamp_ns=wall_ns(),
+                vehicles=4,
+            ),
+        )  # fmt: skip
         old = captured[len(captured) // 2]  # a beacon vehicle 3 accepted long ago
-        platform.bus.publish_raw(state2, old.data, seq=int(old.msg.seq))
+        platform.bus.publish_raw(state2, old.data, seq=int(old.msg.seq), attached=old.attached)
         junk = b"\x00\x01\x00\x00junk"
-        # An authentic MAC on an undecodable payload, numbered ahead of vehicle 2's beacons.
-        platform.bus.publish_raw(state2, junk, seq=int(captured[-1].msg.seq) + 10**6)
+        # An authentic MAC (vehicle 2's key) on an undecodable payload.
+        seq = int(captured[-1].msg.seq) + 10**6
+        att = platform.keyring("vehicle/2").sign(state2, junk, boot=1, seq=seq, stamp_ns=wall_ns())
+        platform.bus.publish_raw(state2, junk, seq=seq, attached=att)
         time.sleep(1.0)
         snaps["attacked"] = platform.backend.snapshot()
         seq_before = platform.bus.next_seq(key_cmd)

@@ -7,9 +7,11 @@ timestamps what comes in and calls the handler from Zenoh's thread. Oversize, fo
 replayed and malformed messages are counted per sender (:meth:`Bus.sender_counts`) and
 dropped; they never reach a handler.
 
-Bounded work under a flood: Zenoh itself refuses messages over :data:`MAX_MESSAGE`
-(``transport/link/rx/max_message_size``) before they reach Python, and a subscription
-looks at the payload's length before copying or hashing it (:data:`~.auth.MAX_PAYLOAD`).
+Bounded work under a flood: a subscription looks at the payload's length before copying
+or hashing it (:data:`~.auth.MAX_PAYLOAD`), and at the attachment's before reading it, so a
+forged 1 MB message costs a length and a counter. (Zenoh 1.x's
+``transport/link/rx/max_message_size`` did not stop 1 MB messages on loopback in our test,
+so the cap is ours.)
 """
 
 from __future__ import annotations
@@ -36,8 +38,6 @@ from platoonlab.runtime.auth import (
 )
 from platoonlab.runtime.clock import wall_ns
 
-MAX_MESSAGE = 4 * MAX_PAYLOAD
-"""Largest message Zenoh reassembles for us [bytes] (payload, attachment and framing)."""
 MAX_ATTACHMENT = 64 + MAX_TAGS * TAG_SIZE
 """Largest attachment looked at [bytes]."""
 
@@ -64,15 +64,14 @@ def zenoh_config(
     multicast: bool = False,
     extra: Mapping[str, Any] | None = None,
 ) -> zenoh.Config:
-    """A peer configuration with explicit endpoints (multicast scouting off by default),
-    messages capped at :data:`MAX_MESSAGE`; ``extra`` sets more Zenoh keys
-    (``{"transport/link/tls/root_ca_certificate": "ca.pem"}``, see the README)."""
+    """A peer configuration with explicit endpoints (multicast scouting off by default);
+    ``extra`` sets more Zenoh keys (``{"transport/link/tls/root_ca_certificate": "ca.pem"}``,
+    see the README's platform section)."""
     cfg = zenoh.Config()
     cfg.insert_json5("mode", json.dumps("peer"))
     cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
     cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
     cfg.insert_json5("scouting/multicast/enabled", json.dumps(multicast))
-    cfg.insert_json5("transport/link/rx/max_message_size", json.dumps(MAX_MESSAGE))
     for path, value in (extra or {}).items():
         cfg.insert_json5(path, json.dumps(value))
     return cfg

@@ -8,9 +8,12 @@ platoon_stability.stability` of the platoon with the new gains, at the config's 
 must find the platoon internally stable; a law without that analysis is checked on ranges
 only, and says so.
 
-Every vehicle sees every ``SET_GAINS`` of the platoon (also those for other targets) and
-runs the same deterministic check on the same knowledge, so each keeps the same view of the
-whole platoon's gains (:class:`PlatoonGains`).
+The analysis covers the whole platoon: the vehicle's view (:class:`PlatoonGains`) holds
+the configured gains and every change that it accepted itself; a change for all vehicles
+(``target = -1``) is checked by each on the same knowledge, so all reach the same verdict.
+A change sent to one other vehicle is checked by that vehicle only (the analysis takes
+about 0.1 s of CPU; four vehicles on one host running it at once for nothing stalled their
+loops), so a later check by another vehicle uses that vehicle's configured gains.
 """
 
 from __future__ import annotations

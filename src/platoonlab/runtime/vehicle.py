@@ -229,12 +229,11 @@ class Vehicle:
             self.monitors[j].dropped()
 
     def _command(self, m: Any) -> None:
-        cmd = int(m.command)
-        if cmd == CMD["SET_GAINS"]:
-            # Every vehicle checks every change, to keep the platoon-wide view of the gains.
-            self._queue_gains(str(m.gains_json), int(m.target))
         if int(m.target) not in (-1, self.i):
             return
+        cmd = int(m.command)
+        if cmd == CMD["SET_GAINS"]:
+            self._queue_gains(str(m.gains_json), int(m.target))
         self.events.append({"command": cmd, "rx_t": self.clock.now(), "stamp_ns": m.stamp_ns})
         if cmd == CMD["START"] and not self.clock.started:
             self.clock.start(int(m.t0_ns))
@@ -272,9 +271,7 @@ class Vehicle:
     def _gain_outcomes(self) -> None:
         t = self.clock.now()
         while self._gain_results:
-            _, detail, targets = self._gain_results.popleft()
-            if self.i not in targets:
-                continue
+            _, detail, _ = self._gain_results.popleft()
             if isinstance(detail, Verdict):
                 gains = detail.gains[self.i]
                 self.ctrl.set_gains(gains)
