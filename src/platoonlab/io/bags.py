@@ -89,12 +89,12 @@ class SegmentedWriter:
 
     def rotate(self) -> None:
         """Close the open segment and move it into place (a no-op when none is open)."""
-        if self._writer is None:
+        writer, self._writer = self._writer, None
+        if writer is None:
             return
-        self._writer.close()
-        path = self._writer.path
-        self._writer = None
-        path.rename(self.root / path.name)
+        # Taken out first: a close that fails (the folder is gone) is not tried again.
+        writer.close()
+        writer.path.rename(self.root / writer.path.name)
         self._index += 1
 
     def close(self) -> None:

@@ -4,8 +4,9 @@
 the key (``[runtime] key``, the ``key_env`` variable, else a fresh one handed to the
 children through that variable, never on the command line), starts the vehicle processes,
 waits for their heartbeats, sends START and, at the end (``duration`` of platform time,
-SIGINT/SIGTERM or :meth:`Platform.stop`), sends SIGINT to every child, waits for clean
-exits and kills only what does not exit within ``grace`` seconds::
+SIGINT/SIGTERM or :meth:`Platform.stop`), sends SIGTERM to every child (a child still
+importing dies quietly; one running stops cleanly, as on SIGINT), waits for clean exits and
+kills only what does not exit within ``grace`` seconds::
 
     with Platform(config_path, bag="run1") as platform:
         platform.start()
@@ -226,6 +227,7 @@ class Platform:
         """Wait for every vehicle's heartbeat, then send START."""
         end = time.monotonic() + self.startup_timeout
         while not all(self.backend.alive()):
+            self.check()
             dead = [i for i, p in enumerate(self.procs) if p.poll() is not None]
             if dead:
                 raise LaunchError(f"vehicle process {dead[0]} exited during startup")
@@ -258,10 +260,10 @@ class Platform:
                 )
 
     def stop(self) -> LaunchResult:
-        """SIGINT every vehicle process, wait ``grace`` s, SIGKILL the rest."""
+        """SIGTERM every vehicle process, wait ``grace`` s, SIGKILL the rest."""
         for p in self.procs:
             if p.poll() is None:
-                p.send_signal(signal.SIGINT)
+                p.send_signal(signal.SIGTERM)
         end = time.monotonic() + self.grace
         killed = []
         for i, p in enumerate(self.procs):
