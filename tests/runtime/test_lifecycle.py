@@ -95,9 +95,9 @@ def test_a_recorder_that_fails_during_the_run_stops_the_launch_non_zero(tmp_path
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    print(err)
     assert proc.returncode not in (0, None)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert "Traceback" not in err
     assert len(lines) == 1, err
-    assert lines[0].startswith("platoonlab:") and "bag" in lines[0]
+    assert lines[0].startswith("platoonlab:")
+    assert "bag" in lines[0]

@@ -19,8 +19,8 @@ import numpy as np
 
 from platoonlab.config import CommsSection, GilbertElliott, LinkSection
 
-MAX_HELD = 10_000
-"""Beacons held on one link at most (a 10 Hz link with 1000 s of delay); beyond, dropped."""
+MAX_HELD = 100_000
+"""Beacons held on one link at most (a 10 Hz link with 10^4 s of delay); beyond, dropped."""
 MAX_SEQ_GAP = 100_000
 """A sequence number this far from the previous one is a restart, not a loss."""
 
@@ -91,7 +91,7 @@ class Netem:
         A non-finite ``t_sent`` is dropped too: its release time would never come, and a
         NaN in the heap would hold every later beacon back.
         """
-        if not math.isfinite(t_sent) or len(self._held) >= MAX_HELD or self.lost():
+        if not math.isfinite(t_sent) or self.lost() or len(self._held) >= MAX_HELD:
             return False
         release = t_sent + max(0.0, self.model.delay + _jitter(self.model.jitter, self.rng))
         if not math.isfinite(release):
