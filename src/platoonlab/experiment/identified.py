@@ -78,7 +78,7 @@ def document(
     if base is not None:
         if base.n != ident.n:
             raise InputError(f"the recording has {ident.n} vehicles, the base config {base.n}")
-        doc = redact(base.to_dict(), drop=True)  # a config to load again: no key at all
+        doc: dict[str, Any] = redact(base.to_dict(), drop=True)  # to load again: no key
         for seg in doc.get("leader", {}).get("segments", []):
             if "file" in seg and not Path(seg["file"]).is_absolute():
                 seg["file"] = str(base.base_dir / seg["file"])  # valid wherever we write

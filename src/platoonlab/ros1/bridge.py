@@ -274,7 +274,9 @@ def main(
             signal.signal(sig, lambda *_: stop.set())
     rospy.init_node(f"platoonlab_bridge_{index}", anonymous=False, disable_signals=True)
     try:
-        with Bus(list(listen), peers, key, multicast=rt.multicast_scouting) as bus:
+        with Bus(
+            list(listen), peers, key, multicast=rt.multicast_scouting, vehicles=config.n
+        ) as bus:
             bridge = Bridge(config, robot, bus, rospy)
             print(
                 f"ros1 bridge {index}: {robot.namespace} <-> {', '.join(peers)}",

@@ -15,7 +15,9 @@ another receiver accepts: that needs ``K_{gcs->r}`` or ``K_{m->r}``, which ``j``
 Who sent a message is given by its key expression (``.../vehicle/<i>/...`` is vehicle
 ``i``, ``.../gcs/...`` the GCS: :func:`platoonlab.runtime.keys.sender`); only the GCS can
 make a ``gcs/command`` that verifies. A process given the platoon secret itself (a trusted
-tool, a host set up by hand) can act as every principal.
+tool, a host set up by hand) can act as every principal; it checks the GCS's tag, which
+every sender adds, so trusted processes that do not know the platoon size (``vehicles``
+None: they add the GCS's tag only) still talk to each other.
 
 Attachment (big endian)::
 
@@ -181,7 +183,7 @@ class Keyring:
 
     def _receive_key(self, sender: str) -> bytes | None:
         if self.secret is not None:
-            return link_key(sender_key(self.secret, sender), self.principal)
+            return link_key(sender_key(self.secret, sender), "gcs")
         return self.recv.get(sender)
 
     @staticmethod
@@ -205,7 +207,9 @@ class Keyring:
             return first, None
         version, boot, seq, stamp_ns, count = HEADER.unpack_from(attached)
         sender = keys.sender(key_expr)
-        slot = _slot(self.principal)
+        # A trusted keyring derives every link key: it checks the GCS's tag, which every
+        # sender adds; a restricted one checks its own.
+        slot = 0 if self.secret is not None else _slot(self.principal)
         if version != VERSION or sender is None or not 0 <= slot < count:
             return Verdict.FORGED, None
         key = self._receive_key(sender)
