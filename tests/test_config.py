@@ -75,7 +75,7 @@ def test_explicit_neighbors(paper_text: str) -> None:
 
 
 BAD = {
-    "negative tau": (("tau = 0.9", "tau = -0.9"), r"^vehicle\.tau: must be > 0, got -0\.9$"),
+    "negative tau": (("tau = 0.9", "tau = -0.9"), r"^vehicle\.tau: must be >= 0\.001, got -0\.9$"),
     "negative kp": (("kp = 0.1", "kp = -0.1"), r"^controller\.kp: must be > 0, got -0\.1$"),
     "predecessors >= vehicles": (
         ("predecessors = 2", "predecessors = 4"),
@@ -140,5 +140,5 @@ def test_cli_bad_config_is_one_line_exit_2(tmp_path: Path, paper_text: str) -> N
         check=False,
     )
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "platoonlab: vehicle.tau: must be > 0, got -0.9"
+    assert proc.stderr.strip() == "platoonlab: vehicle.tau: must be >= 0.001, got -0.9"
     assert proc.stdout == ""

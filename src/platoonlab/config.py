@@ -11,32 +11,60 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from platoonlab import bounds as lim
 from platoonlab import topology as topo
 from platoonlab.control import registry
 from platoonlab.errors import ConfigError
 from platoonlab.ros1.settings import Ros1Section
 
-NonNeg = Annotated[float, Field(ge=0)]
-Pos = Annotated[float, Field(gt=0)]
 Probability = Annotated[float, Field(ge=0, le=1)]
+
+# Bounded quantities (the reasons are in platoonlab.bounds). Every number must also be
+# finite: the base Section sets allow_inf_nan=False and parse() rejects inf and nan in any
+# table, the controller's gains and the [[vehicles]] overrides included.
+Tau = Annotated[float, Field(ge=lim.TAU_MIN, le=lim.TAU_MAX)]  # [s]
+Headway = Annotated[float, Field(ge=0, le=lim.HEADWAY_MAX)]  # [s]
+Distance = Annotated[float, Field(ge=0, le=lim.DISTANCE_MAX)]  # [m]
+PosDistance = Annotated[float, Field(gt=0, le=lim.DISTANCE_MAX)]  # [m]
+Offset = Annotated[float, Field(ge=-lim.DISTANCE_MAX, le=lim.DISTANCE_MAX)]  # [m]
+Position = Annotated[float, Field(ge=-lim.POSITION_MAX, le=lim.POSITION_MAX)]  # [m]
+Speed = Annotated[float, Field(ge=-lim.SPEED_MAX, le=lim.SPEED_MAX)]  # [m/s]
+PosSpeed = Annotated[float, Field(gt=0, le=lim.SPEED_MAX)]  # [m/s]
+NonNegSpeed = Annotated[float, Field(ge=0, le=lim.SPEED_MAX)]  # [m/s]
+Accel = Annotated[float, Field(ge=-lim.ACCEL_MAX, le=lim.ACCEL_MAX)]  # [m/s^2]
+PosAccel = Annotated[float, Field(gt=0, le=lim.ACCEL_MAX)]  # [m/s^2]
+NonNegAccel = Annotated[float, Field(ge=0, le=lim.ACCEL_MAX)]  # [m/s^2]
+Delay = Annotated[float, Field(ge=0, le=lim.DELAY_MAX)]  # [s]
+PosDelay = Annotated[float, Field(gt=0, le=lim.DELAY_MAX)]  # [s]
+Time = Annotated[float, Field(ge=0, le=lim.DURATION_MAX)]  # [s]
+PosTime = Annotated[float, Field(gt=0, le=lim.DURATION_MAX)]  # [s]
+ClockOffset = Annotated[float, Field(ge=-lim.DURATION_MAX, le=lim.DURATION_MAX)]  # [s]
+Rate = Annotated[float, Field(gt=0, le=lim.RATE_MAX)]  # [Hz]
+Omega = Annotated[float, Field(gt=0, le=lim.OMEGA_MAX)]  # [rad/s]
+Phase = Annotated[float, Field(ge=-lim.PHASE_MAX, le=lim.PHASE_MAX)]  # [rad]
+Wall = Annotated[float, Field(gt=0, le=lim.WALL_MAX)]  # [s, wall clock]
 
 
 class Section(BaseModel):
-    """Base of every config table: strict types, frozen, unknown keys rejected."""
+    """Base of every config table: strict types, frozen, unknown keys rejected, finite."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, populate_by_name=True)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, strict=True, populate_by_name=True, allow_inf_nan=False
+    )
 
 
 # --------------------------------------------------------------------------- platoon
 class PlatoonSection(Section):
-    vehicles: int = Field(ge=2, description="vehicles in the platoon, leader included")
+    vehicles: int = Field(
+        ge=2, le=lim.VEHICLES_MAX, description="vehicles in the platoon, leader included"
+    )
     topology: str | None = Field(default=None, description="pf, plf, bd, bdl, tpf, tplf, mpf")
     predecessors: int | None = Field(default=None, ge=1, description="r of MPF")
     neighbors: dict[str, list[int]] | None = Field(default=None, description="explicit sets")
@@ -76,12 +104,12 @@ class PlatoonSection(Section):
 
 # --------------------------------------------------------------------------- vehicle
 class VehicleSection(Section):
-    tau: Pos = Field(description="powertrain lag [s] (eq. vehicel_model)")
-    length: NonNeg = Field(default=0.0, description="vehicle length [m]")
-    accel_limits: tuple[float, float] | None = Field(
+    tau: Tau = Field(description="powertrain lag [s] (eq. vehicel_model)")
+    length: Distance = Field(default=0.0, description="vehicle length [m]")
+    accel_limits: tuple[Accel, Accel] | None = Field(
         default=None, strict=False, description="[min, max] acceleration [m/s^2]"
     )
-    max_speed: Pos | None = Field(default=None, description="top speed [m/s]")
+    max_speed: PosSpeed | None = Field(default=None, description="top speed [m/s]")
     allow_reverse: bool = Field(default=False, description="may the speed go below 0")
 
     @model_validator(mode="after")
@@ -95,25 +123,25 @@ class VehicleSection(Section):
 
 class SpacingSection(Section):
     policy: Literal["cth"] = "cth"
-    headway: NonNeg = Field(description="time headway h [s]")
-    standstill: Pos = Field(description="standstill gap d [m]")
+    headway: Headway = Field(description="time headway h [s]")
+    standstill: PosDistance = Field(description="standstill gap d [m]")
 
 
 class ControllerSection(BaseModel):
     """``[controller]``: common keys here, the gains validated by the controller's model."""
 
-    model_config = ConfigDict(extra="allow", frozen=True, strict=True)
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True, allow_inf_nan=False)
 
     kind: str = "linear"
-    rate: Pos | None = Field(default=None, description="high-level rate [Hz]; none: every step")
+    rate: Rate | None = Field(default=None, description="high-level rate [Hz]; none: every step")
     delay_own_state: bool = Field(default=True, description="own states also delayed by Δ")
-    assumed_tau: Pos | None = Field(default=None, description="τ the controller believes [s]")
+    assumed_tau: Tau | None = Field(default=None, description="τ the controller believes [s]")
 
 
 class FallbackSection(BaseModel):
     """``[fallback]``: the controller used when neighbour data times out (ACC by default)."""
 
-    model_config = ConfigDict(extra="allow", frozen=True, strict=True)
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True, allow_inf_nan=False)
 
     kind: str = "acc"
 
@@ -121,17 +149,17 @@ class FallbackSection(BaseModel):
 # --------------------------------------------------------------------------- comms
 class UniformJitter(Section):
     dist: Literal["uniform"]
-    max: NonNeg = Field(description="extra delay drawn from U(0, max) [s]")
+    max: Delay = Field(description="extra delay drawn from U(0, max) [s]")
 
 
 class NormalJitter(Section):
     dist: Literal["normal"]
-    std: NonNeg = Field(description="std of the extra delay (total delay kept >= 0) [s]")
+    std: Delay = Field(description="std of the extra delay (total delay kept >= 0) [s]")
 
 
 class ExponentialJitter(Section):
     dist: Literal["exponential"]
-    mean: NonNeg = Field(description="mean of the exponential extra delay [s]")
+    mean: Delay = Field(description="mean of the exponential extra delay [s]")
 
 
 Jitter = Annotated[UniformJitter | NormalJitter | ExponentialJitter, Field(discriminator="dist")]
@@ -151,23 +179,23 @@ class LinkSection(Section):
 
     sender: int = Field(alias="from", ge=0)
     receiver: int = Field(alias="to", ge=0)
-    delay: NonNeg | None = None
+    delay: Delay | None = None
     jitter: Jitter | None = None
-    rate: Pos | None = None
+    rate: Rate | None = None
     loss: Annotated[float, Field(ge=0, lt=1)] | None = None
     loss_model: Literal["bernoulli", "gilbert-elliott"] | None = None
     gilbert_elliott: GilbertElliott | None = None
 
 
 class CommsSection(Section):
-    delay: NonNeg = Field(default=0.0, description="uniform delay Δ [s]")
+    delay: Delay = Field(default=0.0, description="uniform delay Δ [s]")
     jitter: Jitter | None = None
-    rate: Pos | None = Field(default=None, description="beacon rate [Hz]; none: every step")
+    rate: Rate | None = Field(default=None, description="beacon rate [Hz]; none: every step")
     loss: Annotated[float, Field(ge=0, lt=1)] = Field(default=0.0, description="Bernoulli p")
     loss_model: Literal["bernoulli", "gilbert-elliott"] = "bernoulli"
     gilbert_elliott: GilbertElliott | None = None
     stale: Literal["hold", "predict"] = "hold"
-    timeout: Pos | None = Field(default=None, description="age after which to fall back [s]")
+    timeout: PosDelay | None = Field(default=None, description="age after which to fall back [s]")
     seed: int = 0
     links: tuple[LinkSection, ...] = Field(default=(), strict=False)
 
@@ -186,62 +214,64 @@ class CommsSection(Section):
 
 
 class SensorsSection(Section):
-    gap_noise: NonNeg = Field(default=0.0, description="std of the range sensor [m]")
-    gap_bias: float = Field(default=0.0, description="bias of the range sensor [m]")
-    speed_noise: NonNeg = Field(default=0.0, description="std of odometry speed [m/s]")
-    speed_bias: float = Field(default=0.0, description="bias of odometry speed [m/s]")
-    accel_noise: NonNeg = Field(default=0.0, description="std of the IMU [m/s^2]")
-    accel_bias: float = Field(default=0.0, description="bias of the IMU [m/s^2]")
+    gap_noise: Distance = Field(default=0.0, description="std of the range sensor [m]")
+    gap_bias: Offset = Field(default=0.0, description="bias of the range sensor [m]")
+    speed_noise: NonNegSpeed = Field(default=0.0, description="std of odometry speed [m/s]")
+    speed_bias: Speed = Field(default=0.0, description="bias of odometry speed [m/s]")
+    accel_noise: NonNegAccel = Field(default=0.0, description="std of the IMU [m/s^2]")
+    accel_bias: Accel = Field(default=0.0, description="bias of the IMU [m/s^2]")
 
 
 class LowlevelSection(Section):
-    rate: Pos = Field(default=50.0, description="low-level loop rate [Hz]")
-    jerk_limit: Pos | None = Field(default=None, description="max |du/dt| [m/s^3]")
+    rate: Rate = Field(default=50.0, description="low-level loop rate [Hz]")
+    jerk_limit: Annotated[float, Field(gt=0, le=lim.JERK_MAX)] | None = Field(
+        default=None, description="max |du/dt| [m/s^3]"
+    )
 
 
 # --------------------------------------------------------------------------- leader
 class StepSegment(Section):
     kind: Literal["step"]
-    start: NonNeg
-    end: NonNeg | None = None
-    value: float
+    start: Time
+    end: Time | None = None
+    value: Accel
 
 
 class RampSegment(Section):
     kind: Literal["ramp"]
-    start: NonNeg
-    end: NonNeg
-    value: float = Field(description="value reached at 'end' [m/s^2]")
+    start: Time
+    end: Time
+    value: Accel = Field(description="value reached at 'end' [m/s^2]")
     hold: bool = Field(default=True, description="keep 'value' after 'end'")
 
 
 class SineSegment(Section):
     kind: Literal["sine"]
-    start: NonNeg = 0.0
-    end: NonNeg | None = None
-    amplitude: float
-    omega: Pos
-    phase: float = 0.0
+    start: Time = 0.0
+    end: Time | None = None
+    amplitude: Accel
+    omega: Omega
+    phase: Phase = 0.0
 
 
 class HalfSineSegment(Section):
     kind: Literal["half-sine"]
-    start: NonNeg
-    amplitude: float
-    omega: Pos
+    start: Time
+    amplitude: Accel
+    omega: Omega
 
 
 class BrakeToStopSegment(Section):
     kind: Literal["brake-to-stop"]
-    start: NonNeg
-    value: Annotated[float, Field(lt=0)]
+    start: Time
+    value: Annotated[float, Field(ge=-lim.ACCEL_MAX, lt=0)]
 
 
 class TrajectorySegment(Section):
     kind: Literal["trajectory"]
     file: str = Field(description="CSV with columns t and a (or v); relative to the config")
     column: Literal["a", "v"] = "a"
-    start: NonNeg = 0.0
+    start: Time = 0.0
 
 
 Segment = Annotated[
@@ -270,13 +300,13 @@ class LeaderSection(Section):
 
 # --------------------------------------------------------------------------- sim
 class InitialSection(Section):
-    positions: tuple[float, ...] | None = Field(default=None, strict=False)
-    speeds: tuple[float, ...] | None = Field(default=None, strict=False)
+    positions: tuple[Position, ...] | None = Field(default=None, strict=False)
+    speeds: tuple[Speed, ...] | None = Field(default=None, strict=False)
 
 
 class SimSection(Section):
-    duration: Pos = Field(description="simulated time [s]")
-    dt: Pos = Field(description="integration step [s]")
+    duration: PosTime = Field(description="simulated time [s]")
+    dt: Annotated[float, Field(ge=lim.DT_MIN)] = Field(description="integration step [s]")
     stop_on_collision: bool = True
     initial: InitialSection | None = None
     engine: Literal["native", "sumo"] = Field(
@@ -347,14 +377,14 @@ class ExperimentSection(Section):
     stamps: Literal["header", "log"] = Field(
         default="header", description="time of a sample: header.stamp if present, or log time"
     )
-    range_offset: NonNeg = Field(
+    range_offset: Distance = Field(
         default=0.0, description="range sensor mounted this far behind the front bumper [m]"
     )
-    clock_offsets: Annotated[tuple[float, ...], Field(strict=False)] | str | None = Field(
+    clock_offsets: Annotated[tuple[ClockOffset, ...], Field(strict=False)] | str | None = Field(
         default=None,
         description="each vehicle's clock minus the leader's [s]; 'estimate' from the data",
     )
-    rate: Pos = Field(default=50.0, description="resampling rate [Hz]")
+    rate: Rate = Field(default=50.0, description="resampling rate [Hz]")
 
     @model_validator(mode="after")
     def _check(self) -> ExperimentSection:
@@ -394,7 +424,7 @@ class RuntimeSection(Section):
         default=(), strict=False, description="extra endpoints every process connects to"
     )
     multicast_scouting: bool = Field(default=False, description="Zenoh multicast discovery")
-    time_scale: Pos = Field(
+    time_scale: Annotated[float, Field(gt=0, le=lim.TIME_SCALE_MAX)] = Field(
         default=1.0, description="platform seconds per wall-clock second [-]; > 1 compresses"
     )
     key: str | None = Field(default=None, min_length=16, description="HMAC-SHA256 key")
@@ -403,19 +433,19 @@ class RuntimeSection(Section):
     )
     gcs_host: str = Field(default="127.0.0.1", description="address the GCS web page binds")
     gcs_port: int = Field(default=8765, ge=0, le=65535, description="port of the GCS page")
-    gap_alarm: Pos | None = Field(
+    gap_alarm: PosDistance | None = Field(
         default=None, description="GCS alarm below this gap [m]; none: the smallest standstill"
     )
-    heartbeat_period: Pos = Field(default=0.2, description="heartbeat period [s, wall clock]")
-    heartbeat_timeout: Pos = Field(
+    heartbeat_period: Wall = Field(default=0.2, description="heartbeat period [s, wall clock]")
+    heartbeat_timeout: Wall = Field(
         default=1.0, description="silence after which a vehicle is lost [s, wall clock]"
     )
-    gap_timeout: Pos = Field(
+    gap_timeout: PosDelay = Field(
         default=0.5, description="age after which the range sensor counts as lost [s]"
     )
-    brake_decel: Pos = Field(default=1.0, description="deceleration of a safe stop [m/s^2]")
-    estop_decel: Pos = Field(default=3.0, description="deceleration of an e-stop [m/s^2]")
-    bag_segment: Pos = Field(
+    brake_decel: PosAccel = Field(default=1.0, description="deceleration of a safe stop [m/s^2]")
+    estop_decel: PosAccel = Field(default=3.0, description="deceleration of an e-stop [m/s^2]")
+    bag_segment: Wall = Field(
         default=2.0, description="length of one closed bag segment [s, wall clock]"
     )
     adapter: str = Field(default="sim", description="hardware adapter of every vehicle")
@@ -428,22 +458,22 @@ class RuntimeSection(Section):
 class SumoHumans(Section):
     """``[sumo.humans]``: Krauss drivers on lane 1 (see :mod:`platoonlab.sumo.traffic`)."""
 
-    vehicles: int = Field(default=5, ge=1, description="count")
-    spacing: float = Field(default=40.0, gt=0, description="between them [m]")
-    ahead: float = Field(default=20.0, description="first one ahead of the leader [m]")
-    speed: float = Field(default=0.0, ge=0, description="initial speed [m/s]")
+    vehicles: int = Field(default=5, ge=1, le=lim.VEHICLES_MAX, description="count")
+    spacing: PosDistance = Field(default=40.0, description="between them [m]")
+    ahead: Offset = Field(default=20.0, description="first one ahead of the leader [m]")
+    speed: NonNegSpeed = Field(default=0.0, description="initial speed [m/s]")
     sigma: float = Field(default=0.5, ge=0, le=1, description="Krauss imperfection [-]")
-    max_speed: float = Field(default=30.0, gt=0, description="[m/s]")
-    length: float = Field(default=4.5, gt=0, description="[m]")
+    max_speed: PosSpeed = Field(default=30.0, description="[m/s]")
+    length: PosDistance = Field(default=4.5, description="[m]")
 
 
 class SumoCutIn(Section):
     """``[sumo.cut_in]``: a vehicle changes into the platoon's lane."""
 
-    at: float = Field(ge=0, description="time of the lane change [s]")
-    ahead_of: int = Field(ge=1, description="the follower it cuts in front of")
-    length: float = Field(default=4.5, gt=0, description="[m]")
-    duration: float = Field(default=0.0, ge=0, description="lane-change duration [s]")
+    at: Time = Field(description="time of the lane change [s]")
+    ahead_of: int = Field(ge=1, le=lim.VEHICLES_MAX, description="the follower it cuts in front of")
+    length: PosDistance = Field(default=4.5, description="[m]")
+    duration: Time = Field(default=0.0, description="lane-change duration [s]")
 
 
 class SumoSection(Section):
@@ -467,13 +497,13 @@ class SumoSection(Section):
 class VehicleOverride(BaseModel):
     """One ``[[vehicles]]`` table: overrides for vehicle ``index``."""
 
-    model_config = ConfigDict(extra="allow", frozen=True, strict=True)
+    model_config = ConfigDict(extra="allow", frozen=True, strict=True, allow_inf_nan=False)
 
     index: int = Field(ge=0)
-    tau: Pos | None = None
-    length: NonNeg | None = None
-    headway: NonNeg | None = None
-    standstill: Pos | None = None
+    tau: Tau | None = None
+    length: Distance | None = None
+    headway: Headway | None = None
+    standstill: PosDistance | None = None
 
 
 class RawConfig(Section):
@@ -672,6 +702,8 @@ def _fmt_error(err: Mapping[str, Any], prefix: str = "") -> str:
             msg = text
     elif kind == "extra_forbidden":
         msg = "unknown key"
+    elif kind == "finite_number":
+        msg = f"must be finite, got {value!r}"
     elif kind == "missing":
         msg = "required key is missing"
     elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
@@ -707,17 +739,60 @@ def _validation(exc: ValidationError, prefix: str = "") -> ConfigError:
     return ConfigError(first + more)
 
 
+# --------------------------------------------------------------------------- numbers
+def _numbers(value: Any, path: str) -> Iterator[tuple[str, float]]:
+    """Every number (bools excluded) in a document, with its dotted path."""
+    if isinstance(value, bool):
+        return
+    if isinstance(value, int | float):
+        yield path, value
+    elif isinstance(value, Mapping):
+        for key, item in value.items():
+            yield from _numbers(item, f"{path}.{key}" if path else str(key))
+    elif isinstance(value, list | tuple):
+        for k, item in enumerate(value):
+            yield from _numbers(item, f"{path}[{k}]")
+
+
+def check_finite(data: Any, prefix: str = "") -> None:
+    """Raise :class:`ConfigError` at the first ``inf`` or ``nan`` anywhere in ``data``.
+
+    TOML writes them as ``inf`` and ``nan``; no field of a config means them, and one
+    would reach the analysis or the engine as a silent NaN. This covers every table,
+    including the controller's gains (any controller's ``Params``) and the ``[[vehicles]]``
+    overrides, whose models are not :class:`Section`.
+    """
+    for path, x in _numbers(data, prefix):
+        if isinstance(x, float) and not math.isfinite(x):
+            raise ConfigError(f"{path}: must be finite, got {x!r}")
+
+
+def _check_gain_magnitudes(gains: BaseModel, prefix: str) -> None:
+    """Every number of a controller's parameters: finite, magnitude <= bounds.GAIN_MAX."""
+    for name in type(gains).model_fields:
+        for path, x in _numbers(getattr(gains, name), f"{prefix}.{name}"):
+            if not math.isfinite(x):
+                raise ConfigError(f"{path}: must be finite, got {x!r}")
+            if abs(x) > lim.GAIN_MAX:
+                raise ConfigError(
+                    f"{path}: must be within ±{lim.GAIN_MAX:g} (a controller parameter"
+                    f" in SI units), got {x!r}"
+                )
+
+
 # --------------------------------------------------------------------------- loading
 def _gains(cls: Any, data: Mapping[str, Any], prefix: str) -> BaseModel:
     try:
         gains: BaseModel = cls.Params.model_validate(dict(data))
     except ValidationError as exc:
         raise _validation(exc, prefix) from None
+    _check_gain_magnitudes(gains, prefix)
     return gains
 
 
 def parse(data: Mapping[str, Any], source: Path | None = None) -> Config:
     """Validate a config document (the dict TOML gives) into a :class:`Config`."""
+    check_finite(data)
     try:
         raw = RawConfig.model_validate(dict(data))
     except ValidationError as exc:
@@ -853,10 +928,18 @@ def loads(text: str, source: Path | None = None) -> Config:
 def load_config(path: str | Path) -> Config:
     """Read and validate a TOML config file."""
     p = Path(path)
-    if not p.is_file():
+    if p.is_dir():
+        raise ConfigError(f"{p}: is a directory, not a config file (give a .toml file)")
+    if not p.exists():
         raise ConfigError(f"{p}: no such config file")
+    if not p.is_file():
+        raise ConfigError(f"{p}: not a regular file")
     try:
         text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{p}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
     return loads(text, source=p.resolve())

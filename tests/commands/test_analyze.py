@@ -104,7 +104,7 @@ def test_plot_to_an_unknown_format_fails_cleanly(
 
 
 BAD = [
-    ("tau = 0.9 ", "tau = -0.9 ", "vehicle.tau: must be > 0"),
+    ("tau = 0.9 ", "tau = -0.9 ", "vehicle.tau: must be >= 0.001"),
     ("predecessors = 2", "predecessors = 4", "platoon.predecessors: must be < platoon.vehicles"),
     ("kv = 0.61", "kv = 0.61\nkq = 1.0", "kq: unknown key"),
     ("kp = 0.1", 'kp = "fast"', "controller.kp: must be a number"),
