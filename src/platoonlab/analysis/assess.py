@@ -11,8 +11,11 @@ stability (:mod:`~platoonlab.analysis.platoon_stability`). See
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
+from platoonlab import bounds
 from platoonlab.analysis import conditions as cond
 from platoonlab.analysis import interconnection as ic_
 from platoonlab.analysis.frequency import hinf_h_l
@@ -21,6 +24,7 @@ from platoonlab.analysis.params import LoopParams, is_mpf_vehicle, loop_params, 
 from platoonlab.analysis.platoon_stability import stability
 from platoonlab.analysis.report import AnalysisReport, HinfEntry, RatioNorm, VehicleReport
 from platoonlab.config import Config
+from platoonlab.errors import AnalysisError
 
 
 def _vehicle(
@@ -161,12 +165,43 @@ def _notes(config: Config, vehicles: tuple[VehicleReport, ...]) -> tuple[str, ..
     return tuple(notes)
 
 
-def analyze(config: Config) -> AnalysisReport:
-    """Analyse ``config``: per vehicle and for the whole platoon, sufficient and exact."""
+Progress = Callable[[str, int, int], None]
+"""``progress(stage, done, total)``: called as each stage of :func:`analyze` starts/ends."""
+
+
+def _silent(stage: str, done: int, total: int) -> None:
+    """The default progress: nothing."""
+
+
+def check_size(config: Config) -> None:
+    """Refuse, before any work, a platoon larger than :data:`bounds.ANALYZE_VEHICLES_MAX`."""
+    if config.n > bounds.ANALYZE_VEHICLES_MAX:
+        raise AnalysisError(
+            f"platoon.vehicles: the exact analysis takes at most {bounds.ANALYZE_VEHICLES_MAX}"
+            f" vehicles (its cost grows like N^4: N = 64 takes about 40 s), got {config.n};"
+            " simulate a larger platoon instead"
+        )
+
+
+def analyze(config: Config, progress: Progress | None = None) -> AnalysisReport:
+    """Analyse ``config``: per vehicle and for the whole platoon, sufficient and exact.
+
+    ``progress`` hears of the three stages (string norms, each vehicle's loop, the whole
+    platoon's internal stability). Floating-point overflow and 0/0 at extreme frequencies
+    are part of the evaluation (a NaN magnitude counts as unbounded), so they are silenced.
+    """
     require_linear(config)
-    ic = ic_.build(config)
-    norms = ic_.string_norms(ic)
-    vehicles = tuple(_vehicle(config, i, ic, norms) for i in range(1, config.n))
+    check_size(config)
+    report = progress or _silent
+    with np.errstate(all="ignore"):
+        ic = ic_.build(config)
+        report("string norms", 0, 3)
+        norms = ic_.string_norms(ic)
+        report("each vehicle's loop", 1, 3)
+        vehicles = tuple(_vehicle(config, i, ic, norms) for i in range(1, config.n))
+        report("internal stability", 2, 3)
+        platoon = stability(ic)
+        report("done", 3, 3)
     r = max(v.r for v in vehicles)
     top = [v for v in vehicles if v.mpf and v.r == r]
     h_min = max((v.h_min for v in top if v.h_min is not None), default=None)
@@ -179,6 +214,6 @@ def analyze(config: Config) -> AnalysisReport:
         vehicles=vehicles,
         h_min=h_min,
         hinf=top[0].hinf if top else (),
-        platoon=stability(ic),
+        platoon=platoon,
         notes=_notes(config, vehicles),
     )

@@ -44,6 +44,20 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 STRING_TOL = 1e-9  # relative slack when comparing a norm with its bound [-]
+HORIZON_EVENTS = 10_000
+"""Most crossing delays the listing of stable delay intervals walks through [-]: a crossing
+at ω repeats every 2π/ω s, so high gains with a small tau (ω ~ r ka / tau ~ 1e9 rad/s)
+would otherwise put billions of them below 3 Δ."""
+
+
+def _nth_crossing_delay(platoon: PlatoonStability, count: int) -> float:
+    """The ``count``-th smallest crossing delay Δ_0 + 2πk/ω over every crossing [s]
+    (inf when there are fewer)."""
+    if not platoon.crossings:
+        return math.inf
+    k = np.arange(count, dtype=np.float64)
+    delays = np.concatenate([c.delay0 + k * c.period for c in platoon.crossings])
+    return float(np.partition(delays, count - 1)[count - 1])
 
 
 def _finite(x: float) -> float | None:
@@ -199,9 +213,12 @@ class AnalysisReport:
 
     @property
     def delay_horizon(self) -> float:
-        """How far [s] :attr:`stable_intervals` looks: max(10 s, 3 Δ, 3 margin if finite)."""
+        """How far [s] :attr:`stable_intervals` looks: max(10 s, 3 Δ, 3 margin if finite),
+        shortened to the first :data:`HORIZON_EVENTS` crossing delays when crossings at
+        high frequency repeat faster than that (their delays are 2π/ω apart)."""
         margin = self.delay_margin if math.isfinite(self.delay_margin) else 0.0
-        return max(10.0, 3.0 * self.delay, 3.0 * margin)
+        horizon = max(10.0, 3.0 * self.delay, 3.0 * margin)
+        return min(horizon, _nth_crossing_delay(self.platoon, HORIZON_EVENTS))
 
     @property
     def stable_intervals(self) -> tuple[tuple[float, float], ...]:

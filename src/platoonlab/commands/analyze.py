@@ -27,9 +27,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from platoonlab.analysis import analyze
+    from platoonlab.analysis.assess import check_size
+    from platoonlab.commands.progress import DelayedProgress
     from platoonlab.config import load_config
+    from platoonlab.io.results import check_output_file
 
-    report = analyze(load_config(args.config))
+    config = load_config(args.config)
+    if args.plot is not None:
+        check_output_file(args.plot, "--plot")
+    check_size(config)
+    progress = DelayedProgress(total=3, description="analysing")
+    with progress.shown():
+        report = analyze(config, progress=progress.update)
     if args.plot is not None:
         report.plot(args.plot)
     if args.json:

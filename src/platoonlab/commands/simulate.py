@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -42,45 +39,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-class _Progress:
-    """A rich progress bar on stderr that appears only once the work takes > ``after`` s."""
-
-    def __init__(self, total: int, after: float = 1.0) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-        self._bar = Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            TimeElapsedColumn(),
-            console=Console(stderr=True),
-            transient=True,
-        )
-        self._task = self._bar.add_task("simulating", total=total)
-        self._timer = threading.Timer(after, self._bar.start)
-        self._timer.daemon = True
-
-    def step(self, description: str) -> None:
-        self._bar.update(self._task, advance=1, description=description)
-
-    @contextmanager
-    def shown(self) -> Iterator[_Progress]:
-        self._timer.start()
-        try:
-            yield self
-        finally:
-            self._timer.cancel()
-            self._bar.stop()
+OUTPUT_BYTES = 2 * 8 + 2 * 9 * 8
+"""Bytes per vehicle and sample the output adds to the engine's: gap and spacing error,
+the 9-column trajectory table and its writer's copy (float64 / int64)."""
 
 
 def run(args: argparse.Namespace) -> int:
-    from platoonlab.io.results import atomic_dir, write_json, write_table
+    from platoonlab.commands.progress import DelayedProgress
+    from platoonlab.io.results import atomic_dir, check_output_dir, write_json, write_table
     from platoonlab.sim import simulate
+    from platoonlab.sim.plan import check_memory
 
     config = load_config(args.config)
+    check_output_dir(args.output, "-o")
+    check_memory(config, per_sample=OUTPUT_BYTES)
     engine = args.engine or config.sim.engine
     started = time.perf_counter()
-    progress = _Progress(total=3)
+    progress = DelayedProgress(total=3, description="simulating")
     with progress.shown():
         result = _run_sumo(config) if engine == "sumo" else simulate(config)
         progress.step("writing trajectory")

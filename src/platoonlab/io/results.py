@@ -1,14 +1,19 @@
 """Result writers: trajectories (Parquet or CSV), summaries (JSON), all written atomically.
 
 :class:`AtomicDir` gives each output file a temporary name in the target folder and
-renames them all at the end; if anything fails on the way, the temporaries are removed
-and files already in the folder are left as they were.
+renames them all at the end; if anything fails on the way, the temporaries are removed,
+folders it created are removed again, and files already in the folder are left as they
+were. :func:`check_output_dir` and :func:`check_output_file` tell, before any work, whether
+an output can be written at all.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import tempfile
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -62,6 +67,53 @@ def write_table(frame: pd.DataFrame, path: Path, fmt: str) -> None:
     writer(frame, path)
 
 
+def _existing_ancestor(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_writable(target: Path, option: str) -> None:
+    """Can ``target`` (a folder or file, maybe not there yet) be created or written?"""
+    base = _existing_ancestor(target if not target.exists() else target.parent)
+    if not base.is_dir():
+        raise InputError(f"{option}: cannot write {target}: {base} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".platoonlab-probe-", dir=base)
+    except OSError as exc:
+        raise InputError(
+            f"{option}: cannot write {target}: {exc.strerror or exc} (in {base})"
+        ) from None
+    os.close(fd)
+    Path(probe).unlink()
+
+
+def check_output_dir(directory: Path, option: str = "-o") -> None:
+    """Raise :class:`InputError` unless ``directory`` is, or can be made, a writable folder.
+
+    Call it before the work whose results go there; it creates nothing.
+    """
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"{option}: {directory} exists and is not a folder")
+    if directory.is_dir():
+        _check_writable(directory / ".probe", option)
+    else:
+        _check_writable(directory, option)
+
+
+def check_output_file(path: Path, option: str = "-o") -> None:
+    """Raise :class:`InputError` unless the file ``path`` can be written (replaced if there).
+
+    Call it before the work whose result goes there; it creates nothing.
+    """
+    if path.is_dir():
+        raise InputError(f"{option}: {path} is a folder, not a file")
+    if path.exists() and not path.is_file():
+        raise InputError(f"{option}: {path} exists and is not a regular file")
+    _check_writable(path, option)
+
+
 class AtomicDir:
     """Collects files written under temporary names; :meth:`commit` renames them."""
 
@@ -79,7 +131,12 @@ class AtomicDir:
     def commit(self) -> list[Path]:
         out = []
         for tmp, final in self._pending:
-            tmp.replace(final)
+            try:
+                tmp.replace(final)
+            except OSError as exc:
+                self._pending = self._pending[len(out) :]
+                self.discard()
+                raise InputError(f"{final}: cannot write: {exc.strerror or exc}") from None
             out.append(final)
         self._pending.clear()
         return out
@@ -90,14 +147,35 @@ class AtomicDir:
         self._pending.clear()
 
 
+def _missing_dirs(directory: Path) -> list[Path]:
+    """The folders ``mkdir(parents=True)`` would create, outermost first."""
+    out = []
+    p = directory.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out[::-1]
+
+
 @contextmanager
 def atomic_dir(directory: Path) -> Iterator[AtomicDir]:
-    """``with atomic_dir(d) as out: write to out.path(name)``; renamed on success only."""
-    directory.mkdir(parents=True, exist_ok=True)
+    """``with atomic_dir(d) as out: write to out.path(name)``; renamed on success only.
+
+    On failure nothing is left: the temporaries are removed, and so are the folders this
+    call created.
+    """
+    created = _missing_dirs(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{directory}: cannot create the folder: {exc.strerror or exc}") from None
     out = AtomicDir(directory)
     try:
         yield out
+        out.commit()
     except BaseException:
         out.discard()
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
         raise
-    out.commit()

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab import sensors
+from platoonlab import bounds, sensors
 from platoonlab.comms import channel
 from platoonlab.comms.rng import run_seed
 from platoonlab.config import Config
@@ -240,3 +240,99 @@ def _stack(mats: Sequence[F]) -> F:
     for k, m in enumerate(mats):
         out[k, :, : m.shape[1]] = m
     return out
+
+
+# --------------------------------------------------------------------------- memory
+BYTES_KEPT = 4 * 8 + 1
+"""Bytes the engine keeps per vehicle and sample of a kept run: p, v, a, u (float64) and
+the mode (int8) (:func:`platoonlab.sim.engine.run_plan`)."""
+BYTES_PER_STEP = 3 * 8
+"""Bytes per sample whatever is kept: the leader's command u_0, the time axis, and the
+leader profile's own time grid (:mod:`platoonlab.scenario`)."""
+BYTES_HISTORY = 4 * 8
+"""Bytes of the delay ring per vehicle and ring slot: the p, v, a, u history."""
+BYTES_IN_FLIGHT = 7 * 8
+"""Bytes per link and packet slot in flight (state, stamps, sequence, liveness)."""
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """What one batch of runs of a config will hold [B], before it is built."""
+
+    steps: int  # integration steps
+    vehicles: int
+    runs: int
+    trajectories: int  # kept samples (0 unless kept), output tables included [B]
+    history: int  # delay rings and packets in flight [B]
+    ring: int  # slots of the delay history per vehicle
+    per_step: int  # leader command and time axis [B]
+
+    @property
+    def total(self) -> int:
+        return self.trajectories + self.history + self.per_step
+
+
+def memory_estimate(
+    config: Config, runs: int = 1, *, keep: bool = True, per_sample: int = 0
+) -> MemoryEstimate:
+    """Memory of simulating ``runs`` runs of ``config`` (``keep``: with their trajectories;
+    ``per_sample``: further bytes per vehicle and sample the caller adds, e.g. its output
+    table). Computed from the config alone, without allocating anything."""
+    dt = config.sim.dt
+    steps = round(config.sim.duration / dt)
+    n = config.n
+    samples = steps + 1
+    comms = config.comms
+    delays = [comms.delay] + [ln.delay for ln in comms.links if ln.delay is not None]
+    ring = math.ceil(max(delays) / dt) + 2
+    n_links = len(config.topology.links())
+    rate = comms.rate
+    period = 1.0 / rate if rate else dt
+    span = max(delays) + _jitter_span(comms)
+    flight = min(4096, max(4, math.ceil(span / period) + 4))
+    # The lockstep kernel holds the rings of a block of 64 runs at once.
+    live_runs = min(runs, 64)
+    return MemoryEstimate(
+        steps=steps,
+        vehicles=n,
+        runs=runs,
+        trajectories=runs * samples * n * (BYTES_KEPT + per_sample) if keep else 0,
+        history=live_runs * (ring * n * BYTES_HISTORY + n_links * flight * BYTES_IN_FLIGHT),
+        ring=ring,
+        per_step=samples * BYTES_PER_STEP,
+    )
+
+
+def _jitter_span(comms: Any) -> float:
+    """A generous bound on the extra delay of ``comms.jitter`` [s]: its max, 10 std or
+    11 means."""
+    jit = comms.jitter
+    if jit is None:
+        return 0.0
+    return float(
+        getattr(jit, "max", 0.0) + 10 * getattr(jit, "std", 0.0) + 11 * getattr(jit, "mean", 0.0)
+    )
+
+
+def check_memory(
+    config: Config, runs: int = 1, *, keep: bool = True, per_sample: int = 0
+) -> MemoryEstimate:
+    """:func:`memory_estimate`, raising :class:`SimulationError` when it is more than
+    :func:`platoonlab.bounds.memory_limit` allows; the message names the largest part."""
+    est = memory_estimate(config, runs, keep=keep, per_sample=per_sample)
+    limit = bounds.memory_limit()
+    if est.total <= limit:
+        return est
+    need, allowed = bounds.human_bytes(est.total), bounds.human_bytes(limit)
+    if est.history > est.trajectories and est.history > est.per_step:
+        what = f"comms.delay / sim.dt: a delay history of {est.ring} steps"
+        fix = "raise sim.dt or shorten the delay"
+    else:
+        what = f"sim.duration / sim.dt: {est.steps} steps x {est.vehicles} vehicles"
+        if runs > 1:
+            what += f" x {runs} runs"
+        fix = "shorten sim.duration, raise sim.dt or simulate fewer vehicles"
+    raise SimulationError(
+        f"{what} need about {need}, more than the {allowed} allowed (half the memory"
+        f" available; PLATOONLAB_MEMORY_LIMIT overrides): {fix}"
+    )
