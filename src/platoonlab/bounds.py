@@ -58,10 +58,14 @@ WALL_MAX = 3600.0
 ANALYZE_VEHICLES_MAX = 64
 """Most vehicles ``analyze`` takes: the exact whole-platoon analysis costs ~N^4 (N = 64:
 about 40 s on one loaded core; N = 100: over 5 minutes)."""
-MAP_POINTS_MAX = 1_000_000
-"""Most grid points of a closed-form ``map`` (1000 x 1000: about a minute per r_i)."""
-MAP_GENERAL_POINTS_MAX = 2_500
-"""Most grid points of a ``map`` that needs the general analysis (one ``analyze`` each)."""
+MAP_POINTS_MAX = 250_000
+"""Most grid points of a closed-form ``map`` (500 x 500)."""
+MAP_SECONDS_PER_POINT = 7e-4
+"""Measured cost of one closed-form map point [s] (r = 2, one loaded core): 250,000 points
+take about 3 minutes."""
+MAP_GENERAL_WORK_MAX = 40_000
+"""Most grid points x vehicles^2 of a ``map`` that needs the general analysis (one exact
+``analyze`` per point, ~0.1 s for 4 vehicles): 2,500 points for 4 vehicles, 400 for 10."""
 
 
 def memory_limit() -> int:

@@ -18,6 +18,7 @@ but much slower.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,6 +27,7 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab import bounds
 from platoonlab.analysis import conditions as cond
 from platoonlab.analysis.frequency import hinf_h_l
 from platoonlab.analysis.margins import loop_stability
@@ -81,9 +83,16 @@ def parse_axis(text: str, option: str = "--x") -> Axis:
         start, stop = float(m["start"]), float(m["stop"])
     except ValueError:
         raise ConfigError(f"{option}: START and STOP must be numbers, got {text!r}") from None
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise ConfigError(f"{option}: START and STOP must be finite, got {text!r}")
     num = int(m["num"])
     if num < 2:
         raise ConfigError(f"{option}: NUM must be >= 2, got {num}")
+    if num > bounds.MAP_POINTS_MAX:
+        raise ConfigError(
+            f"{option}: NUM must be <= {bounds.MAP_POINTS_MAX} (the whole grid is limited to"
+            f" {bounds.MAP_POINTS_MAX} points), got {num}"
+        )
     if not start < stop:
         raise ConfigError(f"{option}: START must be < STOP, got {start} and {stop}")
     return Axis(path=path, values=np.linspace(start, stop, num))
@@ -263,6 +272,45 @@ def _general(
         "delay_margin": dmargin,
         "sufficient": sufficient,
     }
+
+
+def check_grid(config: Config, x: Axis, y: Axis) -> str:
+    """Refuse, before any work, a grid the map cannot evaluate in bounded time; returns the
+    method it will use (``closed-form`` or ``interconnection``).
+
+    Both ends of each axis must be valid values of the config (its bounds apply); the
+    closed form takes up to :data:`bounds.MAP_POINTS_MAX` points, the general analysis (one
+    exact interconnection analysis per point, cost ~N^2 for small N) up to
+    :data:`bounds.MAP_GENERAL_WORK_MAX` points x vehicles^2.
+    """
+    from platoonlab.analysis.assess import check_size
+
+    require_linear(config)
+    for axis, opt in ((x, "--x"), (y, "--y")):
+        for value in (float(axis.values[0]), float(axis.values[-1])):
+            try:
+                config.replace({axis.path: value})
+            except ConfigError as exc:
+                raise ConfigError(f"{opt}: {exc}") from None
+    points = x.values.size * y.values.size
+    if homogeneous_mpf(config):
+        if points > bounds.MAP_POINTS_MAX:
+            raise ConfigError(
+                f"--x, --y: the closed-form map takes at most {bounds.MAP_POINTS_MAX} grid"
+                f" points (about {bounds.MAP_SECONDS_PER_POINT * 1e3:.1f} ms each), got"
+                f" {x.values.size} x {y.values.size} = {points}"
+            )
+        return "closed-form"
+    check_size(config)
+    limit = max(1, bounds.MAP_GENERAL_WORK_MAX // config.n**2)
+    if points > limit:
+        raise ConfigError(
+            f"--x, --y: this platoon is not homogeneous MPF, so each point is a full exact"
+            f" analysis: at most {limit} points for {config.n} vehicles"
+            f" ({bounds.MAP_GENERAL_WORK_MAX} / N^2), got {x.values.size} x {y.values.size}"
+            f" = {points}"
+        )
+    return "interconnection"
 
 
 def stability_map(

@@ -38,6 +38,10 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.io.recording import read_recording
 
     config = load_config(args.config)
+    if args.output is not None:
+        from platoonlab.io.results import check_output_dir
+
+        check_output_dir(args.output, "-o")
     rec = read_recording(args.recording, config.experiment, n=config.n)
     lengths = np.array([v.length for v in config.vehicles])
     aligned = align(rec, config.experiment, lengths, estimate=args.estimate_offsets)

@@ -39,9 +39,15 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.experiment.identified import render, to_toml
     from platoonlab.experiment.identify import identify
     from platoonlab.io.recording import read_recording
-    from platoonlab.io.results import atomic_dir, write_json
+    from platoonlab.io.results import atomic_dir, check_output_file, write_json
 
     base = load_config(args.config) if args.config is not None else None
+    # Every output is checked before the (long) reading and identification.
+    if args.output is not None:
+        check_output_file(args.output, "-o")
+        check_output_file(args.output.with_name(f"{args.output.stem}_leader.csv"), "-o")
+    if args.json is not None:
+        check_output_file(args.json, "--json")
     section = base.experiment if base is not None else ExperimentSection()
     rec = read_recording(args.recording, section, n=base.n if base is not None else None)
     aligned = align(rec, section, estimate=args.estimate_offsets)

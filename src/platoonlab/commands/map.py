@@ -28,21 +28,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from platoonlab.analysis.maps import parse_axis, stability_map
+    from platoonlab.analysis.maps import check_grid, parse_axis, stability_map
+    from platoonlab.commands.progress import DelayedProgress
     from platoonlab.config import load_config
+    from platoonlab.io.results import atomic_dir, check_output_file
 
     config = load_config(args.config)
     x = parse_axis(args.x, "--x")
     y = parse_axis(args.y, "--y")
-    smap = stability_map(config, x, y, every_vehicle=args.every_vehicle)
-    smap.plot(args.out)
-    data = smap.to_dict()
     json_path = args.out.with_suffix(".json")
-    tmp = json_path.with_name(f".{json_path.name}.tmp")
-    tmp.write_text(json.dumps(data) + "\n", encoding="utf-8")
-    tmp.replace(json_path)
+    check_output_file(args.out, "-o")
+    check_output_file(json_path, "-o")
+    method = check_grid(config, x, y)
+    points = x.values.size * y.values.size
+    what = f"mapping {points} points ({method})"
+    progress = DelayedProgress(total=points if method == "interconnection" else 1, description=what)
+    with progress.shown():
+        smap = stability_map(
+            config,
+            x,
+            y,
+            every_vehicle=args.every_vehicle,
+            progress=lambda done, total: progress.update(what, done, total),
+        )
+        progress.update("drawing the figure", points, points)
+        fig = smap.plot()
+        data = smap.to_dict()
+        with atomic_dir(args.out.parent) as out:
+            fig.savefig(out.path(args.out.name), format="png", dpi=120)
+            out.path(json_path.name).write_text(json.dumps(data) + "\n", encoding="utf-8")
     print(
-        f"{x.values.size * y.values.size} points ({smap.method}): "
+        f"{points} points ({smap.method}): "
         f"{100 * data['fraction_string_stable']:.1f}% exactly string stable, "
         f"{100 * data['fraction_sufficient']:.1f}% inside Theorem 1 + 2's sufficient region"
     )

@@ -129,7 +129,7 @@ class AtomicDir:
         return tmp
 
     def commit(self) -> list[Path]:
-        out = []
+        out: list[Path] = []
         for tmp, final in self._pending:
             try:
                 tmp.replace(final)
