@@ -18,10 +18,14 @@ check it, :func:`files_under` snapshots a folder to show nothing was left in it.
 from __future__ import annotations
 
 import contextlib
+import copy
 import io
+import json
+import math
 import os
 import subprocess
 import sys
+import tomllib
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -134,3 +138,65 @@ def files_under(path: Path) -> set[Path]:
     if not path.exists():
         return set()
     return {p.relative_to(path) for p in path.rglob("*")}
+
+
+# --------------------------------------------------------------------------- configs
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def _toml_float(v: float) -> str:
+    if math.isnan(v):
+        return "nan"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return repr(v)
+
+
+def _toml_value(v: object) -> str:
+    """Inline TOML for ``v``, inf and nan included (TOML writes them ``inf``, ``nan``)."""
+    if isinstance(v, bool):
+        text = "true" if v else "false"
+    elif isinstance(v, int):
+        text = str(v)
+    elif isinstance(v, float):
+        text = _toml_float(v)
+    elif isinstance(v, str):
+        text = json.dumps(v, ensure_ascii=False)
+    elif isinstance(v, list | tuple):
+        text = "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    elif isinstance(v, dict):
+        items = (
+            f"{json.dumps(str(k), ensure_ascii=False)} = {_toml_value(x)}" for k, x in v.items()
+        )
+        text = "{ " + ", ".join(items) + " }"
+    else:
+        raise TypeError(f"cannot write {type(v).__name__} to TOML")
+    return text
+
+
+def to_toml(doc: dict[str, object]) -> str:
+    """A TOML document of ``doc`` with one inline table per top-level key."""
+    return "".join(
+        f"{json.dumps(str(k), ensure_ascii=False)} = {_toml_value(v)}\n" for k, v in doc.items()
+    )
+
+
+def example(name: str) -> dict[str, object]:
+    """``examples/<name>`` parsed into a dict (a fresh copy each call)."""
+    return tomllib.loads((EXAMPLES / name).read_text(encoding="utf-8"))
+
+
+def write_config(directory: Path, doc: dict[str, object], name: str = "config.toml") -> Path:
+    """Write ``doc`` as TOML into ``directory`` and return the path."""
+    path = directory / name
+    path.write_text(to_toml(doc), encoding="utf-8")
+    return path
+
+
+def with_value(doc: dict[str, object], path: str, value: object) -> dict[str, object]:
+    """A copy of ``doc`` with the dotted ``path`` (``leader.segments[0].value``) set."""
+    from platoonlab.config import set_path
+
+    out = copy.deepcopy(doc)
+    set_path(out, path, value)
+    return out
