@@ -61,8 +61,8 @@ about 40 s on one loaded core; N = 100: over 5 minutes)."""
 MAP_POINTS_MAX = 250_000
 """Most grid points of a closed-form ``map`` (500 x 500)."""
 MAP_SECONDS_PER_POINT = 7e-4
-"""Measured cost of one closed-form map point [s] (r = 2, one loaded core): 250,000 points
-take about 3 minutes."""
+"""Cost of one closed-form map point [s] on a loaded core (r = 2; 300 x 300 took 65 s; an
+idle core does ~13,000 points/s, see bench_map): 250,000 points take at most ~3 minutes."""
 MAP_GENERAL_WORK_MAX = 40_000
 """Most grid points x vehicles^2 of a ``map`` that needs the general analysis (one exact
 ``analyze`` per point, ~0.1 s for 4 vehicles): 2,500 points for 4 vehicles, 400 for 10."""

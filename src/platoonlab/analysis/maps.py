@@ -297,8 +297,8 @@ def check_grid(config: Config, x: Axis, y: Axis) -> str:
         if points > bounds.MAP_POINTS_MAX:
             raise ConfigError(
                 f"--x, --y: the closed-form map takes at most {bounds.MAP_POINTS_MAX} grid"
-                f" points (about {bounds.MAP_SECONDS_PER_POINT * 1e3:.1f} ms each), got"
-                f" {x.values.size} x {y.values.size} = {points}"
+                f" points (up to {bounds.MAP_POINTS_MAX * bounds.MAP_SECONDS_PER_POINT / 60:.0f}"
+                f" minutes), got {x.values.size} x {y.values.size} = {points}"
             )
         return "closed-form"
     check_size(config)
