@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -142,3 +144,75 @@ def test_cli_bad_config_is_one_line_exit_2(tmp_path: Path, paper_text: str) -> N
     assert proc.returncode == 2
     assert proc.stderr.strip() == "platoonlab: vehicle.tau: must be >= 0.001, got -0.9"
     assert proc.stdout == ""
+
+
+NON_FINITE_PATHS = {
+    "controller.kp": "controller.kp",
+    "comms.delay": "comms.delay",
+    "sim.dt": "sim.dt",
+    "leader.segments[1].omega": "leader.segments[1].omega",
+    "vehicle.accel_limits": "vehicle.accel_limits[0]",
+}
+
+
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan])
+@pytest.mark.parametrize("path", sorted(NON_FINITE_PATHS))
+def test_non_finite_anywhere_is_refused(paper_path: Path, path: str, value: float) -> None:
+    cfg = platoonlab.load_config(paper_path)
+    new = [value, 1.0] if path == "vehicle.accel_limits" else value
+    with pytest.raises(ConfigError, match=rf"^{re.escape(NON_FINITE_PATHS[path])}: must be finite"):
+        cfg.replace({path: new})
+
+
+def test_non_finite_in_overrides_and_unknown_tables(paper_text: str) -> None:
+    with pytest.raises(ConfigError, match=r"^vehicles\[0\]\.kv: must be finite, got nan$"):
+        platoonlab.loads(paper_text + "\n[[vehicles]]\nindex = 1\nkv = nan\n")
+    with pytest.raises(ConfigError, match=r"^fallback\.kp: must be finite, got inf$"):
+        platoonlab.loads(paper_text + "\n[fallback]\nkind = 'acc'\nkp = inf\n")
+    with pytest.raises(ConfigError, match=r"^runtime\.time_scale: must be finite"):
+        platoonlab.loads(paper_text + "\n[runtime]\ntime_scale = inf\n")
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "rule"),
+    [
+        ("controller.kp", 1.8e19, r"must be within ±1e\+06"),
+        ("vehicle.tau", 1e-9, r"must be >= 0\.001"),
+        ("comms.delay", 1e9, r"must be <= 60"),
+        ("sim.duration", 2**63 - 1, r"must be <= 1e\+07"),
+        ("sim.dt", 1e-12, r"must be >= 1e-06"),
+        ("spacing.headway", 1e6, r"must be <= 100"),
+        ("platoon.vehicles", 10**6, r"must be <= 10000"),
+        ("comms.rate", 1e300, r"must be <= 1e\+06"),
+    ],
+)
+def test_astronomic_values_are_refused(
+    paper_path: Path, path: str, value: float, rule: str
+) -> None:
+    cfg = platoonlab.load_config(paper_path)
+    with pytest.raises(ConfigError, match=rf"^{re.escape(path)}: {rule}"):
+        cfg.replace({path: value})
+
+
+def test_user_controller_gains_are_bounded(tmp_path: Path) -> None:
+    examples = Path(__file__).parents[1] / "examples"
+    text = (examples / "custom_controller.toml").read_text(encoding="utf-8")
+    (tmp_path / "my_controller.py").write_text(
+        (examples / "my_controller.py").read_text(encoding="utf-8"), encoding="utf-8"
+    )
+    path = tmp_path / "c.toml"
+    path.write_text(text.replace("kd = 0.7", "kd = 1e30", 1), encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"^controller\.kd: must be within ±1e\+06"):
+        platoonlab.load_config(path)
+
+
+def test_keys_with_control_characters_stay_on_one_line(paper_text: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        platoonlab.loads(paper_text + '\n[experiment]\n"a\\u001eb" = 1\n')
+    assert len(str(info.value).splitlines()) == 1
+    assert str(info.value).startswith('experiment."a\\u001eb": unknown key')
+
+
+def test_directory_as_config(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="is a directory"):
+        platoonlab.load_config(tmp_path)

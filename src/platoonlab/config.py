@@ -9,6 +9,7 @@ Units are SI throughout: m, s, m/s, m/s^2, Hz, rad/s.
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
@@ -95,7 +96,9 @@ class PlatoonSection(Section):
             parsed: dict[int, list[int]] = {}
             for key, nbrs in self.neighbors.items():
                 if not key.isdigit():
-                    raise ConfigError(f"platoon.neighbors.{key}: keys must be vehicle indices")
+                    raise ConfigError(
+                        f"platoon.neighbors.{key_text(key)}: keys must be vehicle indices"
+                    )
                 parsed[int(key)] = nbrs
             return topo.explicit(self.vehicles, parsed)
         assert self.topology is not None  # guaranteed by _check
@@ -658,6 +661,12 @@ def set_path(data: dict[str, Any], path: str, value: Any) -> None:
 
 
 # --------------------------------------------------------------------------- errors
+def key_text(key: str) -> str:
+    """A key as it appears in a dotted path: quoted (JSON escapes) unless plain printable."""
+    plain = key and key.isprintable() and not any(c in key for c in ".[] \"'")
+    return key if plain else json.dumps(key)
+
+
 def _fmt_loc(loc: Sequence[int | str]) -> str:
     out = ""
     for k, part in enumerate(loc):
@@ -668,7 +677,7 @@ def _fmt_loc(loc: Sequence[int | str]) -> str:
         elif part in ("uniform", "normal", "exponential") and k > 0 and loc[k - 1] == "jitter":
             continue
         else:
-            out += ("." if out else "") + part
+            out += ("." if out else "") + key_text(part)
     return out
 
 
@@ -748,7 +757,8 @@ def _numbers(value: Any, path: str) -> Iterator[tuple[str, float]]:
         yield path, value
     elif isinstance(value, Mapping):
         for key, item in value.items():
-            yield from _numbers(item, f"{path}.{key}" if path else str(key))
+            name = key_text(str(key))
+            yield from _numbers(item, f"{path}.{name}" if path else name)
     elif isinstance(value, list | tuple):
         for k, item in enumerate(value):
             yield from _numbers(item, f"{path}[{k}]")

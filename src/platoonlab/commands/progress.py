@@ -33,8 +33,15 @@ class DelayedProgress:
             transient=True,
         )
         self._task = self._bar.add_task(description, total=total)
-        self._timer = threading.Timer(after, self._bar.start)
+        self._lock = threading.Lock()
+        self._started = False
+        self._timer = threading.Timer(after, self._start)
         self._timer.daemon = True
+
+    def _start(self) -> None:
+        with self._lock:
+            self._bar.start()
+            self._started = True
 
     def step(self, description: str) -> None:
         """One unit of work done; ``description`` names the next."""
@@ -51,4 +58,7 @@ class DelayedProgress:
             yield self
         finally:
             self._timer.cancel()
-            self._bar.stop()
+            with self._lock:
+                if self._started:  # a bar never shown must not print its final newline
+                    self._bar.stop()
+                    self._started = False
