@@ -216,3 +216,12 @@ def test_keys_with_control_characters_stay_on_one_line(paper_text: str) -> None:
 def test_directory_as_config(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="is a directory"):
         platoonlab.load_config(tmp_path)
+
+
+@pytest.mark.parametrize("value", ['"short-secret"', "12345"])
+def test_a_rejected_runtime_key_is_not_echoed(value: str) -> None:
+    # Issue 13 item 8: no output ever contains a key, error lines included.
+    text = Path("examples/paper_tpf.toml").read_text() + f"\n[runtime]\nkey = {value}\n"
+    with pytest.raises(ConfigError, match=r"runtime\.key") as err:
+        platoonlab.loads(text)
+    assert value.strip('"') not in str(err.value)

@@ -23,6 +23,7 @@ from platoonlab import bounds as lim
 from platoonlab import topology as topo
 from platoonlab.control import registry
 from platoonlab.errors import ConfigError
+from platoonlab.redact import REDACTED, SECRET_FIELDS
 from platoonlab.ros1.settings import Ros1Section
 
 Probability = Annotated[float, Field(ge=0, le=1)]
@@ -699,6 +700,8 @@ def _fmt_error(err: Mapping[str, Any], prefix: str = "") -> str:
     kind = err["type"]
     ctx = err.get("ctx") or {}
     value = err.get("input")
+    if err["loc"] and str(err["loc"][-1]).lower() in SECRET_FIELDS:
+        value = REDACTED  # a key that fails validation is still a secret
     msg: str
     if kind == "value_error":
         # Our own model validators write "field: rule"; lift the field into the path.
