@@ -8,6 +8,7 @@ from collections.abc import Iterator
 import pytest
 from fastapi.testclient import TestClient
 
+from platoonlab.gcs.access import Access
 from platoonlab.gcs.app import create_app
 from platoonlab.gcs.replay import ReplaySource, load
 
@@ -17,7 +18,10 @@ from .conftest import SyntheticRun
 @pytest.fixture
 def client(synthetic_run: SyntheticRun) -> Iterator[TestClient]:
     source = ReplaySource(load(synthetic_run.path), speed=10.0)
-    with TestClient(create_app(source, rate=50.0)) as c:
+    access = Access.for_bind("127.0.0.1", 8765)
+    app = create_app(source, access=access, rate=50.0)
+    headers = {"X-GCS-Token": access.token}
+    with TestClient(app, base_url="http://127.0.0.1:8765", headers=headers) as c:
         yield c
 
 
@@ -32,7 +36,7 @@ def test_the_page_and_its_files_are_served_from_the_package(client: TestClient) 
 
 
 def test_a_websocket_gets_hello_then_snapshots(client: TestClient) -> None:
-    with client.websocket_connect("/ws") as ws:
+    with client.websocket_connect("ws://127.0.0.1:8765/ws") as ws:
         hello = ws.receive_json()
         assert hello["type"] == "hello"
         assert hello["commands"] == ["pause", "resume", "seek", "speed"]
@@ -51,7 +55,8 @@ def test_a_command_the_source_does_not_take_is_a_400_with_one_line(client: TestC
     bad = client.post("/api/command", json={"command": "speed", "value": 1e9})
     assert bad.status_code == 400
     assert bad.json()["error"].startswith("value: replay speed must be in")
-    assert client.post("/api/command", content=b"{").status_code == 400
+    json_type = {"Content-Type": "application/json"}
+    assert client.post("/api/command", content=b"{", headers=json_type).status_code == 400
 
 
 def test_a_good_command_answers_ok(client: TestClient) -> None:

@@ -99,7 +99,8 @@ def test_the_page_reconnects_when_the_server_comes_back(
         server.stop()  # the connection is lost
         page.wait_for_function("document.body.dataset.connected === '0'", timeout=WAIT)
         assert page.inner_text("#conn") == "reconnecting…"
-        server = GcsServer(source, port=server.port).start()  # back, same address
+        # back, same address and token (a page keeps its token until it is closed)
+        server = GcsServer(source, port=server.port, token=server.token).start()
         page.wait_for_function("window.gcs.connections === 2", timeout=WAIT)
         t = page.evaluate("window.gcs.snapshot.t")
         page.wait_for_function(f"window.gcs.snapshot.t > {t}", timeout=WAIT)  # data flows
@@ -131,7 +132,7 @@ def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser
         assert proc.stdout is not None
         url = None
         for line in proc.stdout:
-            found = re.match(r"GCS page: (http://127\.0\.0\.1:\d+)$", line.strip())
+            found = re.match(r"GCS page: (http://127\.0\.0\.1:\d+/#token=[\w-]{43})$", line.strip())
             if found:
                 url = found.group(1)
                 break

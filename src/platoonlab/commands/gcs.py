@@ -7,7 +7,9 @@
 - ``platoonlab gcs --replay BAG [--config CONFIG]``: play a recorded run (pause, speed).
 
 The page binds ``[runtime] gcs_host``:``gcs_port`` (127.0.0.1:8765 by default); it runs
-until Ctrl-C, SIGTERM or ``--duration`` seconds (wall clock).
+until Ctrl-C, SIGTERM or ``--duration`` seconds (wall clock). Its address is printed with
+a fresh access token, ``GCS page: http://127.0.0.1:8765/#token=...``, as Jupyter prints
+its own (:mod:`platoonlab.gcs.access`).
 """
 
 from __future__ import annotations
@@ -79,6 +81,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _serve(server: GcsServer, duration: float | None) -> None:
     print(f"GCS page: {server.url}", flush=True)
+    print(
+        "  open it with its #token: the page's access credential for this run"
+        " (its data and commands are refused without it)",
+        flush=True,
+    )
     server.wait(duration)
 
 

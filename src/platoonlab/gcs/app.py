@@ -1,15 +1,20 @@
 """The GCS web application: the page, its WebSocket push and its command endpoint.
 
-:func:`create_app` wraps one :class:`~platoonlab.gcs.source.SnapshotSource`:
+:func:`create_app` wraps one :class:`~platoonlab.gcs.source.SnapshotSource`, behind the
+:class:`~platoonlab.gcs.guard.Guard` (Host, Origin, access token, body size):
 
 - ``GET /`` the page (``static/index.html``, plain HTML/CSS/JS shipped in the package);
-- ``WS /ws`` every connected browser receives ``{"type": "hello", ...}`` with the
-  recent history (for the rolling plots), then ``{"type": "snapshot", "seq": n, ...}``
-  ``rate`` times per second; all browsers get the same message for the same ``seq``;
-- ``POST /api/command`` ``{"command": "estop", "target": -1, "gains": {...}, "value": x}``:
-  parsed, validated by the source and carried out; ``200 {"ok": true, "message": ...}`` or
-  ``400 {"ok": false, "error": "<one line>"}`` and nothing changed;
-- ``GET /api/snapshot`` the newest snapshot as JSON.
+- ``WS /ws`` (token required) every connected browser receives ``{"type": "hello", ...}``
+  with the recent history (for the rolling plots), then ``{"type": "snapshot", "seq": n,
+  ...}`` ``rate`` times per second; all browsers get the same message for the same ``seq``.
+  At most ``max_clients`` at once: one more is refused with 503 before it is accepted;
+- ``POST /api/command`` (token required, ``Content-Type: application/json``, else 415)
+  ``{"command": "estop", "target": -1, "gains": {...}, "value": x}``: parsed, validated by
+  the source and carried out; ``200 {"ok": true, "message": ...}``, or ``{"ok": false,
+  "error": "<one line>"}`` and nothing changed: 400 for a malformed command (not JSON,
+  nested deeper than :data:`~platoonlab.gcs.body.MAX_DEPTH`, unknown field), 422 for
+  values the source refuses (a gain not finite, out of range or destabilising);
+- ``GET /api/snapshot`` (token required) the newest snapshot as JSON.
 """
 
 from __future__ import annotations
@@ -27,11 +32,18 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from platoonlab.errors import PlatoonlabError
+from platoonlab.errors import ConfigError, PlatoonlabError
+from platoonlab.gcs import body
+from platoonlab.gcs.access import PROTOCOL, Access
+from platoonlab.gcs.guard import Guard
 from platoonlab.gcs.source import SnapshotSource, parse
 
 STATIC = Path(__file__).parent / "static"
 SEND_TIMEOUT = 2.0  # a browser that does not take a message within this is dropped [s]
+MAX_CLIENTS = 32
+"""Most WebSocket clients served at once (each costs one send per push)."""
+WS_MAX_MESSAGE = 4096
+"""Largest WebSocket message the server takes from a browser (the page sends none) [bytes]."""
 
 
 def history_entry(data: dict[str, Any]) -> dict[str, Any]:
@@ -52,6 +64,7 @@ class Hub:
         self.source = source
         self.period = 1.0 / rate  # [s]
         self.clients: set[WebSocket] = set()
+        self.admitted = 0  # clients past the cap check, accepted or being accepted
         self.history: deque[dict[str, Any]] = deque(maxlen=max(1, round(keep * rate)))
         self.pushed = 0
 
@@ -91,8 +104,17 @@ class Hub:
         )
 
 
-def create_app(source: SnapshotSource, *, rate: float = 10.0, keep: float = 60.0) -> FastAPI:
-    """The FastAPI app serving ``source`` (``rate`` [Hz] pushes, ``keep`` [s] of history)."""
+def create_app(
+    source: SnapshotSource,
+    *,
+    access: Access,
+    rate: float = 10.0,
+    keep: float = 60.0,
+    max_clients: int = MAX_CLIENTS,
+    max_body: int = body.MAX_BODY,
+) -> FastAPI:
+    """The FastAPI app serving ``source`` (``rate`` [Hz] pushes, ``keep`` [s] of history)
+    to the clients ``access`` lets in."""
     hub = Hub(source, rate, keep)
 
     @contextlib.asynccontextmanager
@@ -106,12 +128,15 @@ def create_app(source: SnapshotSource, *, rate: float = 10.0, keep: float = 60.0
                 await task
 
     app = FastAPI(title="platoonlab GCS", lifespan=lifespan, docs_url=None, redoc_url=None)
+    app.openapi_url = None  # no schema endpoint either
     app.state.hub = hub
+    app.state.access = access
+    app.add_middleware(Guard, access=access, max_body=max_body)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
     @app.get("/")
     async def index() -> FileResponse:
-        return FileResponse(STATIC / "index.html")
+        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
 
     @app.get("/api/snapshot")
     async def snapshot() -> JSONResponse:
@@ -120,32 +145,51 @@ def create_app(source: SnapshotSource, *, rate: float = 10.0, keep: float = 60.0
 
     @app.post("/api/command")
     async def command(request: Request) -> JSONResponse:
+        kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+        if kind != "application/json":
+            return _error(415, f"content-type: must be application/json, got {kind or 'none'!r}")
         try:
-            body = await request.json()
-        except ValueError:
-            return JSONResponse({"ok": False, "error": "command: body is not JSON"}, 400)
-        try:
-            cmd = parse(body)
+            cmd = parse(body.loads(await request.body()))
             if cmd.name not in source.commands:
-                return JSONResponse(
-                    {"ok": False, "error": f"{cmd.name}: not available from this source"}, 400
-                )
+                return _error(400, f"{cmd.name}: not available from this source")
             message = await run_in_threadpool(source.command, cmd)
+        except ConfigError as exc:
+            return _error(422, str(exc))
         except PlatoonlabError as exc:
-            return JSONResponse({"ok": False, "error": str(exc)}, 400)
+            return _error(400, str(exc))
         return JSONResponse({"ok": True, "message": message})
 
     @app.websocket("/ws")
     async def ws(websocket: WebSocket) -> None:
-        await websocket.accept()
-        await websocket.send_text(hub.hello())
-        hub.clients.add(websocket)
+        if hub.admitted >= max_clients:
+            text = f"clients: this GCS serves at most {max_clients} pages at once"
+            await _deny(websocket, JSONResponse({"ok": False, "error": text}, 503))
+            return
+        hub.admitted += 1
         try:
-            while True:  # the page sends nothing; this notices it leaving
-                await websocket.receive_text()
+            offered = websocket.scope.get("subprotocols", [])
+            await websocket.accept(subprotocol=PROTOCOL if PROTOCOL in offered else None)
+            await websocket.send_text(hub.hello())
+            hub.clients.add(websocket)
+            # the page sends nothing; this notices it leaving (and ignores anything else)
+            while (await websocket.receive())["type"] != "websocket.disconnect":
+                pass
         except WebSocketDisconnect:
             pass
         finally:
             hub.clients.discard(websocket)
+            hub.admitted -= 1
 
     return app
+
+
+def _error(status: int, error: str) -> JSONResponse:
+    return JSONResponse({"ok": False, "error": error}, status)
+
+
+async def _deny(websocket: WebSocket, response: JSONResponse) -> None:
+    """Refuse a handshake with ``response`` (a plain close, 403, without the extension)."""
+    if "websocket.http.response" in websocket.scope.get("extensions", {}):
+        await websocket.send_denial_response(response)
+    else:
+        await websocket.close(code=1013)  # try again later

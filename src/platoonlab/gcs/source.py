@@ -4,8 +4,10 @@ The server asks a source for the newest :class:`~platoonlab.gcs.snapshot.Snapsho
 it the page's commands. Two sources exist: the live platoon (the runtime's GCS backend,
 through :class:`~platoonlab.gcs.live.LiveSource`) and a recorded bag
 (:class:`~platoonlab.gcs.replay.ReplaySource`). A source validates every command before it
-acts: a bad one raises a :class:`~platoonlab.errors.PlatoonlabError` (``ConfigError`` for a
-bad gain) and changes nothing; the server shows that one line on the page.
+acts: a bad one raises a :class:`~platoonlab.errors.PlatoonlabError` and changes nothing;
+the server shows that one line on the page. :class:`~platoonlab.errors.InputError` is a
+malformed command (HTTP 400), :class:`~platoonlab.errors.ConfigError` a well-formed one whose
+values are refused (422: a gain that is not finite, out of range or destabilising).
 """
 
 from __future__ import annotations
@@ -79,8 +81,8 @@ def parse(data: Any) -> Command:
     if not isinstance(gains, Mapping):
         raise InputError("gains: expected an object of gain name -> number")
     parsed: dict[str, float] = {}
-    for key, value in gains.items():
-        parsed[str(key)] = _number(f"gains.{key}", value)
+    for key, value in gains.items():  # non-finite ones are the source's to refuse (422)
+        parsed[str(key)] = _number(f"gains.{key}", value, finite=False)
     if name == "set_gains" and not parsed:
         raise InputError("gains: set_gains needs at least one gain")
     raw_value = data.get("value")
@@ -88,7 +90,7 @@ def parse(data: Any) -> Command:
     return Command(name=name, target=target, gains=parsed, value=value)
 
 
-def _number(where: str, value: Any) -> float:
+def _number(where: str, value: Any, *, finite: bool = True) -> float:
     if isinstance(value, str):
         try:
             value = float(value)
@@ -96,7 +98,7 @@ def _number(where: str, value: Any) -> float:
             raise InputError(f"{where}: not a number, got {value!r}") from None
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"{where}: not a number, got {value!r}")
-    if not math.isfinite(value):
+    if finite and not math.isfinite(value):
         raise InputError(f"{where}: must be finite, got {value!r}")
     return float(value)
 

@@ -1,5 +1,8 @@
 // platoonlab GCS page: draws what /ws pushes, sends commands to /api/command.
 // Plain JavaScript, no library, no network access beyond the page's own server.
+// Access: the URL the GCS prints carries the launch's token in its fragment (#token=...),
+// which is never sent to the server; it is kept in this tab's sessionStorage and sent in
+// the X-GCS-Token header of every request and as a WebSocket subprotocol.
 "use strict";
 
 const MODE_COLORS = {
@@ -20,6 +23,21 @@ const state = {
 window.gcs = state;
 const KEEP_RECEIVED = 50;
 
+const TOKEN_KEY = "platoonlab-gcs-token";
+const TOKEN = takeToken();
+
+// The token from the address (#token=... or ?token=...), else the one this tab kept; the
+// address bar is cleaned so that the token is not left in it, in history or a bookmark.
+function takeToken() {
+  const fromUrl = new URLSearchParams(location.hash.slice(1)).get("token") ||
+    new URLSearchParams(location.search).get("token");
+  if (fromUrl) {
+    sessionStorage.setItem(TOKEN_KEY, fromUrl);
+    history.replaceState(null, "", location.pathname);
+  }
+  return sessionStorage.getItem(TOKEN_KEY) || "";
+}
+
 const $ = (id) => document.getElementById(id);
 const GAP_BREAK = 1.0;        // a plot line breaks where samples are further apart [s]
 function fmt(x, digits = 2) {
@@ -31,9 +49,12 @@ function fmt(x, digits = 2) {
 // ------------------------------------------------------------------ connection
 function connect() {
   const proto = location.protocol === "https:" ? "wss" : "ws";
-  const ws = new WebSocket(`${proto}://${location.host}/ws`);
+  const ws = new WebSocket(`${proto}://${location.host}/ws`,
+    ["platoonlab.gcs", `platoonlab.token.${TOKEN}`]);
   state.ws = ws;
+  let opened = false;
   ws.onopen = () => {
+    opened = true;
     state.reconnectDelay = 250;
     state.connections += 1;
     setConn(true);
@@ -45,10 +66,23 @@ function connect() {
   };
   ws.onclose = () => {
     setConn(false);
+    if (!opened) checkAccess();
     setTimeout(connect, state.reconnectDelay);
     state.reconnectDelay = Math.min(RECONNECT_MAX, state.reconnectDelay * 2);
   };
   ws.onerror = () => ws.close();
+}
+
+// A refused handshake does not tell the page why: ask the API, and say so if it is the token.
+async function checkAccess() {
+  try {
+    const res = await fetch("/api/snapshot", { headers: { "X-GCS-Token": TOKEN } });
+    if (res.status === 401 || res.status === 403) {
+      const msg = $("message");
+      msg.textContent = (await res.json()).error;
+      msg.className = "error";
+    }
+  } catch (err) { /* the server is away: reconnecting says so */ }
 }
 
 function setConn(up) {
@@ -319,7 +353,9 @@ async function send(body) {
   const msg = $("message");
   try {
     const res = await fetch("/api/command", {
-      method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
+      method: "POST",
+      headers: { "Content-Type": "application/json", "X-GCS-Token": TOKEN },
+      body: JSON.stringify(body),
     });
     const out = await res.json();
     msg.textContent = out.ok ? out.message : out.error;
