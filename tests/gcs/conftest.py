@@ -135,6 +135,10 @@ def _write(writer: SegmentedWriter, key: str, msg: Any, ns: int) -> None:
     writer.write(keys.bag_topic(key), msg.__msgtype__, msgs.encode(msg), ns)
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "process: starts real processes on loopback (slow)")
+
+
 @pytest.fixture(scope="session")
 def synthetic_run(tmp_path_factory: pytest.TempPathFactory) -> SyntheticRun:
     run = SyntheticRun(tmp_path_factory.mktemp("bag") / "run")
