@@ -120,3 +120,56 @@ def test_asyncio_queue_gets_snapshots(backend: GcsBackend) -> None:
         return sum(v.alive for v in snap.vehicles)
 
     assert asyncio.run(main()) == 1
+
+
+@pytest.mark.parametrize(
+    ("gains", "target", "message"),
+    [
+        ({"ka": math.inf}, -1, r"^controller\.ka: must be finite, got inf$"),
+        ({"kp": math.nan}, 2, r"^controller\.kp: must be finite, got nan$"),
+        ({"kv": -math.inf}, 3, r"^controller\.kv: must be finite, got -inf$"),
+        ({"kp": 1e300}, -1, r"^controller\.kp: must be <= 10 at run time, got 1e\+300$"),
+        ({"ka": 10.01}, 1, r"^controller\.ka: must be <= 10 at run time, got 10\.01$"),
+        ({}, -1, r"^gains: give at least one gain$"),
+        (
+            {"kp": 10.0, "kv": 0.0, "ka": 0.0},
+            -1,
+            r"^gains: with kp = 10, kv = 0, ka = 0 on every vehicle the platoon is not"
+            r" internally stable \(exact analysis at delay 0\.05 s: 6 roots in the right"
+            r" half-plane\); nothing sent$",
+        ),
+    ],
+)
+def test_absurd_or_destabilising_gains_are_refused_and_nothing_is_sent(
+    backend: GcsBackend, gains: dict[str, float], target: int, message: str
+) -> None:
+    key = keys.gcs_command(PID)
+    before = (backend.bus.next_seq(key), [g.model_dump() for g in backend.gains])
+    with pytest.raises(ConfigError, match=message):
+        backend.set_gains(gains, target=target)
+    assert (backend.bus.next_seq(key), [g.model_dump() for g in backend.gains]) == before
+
+
+def test_one_vehicle_can_destabilise_the_platoon_too(backend: GcsBackend) -> None:
+    # vehicle 3 alone without damping: the exact analysis looks at the whole platoon
+    with pytest.raises(ConfigError, match=r"on vehicle 3 the platoon is not internally stable"):
+        backend.set_gains({"kp": 10.0, "kv": 0.0, "ka": 0.0}, target=3)
+    backend.set_gains({"kp": 0.15}, target=3)  # stable: sent
+    assert backend.gains[3].kp == 0.15  # type: ignore[attr-defined]
+
+
+def test_gains_of_a_law_the_analysis_does_not_cover_cannot_change_at_run_time(
+    paper_path: Path, tmp_path: Path
+) -> None:
+    linear = 'kind = "linear"\nkp = 0.1\nkv = 0.61\nka = 0.41\n'
+    text = paper_path.read_text(encoding="utf-8")
+    assert linear in text
+    path = tmp_path / "ploeg.toml"
+    path.write_text(text.replace(linear, 'kind = "ploeg"\nkp = 0.2\nkd = 0.7\n'), encoding="utf-8")
+    config = load_config(path)
+    with Bus([f"tcp/127.0.0.1:{free_port()}"], [], b"k" * 32) as bus:
+        backend = GcsBackend(config, bus, update_rate=1e6)
+        with pytest.raises(ConfigError, match=r"^gains: run-time changes need the exact"):
+            backend.set_gains({"kp": 0.3})
+        with pytest.raises(ConfigError, match=r"^controller\.kd: cannot be changed at run time$"):
+            backend.set_gains({"kd": 0.5})
