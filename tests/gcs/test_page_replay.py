@@ -147,3 +147,62 @@ def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser
     finally:
         proc.terminate()
         assert proc.wait(timeout=20) == 0
+
+
+def test_the_page_needs_the_printed_url_and_keeps_the_token_off_the_address_bar(
+    synthetic_run: SyntheticRun, browser: Any
+) -> None:
+    source = ReplaySource(load(synthetic_run.path), speed=0.5)
+    with GcsServer(source, port=0) as server:
+        bare = browser.new_page()
+        try:  # opened without its token: no data, and the page says why
+            bare.goto(f"{server.base_url}/")
+            bare.wait_for_function(
+                "document.getElementById('message').textContent.startsWith('credential:')",
+                timeout=WAIT,
+            )
+            assert bare.evaluate("window.gcs.snapshot") is None
+            assert bare.inner_text("#conn") != "connected"
+        finally:
+            bare.close()
+        page = browser.new_page()
+        try:
+            page.goto(server.url)
+            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            assert server.token not in page.url  # not left in the address bar nor history
+            page.reload()  # the tab kept it
+            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            page.click("#replay-toggle")  # a command, with the token
+            page.wait_for_function("window.gcs.snapshot.replay.paused", timeout=WAIT)
+        finally:
+            page.close()
+
+
+def test_a_cross_site_page_in_the_same_browser_cannot_command_the_gcs(
+    synthetic_run: SyntheticRun, browser: Any
+) -> None:
+    source = ReplaySource(load(synthetic_run.path))
+    # another origin (another port) open in the operator's browser, as any web page is
+    with GcsServer(source, port=0) as gcs, GcsServer(source, port=0) as other:
+        evil = browser.new_page()
+        try:
+            evil.goto(f"{other.base_url}/")
+            statuses = evil.evaluate(
+                """async (target) => {
+                  const body = JSON.stringify({command: "pause"});
+                  const opaque = await fetch(target + "/api/command", {method: "POST",
+                    mode: "no-cors", headers: {"Content-Type": "text/plain"}, body});
+                  let cors = "refused";
+                  try {
+                    await fetch(target + "/api/command", {method: "POST", body,
+                      headers: {"Content-Type": "application/json", "X-GCS-Token": "guess"}});
+                    cors = "answered";
+                  } catch (err) { /* no CORS preflight is ever granted */ }
+                  return [opaque.type, cors];
+                }""",
+                gcs.base_url,
+            )
+            assert statuses == ["opaque", "refused"]
+            assert source.state()["paused"] is False  # nothing reached the replay
+        finally:
+            evil.close()

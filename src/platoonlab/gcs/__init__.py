@@ -11,6 +11,9 @@ alarms, and the commands (start, stop, e-stop, recording, gains). The server
   :func:`~platoonlab.gcs.live.serve_backend`;
 - :class:`~platoonlab.gcs.replay.ReplaySource` over a recorded bag (pause, speed, seek).
 
+Every server has its own access token, printed with the page's address
+(``http://127.0.0.1:8765/#token=...``); :mod:`~platoonlab.gcs.access` says what it protects
+and :mod:`~platoonlab.gcs.guard` enforces it with the Host, Origin and body-size checks.
 ``platoonlab gcs`` (:mod:`platoonlab.commands.gcs`) is the command line.
 """
 

@@ -127,8 +127,13 @@ def create_app(
             with contextlib.suppress(asyncio.CancelledError):
                 await task
 
-    app = FastAPI(title="platoonlab GCS", lifespan=lifespan, docs_url=None, redoc_url=None)
-    app.openapi_url = None  # no schema endpoint either
+    app = FastAPI(
+        title="platoonlab GCS",
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=None,
+    )
     app.state.hub = hub
     app.state.access = access
     app.add_middleware(Guard, access=access, max_body=max_body)
