@@ -21,6 +21,13 @@ def test_gains_from_the_form_arrive_as_text_and_become_numbers() -> None:
     assert math.isnan(cmd.value)
 
 
+def test_non_finite_gains_are_numbers_for_the_source_to_refuse() -> None:
+    # the live source refuses them with the reason (422): runtime.gcs.check_gains
+    cmd = parse({"command": "set_gains", "gains": {"kp": "nan", "ka": math.inf}})
+    assert math.isnan(cmd.gains["kp"])
+    assert cmd.gains["ka"] == math.inf
+
+
 @pytest.mark.parametrize(
     ("body", "field"),
     [
@@ -30,7 +37,7 @@ def test_gains_from_the_form_arrive_as_text_and_become_numbers() -> None:
         ({"command": "estop", "target": -2}, "target"),
         ({"command": "estop", "target": True}, "target"),
         ({"command": "set_gains", "gains": {"kp": "abc"}}, "gains.kp"),
-        ({"command": "set_gains", "gains": {"kp": "nan"}}, "gains.kp"),
+        ({"command": "speed", "value": "nan"}, "value"),
         ({"command": "set_gains", "gains": {}}, "gains"),
         ({"command": "set_gains", "gains": [1]}, "gains"),
         ({"command": "speed", "value": "fast"}, "value"),
