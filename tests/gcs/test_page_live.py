@@ -154,6 +154,29 @@ def test_a_bad_gain_shows_an_error_and_changes_nothing(page: Any, live: Live) ->
         "document.getElementById('message').textContent.includes('lots')", timeout=WAIT
     )
     assert page.inner_text("#message") == "gains.kp: not a number, got 'lots'"
+    for kp, kv, ka, error in (
+        ("1e300", "0.61", "0.41", "controller.kp: must be <= 10 at run time, got 1e+300"),
+        ("Infinity", "0.61", "0.41", "controller.kp: must be finite, got inf"),
+        (
+            "10",
+            "0",
+            "0",
+            "gains: with kp = 10, kv = 0, ka = 0 on every vehicle the platoon is not internally"
+            " stable (exact analysis at delay 0.05 s: 6 roots in the right half-plane);"
+            " nothing sent",
+        ),
+    ):
+        page.fill("#gain-kp", kp)
+        page.fill("#gain-kv", kv)
+        page.fill("#gain-ka", ka)
+        page.click("#gains-send")
+        page.wait_for_function(
+            f"document.getElementById('message').textContent === {json.dumps(error)}",
+            timeout=WAIT,
+        )
+        assert page.locator("#message.error").count() == 1
+    page.fill("#gain-kv", "0.61")
+    page.fill("#gain-ka", "0.41")
     assert [g.model_dump() for g in live.platform.backend.gains] == before
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "gcs.png"), full_page=True)

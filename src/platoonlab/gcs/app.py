@@ -65,6 +65,7 @@ class Hub:
         self.period = 1.0 / rate  # [s]
         self.clients: set[WebSocket] = set()
         self.admitted = 0  # clients past the cap check, accepted or being accepted
+        self._closing: set[asyncio.Task[None]] = set()
         self.history: deque[dict[str, Any]] = deque(maxlen=max(1, round(keep * rate)))
         self.pushed = 0
 
@@ -92,6 +93,10 @@ class Hub:
         for ws, res in zip(clients, results, strict=True):
             if isinstance(res, BaseException):
                 self.clients.discard(ws)
+                # closed, so that its handler ends and frees its place (the page reconnects)
+                self._closing.add(asyncio.create_task(_close(ws)))
+                for task in [t for t in self._closing if t.done()]:
+                    self._closing.discard(task)
 
     def hello(self) -> str:
         return json.dumps(
@@ -186,6 +191,12 @@ def create_app(
             hub.admitted -= 1
 
     return app
+
+
+async def _close(websocket: WebSocket) -> None:
+    """Close a browser that stopped taking messages (it may be gone already)."""
+    with contextlib.suppress(RuntimeError, OSError, TimeoutError, WebSocketDisconnect):
+        await asyncio.wait_for(websocket.close(code=1011), SEND_TIMEOUT)
 
 
 def _error(status: int, error: str) -> JSONResponse:

@@ -72,10 +72,10 @@ class Guard:
         headers = Headers(scope=scope)
         host = headers.get("host")
         if not self.access.host_ok(host):
-            raise RefusedError(403, f"host: {host!r} is not this GCS server")
+            raise RefusedError(403, f"host: {_shown(host)} is not this GCS server")
         origin = headers.get("origin")
         if not self.access.origin_ok(origin):
-            raise RefusedError(403, f"origin: {origin!r} may not use this GCS server")
+            raise RefusedError(403, f"origin: {_shown(origin)} may not use this GCS server")
         path = str(scope.get("path", ""))
         if scope["type"] == "http" and (path in PUBLIC_PATHS or path.startswith(PUBLIC_PREFIX)):
             return
@@ -91,7 +91,7 @@ class Guard:
         length = Headers(scope=scope).get("content-length")
         if length is not None:
             if not length.strip().isdigit():
-                raise RefusedError(400, f"content-length: not a number, got {length!r}")
+                raise RefusedError(400, f"content-length: not a number, got {_shown(length)}")
             if int(length) > self.max_body:
                 raise RefusedError(413, f"body: larger than {self.max_body} bytes")
         chunks: list[bytes] = []
@@ -108,6 +108,12 @@ class Guard:
             if not message.get("more_body", False):
                 break
         return _replay([{"type": "http.request", "body": b"".join(chunks)}], receive)
+
+
+def _shown(value: str | None, limit: int = 80) -> str:
+    """A header value for an error line: quoted, at most ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def _replay(first: list[Message], receive: Receive) -> Receive:
