@@ -39,7 +39,6 @@ from platoonlab.gcs.guard import Guard
 from platoonlab.gcs.source import SnapshotSource, parse
 
 STATIC = Path(__file__).parent / "static"
-SEND_TIMEOUT = 2.0  # a browser that does not take a message within this is dropped [s]
 MAX_CLIENTS = 32
 """Most WebSocket clients served at once (each costs one send per push)."""
 WS_MAX_MESSAGE = 4096
@@ -57,15 +56,40 @@ def history_entry(data: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+class Client:
+    """One browser: the newest message not yet sent to it, and the task that sends it.
+
+    A slow or stalled browser never holds the others up, and costs at most one pending
+    message: a newer push replaces the one it has not taken yet.
+    """
+
+    def __init__(self, websocket: WebSocket) -> None:
+        self.websocket = websocket
+        self._pending: str | None = None
+        self._ready = asyncio.Event()
+
+    def post(self, text: str) -> None:
+        self._pending = text
+        self._ready.set()
+
+    async def pump(self) -> None:
+        """Send what is posted, newest only, until cancelled or the browser is gone."""
+        while True:
+            await self._ready.wait()
+            self._ready.clear()
+            text, self._pending = self._pending, None
+            if text is not None:
+                await self.websocket.send_text(text)
+
+
 class Hub:
     """The connected browsers and the samples a newly connected one is sent first."""
 
     def __init__(self, source: SnapshotSource, rate: float, keep: float) -> None:
         self.source = source
         self.period = 1.0 / rate  # [s]
-        self.clients: set[WebSocket] = set()
+        self.clients: set[Client] = set()
         self.admitted = 0  # clients past the cap check, accepted or being accepted
-        self._closing: set[asyncio.Task[None]] = set()
         self.history: deque[dict[str, Any]] = deque(maxlen=max(1, round(keep * rate)))
         self.pushed = 0
 
@@ -80,23 +104,10 @@ class Hub:
             self.history.append(entry)
             envelope = {"type": "snapshot", "seq": self.pushed, "clients": len(self.clients)}
             text = json.dumps({**envelope, "snapshot": data})
-            await self.broadcast(text)
+            for client in self.clients:
+                client.post(text)
             self.pushed += 1
             await asyncio.sleep(self.period)
-
-    async def broadcast(self, text: str) -> None:
-        clients = list(self.clients)
-        results = await asyncio.gather(
-            *(asyncio.wait_for(ws.send_text(text), SEND_TIMEOUT) for ws in clients),
-            return_exceptions=True,
-        )
-        for ws, res in zip(clients, results, strict=True):
-            if isinstance(res, BaseException):
-                self.clients.discard(ws)
-                # closed, so that its handler ends and frees its place (the page reconnects)
-                self._closing.add(asyncio.create_task(_close(ws)))
-                for task in [t for t in self._closing if t.done()]:
-                    self._closing.discard(task)
 
     def hello(self) -> str:
         return json.dumps(
@@ -176,27 +187,30 @@ def create_app(
             await _deny(websocket, JSONResponse({"ok": False, "error": text}, 503))
             return
         hub.admitted += 1
+        client = Client(websocket)
+        pump: asyncio.Task[None] | None = None
         try:
             offered = websocket.scope.get("subprotocols", [])
             await websocket.accept(subprotocol=PROTOCOL if PROTOCOL in offered else None)
             await websocket.send_text(hub.hello())
-            hub.clients.add(websocket)
+            hub.clients.add(client)
+            pump = asyncio.create_task(client.pump())
             # the page sends nothing; this notices it leaving (and ignores anything else)
             while (await websocket.receive())["type"] != "websocket.disconnect":
                 pass
         except WebSocketDisconnect:
             pass
         finally:
-            hub.clients.discard(websocket)
+            hub.clients.discard(client)
             hub.admitted -= 1
+            if pump is not None:
+                pump.cancel()
+                with contextlib.suppress(
+                    asyncio.CancelledError, WebSocketDisconnect, OSError, RuntimeError
+                ):
+                    await pump
 
     return app
-
-
-async def _close(websocket: WebSocket) -> None:
-    """Close a browser that stopped taking messages (it may be gone already)."""
-    with contextlib.suppress(RuntimeError, OSError, TimeoutError, WebSocketDisconnect):
-        await asyncio.wait_for(websocket.close(code=1011), SEND_TIMEOUT)
 
 
 def _error(status: int, error: str) -> JSONResponse:
