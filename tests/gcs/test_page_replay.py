@@ -99,7 +99,8 @@ def test_the_page_reconnects_when_the_server_comes_back(
         server.stop()  # the connection is lost
         page.wait_for_function("document.body.dataset.connected === '0'", timeout=WAIT)
         assert page.inner_text("#conn") == "reconnecting…"
-        server = GcsServer(source, port=server.port).start()  # back, same address
+        # back, same address and token (a page keeps its token until it is closed)
+        server = GcsServer(source, port=server.port, token=server.token).start()
         page.wait_for_function("window.gcs.connections === 2", timeout=WAIT)
         t = page.evaluate("window.gcs.snapshot.t")
         page.wait_for_function(f"window.gcs.snapshot.t > {t}", timeout=WAIT)  # data flows
@@ -131,7 +132,7 @@ def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser
         assert proc.stdout is not None
         url = None
         for line in proc.stdout:
-            found = re.match(r"GCS page: (http://127\.0\.0\.1:\d+)$", line.strip())
+            found = re.match(r"GCS page: (http://127\.0\.0\.1:\d+/#token=[\w-]{43})$", line.strip())
             if found:
                 url = found.group(1)
                 break
@@ -146,3 +147,62 @@ def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser
     finally:
         proc.terminate()
         assert proc.wait(timeout=20) == 0
+
+
+def test_the_page_needs_the_printed_url_and_keeps_the_token_off_the_address_bar(
+    synthetic_run: SyntheticRun, browser: Any
+) -> None:
+    source = ReplaySource(load(synthetic_run.path), speed=0.5)
+    with GcsServer(source, port=0) as server:
+        bare = browser.new_page()
+        try:  # opened without its token: no data, and the page says why
+            bare.goto(f"{server.base_url}/")
+            bare.wait_for_function(
+                "document.getElementById('message').textContent.startsWith('credential:')",
+                timeout=WAIT,
+            )
+            assert bare.evaluate("window.gcs.snapshot") is None
+            assert bare.inner_text("#conn") != "connected"
+        finally:
+            bare.close()
+        page = browser.new_page()
+        try:
+            page.goto(server.url)
+            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            assert server.token not in page.url  # not left in the address bar nor history
+            page.reload()  # the tab kept it
+            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            page.click("#replay-toggle")  # a command, with the token
+            page.wait_for_function("window.gcs.snapshot.replay.paused", timeout=WAIT)
+        finally:
+            page.close()
+
+
+def test_a_cross_site_page_in_the_same_browser_cannot_command_the_gcs(
+    synthetic_run: SyntheticRun, browser: Any
+) -> None:
+    source = ReplaySource(load(synthetic_run.path))
+    # another origin (another port) open in the operator's browser, as any web page is
+    with GcsServer(source, port=0) as gcs, GcsServer(source, port=0) as other:
+        evil = browser.new_page()
+        try:
+            evil.goto(f"{other.base_url}/")
+            statuses = evil.evaluate(
+                """async (target) => {
+                  const body = JSON.stringify({command: "pause"});
+                  const opaque = await fetch(target + "/api/command", {method: "POST",
+                    mode: "no-cors", headers: {"Content-Type": "text/plain"}, body});
+                  let cors = "refused";
+                  try {
+                    await fetch(target + "/api/command", {method: "POST", body,
+                      headers: {"Content-Type": "application/json", "X-GCS-Token": "guess"}});
+                    cors = "answered";
+                  } catch (err) { /* no CORS preflight is ever granted */ }
+                  return [opaque.type, cors];
+                }""",
+                gcs.base_url,
+            )
+            assert statuses == ["opaque", "refused"]
+            assert source.state()["paused"] is False  # nothing reached the replay
+        finally:
+            evil.close()
