@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 from platoonlab.gcs.snapshot import LOST, LinkView, Snapshot, Thresholds, VehicleView, mode_name
+from platoonlab.io import msgs
 
 NAN = math.nan
 
@@ -19,9 +21,19 @@ def snap(vehicles: tuple[VehicleView, ...], links: tuple[LinkView, ...] = ()) ->
 
 
 def test_mode_names_follow_the_vehicle_state_constants() -> None:
-    # platoonlab_msgs/msg/VehicleState.msg: MODE_IDLE=0 ... MODE_ESTOP=5
-    assert [mode_name(k) for k in range(6)] == ["IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP"]
+    # platoonlab_msgs/msg/VehicleState.msg: MODE_IDLE=0 ... MODE_FAULT=6
+    names = ["IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP", "FAULT"]
+    assert [mode_name(msgs.constant("VehicleState", f"MODE_{n}")) for n in names] == names
     assert mode_name(9) == "UNKNOWN(9)"
+
+
+def test_a_vehicle_alarm_is_raised_naming_the_vehicle() -> None:
+    # VehicleStatus.alarm_text (fault, missed deadlines, refused gains) reaches the page.
+    quiet, loud = vehicle(1), replace(vehicle(2), alarm="controller missed 3 deadlines")
+    alarms = snap((vehicle(0), quiet, loud)).alarms
+    assert [(a.kind, a.text) for a in alarms] == [
+        ("vehicle", "vehicle 2: controller missed 3 deadlines")
+    ]
 
 
 def test_no_alarm_when_every_gap_is_above_the_threshold() -> None:

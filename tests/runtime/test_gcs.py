@@ -173,3 +173,38 @@ def test_gains_of_a_law_the_analysis_does_not_cover_cannot_change_at_run_time(
             backend.set_gains({"kp": 0.3})
         with pytest.raises(ConfigError, match=r"^controller\.kd: cannot be changed at run time$"):
             backend.set_gains({"kd": 0.5})
+
+
+def test_vehicle_status_alarm_and_missed_deadlines_reach_the_page(backend: GcsBackend) -> None:
+    # Issue 13 item 9: a vehicle's own alarm (VehicleStatus) becomes a GCS alarm.
+    from platoonlab.gcs.live import LiveSource
+
+    backend._rx(_heartbeat(2))
+    fault = msgs.constant("VehicleStatus", "ALARM_DEADLINE")
+    status = _rx(
+        2,
+        "status",
+        t=3.0,
+        mode=msgs.constant("VehicleState", "MODE_CACC"),
+        alarm=fault,
+        alarm_text="controller missed 4 deadlines",
+        controller_ticks=30,
+        controller_missed=4,
+        lowlevel_ticks=150,
+        lowlevel_missed=1,
+        gains_accepted=0,
+        gains_refused=0,
+        senders=[],
+    )
+    backend._rx(status)
+    v2 = backend.snapshot().vehicles[2]
+    assert (v2.alarm, v2.controller_missed, v2.lowlevel_missed) == (
+        "controller missed 4 deadlines",
+        4,
+        1,
+    )
+    page = LiveSource(backend).snapshot()
+    assert page.vehicle(2).missed == 5
+    assert ("vehicle", "vehicle 2: controller missed 4 deadlines") in [
+        (a.kind, a.text) for a in page.alarms
+    ]

@@ -121,6 +121,8 @@ def _vehicle(v: Any, length: float) -> VehicleView:
         length=float(length),
         heartbeat_age=float(v.heartbeat_age),
         dropped=int(v.dropped),
+        alarm=str(v.alarm),
+        missed=int(v.controller_missed) + int(v.lowlevel_missed),
     )
 
 

@@ -13,7 +13,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-MODES = ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP")
+MODES = ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP", "FAULT")
 """Page names of ``VehicleState.MODE_*`` (index = constant); a dead vehicle shows ``LOST``."""
 LOST = "LOST"
 
@@ -39,6 +39,8 @@ class VehicleView:
     length: float  # vehicle length [m]
     heartbeat_age: float  # time since the last heartbeat [s, wall clock]
     dropped: int = 0  # forged + replayed + malformed messages this vehicle dropped
+    alarm: str = ""  # the vehicle's own alarm (fault, missed deadlines, refused gains, ...)
+    missed: int = 0  # control periods (10 Hz and 50 Hz loops) that started late
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,9 @@ class LinkView:
 
 @dataclass(frozen=True)
 class Alarm:
-    """Something a person must look at: ``kind`` is ``lost``, ``stale-link`` or ``gap``."""
+    """Something a person must look at: ``kind`` is ``lost``, ``vehicle`` (the vehicle's own
+    alarm: fault, missed deadlines, refused gains, dropped messages), ``stale-link`` or
+    ``gap``."""
 
     kind: str
     text: str
@@ -95,6 +99,8 @@ class Snapshot:
                     else "no heartbeat yet"
                 )
                 out.append(Alarm("lost", f"vehicle {v.index}: {silent}"))
+            elif v.alarm:
+                out.append(Alarm("vehicle", f"vehicle {v.index}: {v.alarm}"))
         for ln in self.links:
             if ln.stale:
                 out.append(

@@ -49,7 +49,7 @@ from platoonlab.runtime.recorder import Recorder
 
 MODES = {
     msgs.constant("VehicleState", f"MODE_{name}"): name.lower()
-    for name in ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP")
+    for name in ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP", "FAULT")
 }
 COMMANDS = {
     name.lower(): msgs.constant("GcsCommand", name)
@@ -97,6 +97,9 @@ class VehicleView:
     heartbeat_age: float = math.inf  # [s, wall clock]
     recording: bool = False
     dropped: int = 0  # forged + replayed + malformed messages this vehicle dropped
+    alarm: str = ""  # the vehicle's own alarm now (VehicleStatus.alarm_text), "" when none
+    controller_missed: int = 0  # high-level periods started more than half a period late
+    lowlevel_missed: int = 0  # low-level periods started more than half a period late
 
 
 @dataclass(frozen=True)
@@ -151,7 +154,7 @@ class GcsBackend:
         self._period_ns = round(1e9 / update_rate)
         self._last_push = 0
         self.gains = [v.gains for v in config.vehicles]
-        for topic in ("state", "cmd", "links", "heartbeat"):
+        for topic in ("state", "cmd", "links", "heartbeat", "status"):
             bus.subscribe(keys.vehicles(self.pid, topic), self._rx)
 
     # ------------------------------------------------------------------ in
@@ -170,6 +173,13 @@ class GcsBackend:
                 view = replace(view, t=m.t, p=m.p, v=m.v, a=m.a, u=m.u, mode=MODES.get(m.mode, "?"))
             elif rec.topic == "cmd":
                 view = replace(view, gap=m.gap, spacing_error=m.spacing_error)
+            elif rec.topic == "status":
+                view = replace(
+                    view,
+                    alarm=str(m.alarm_text) if int(m.alarm) else "",
+                    controller_missed=int(m.controller_missed),
+                    lowlevel_missed=int(m.lowlevel_missed),
+                )
             elif rec.topic == "links":
                 view = replace(view, dropped=int(m.forged + m.replayed + m.malformed))
                 for ln in m.links:
