@@ -26,12 +26,13 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from numba import types
+from numba import typeof, types
 from numba.core.errors import NumbaError
 
 from platoonlab.config import Config
 from platoonlab.errors import SimulationError
 from platoonlab.sim import lockstep as ls
+from platoonlab.sim.jitcache import ensure_compiled
 from platoonlab.sim.kernel import LAW_SIGNATURE, METRICS, KernelOut, KernelPlan, compiled
 from platoonlab.sim.plan import Structure, build
 
@@ -144,6 +145,8 @@ def run_plan(
             " (see platoonlab.sim.lockstep.fits)"
         )
     if fits and (lockstep or (lockstep is None and runs >= ls.MIN_RUNS)):
+        sig = (typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
+        ensure_compiled(ls.run_lockstep, sig, "the lockstep batch kernel")
         ls.run_lockstep(plan, out)
     else:
         kernel = compiled(structure.law, plan, out, specialise=specialise)

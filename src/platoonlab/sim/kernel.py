@@ -31,6 +31,7 @@ from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.control.linear import linear_law
 from platoonlab.model.limits import advance_c, limit_command
+from platoonlab.sim.jitcache import ensure_compiled
 from platoonlab.sim.views import part
 
 F = npt.NDArray[np.float64]
@@ -590,12 +591,10 @@ def compiled(law: Any, plan: KernelPlan, out: KernelOut, *, specialise: bool = T
     own = SPECIALISED.get(law) if specialise else None
     if own is None:
         sig = (LAW_TYPE, LAW_TYPE, typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
-        if sig not in run_kernel.overloads:
-            run_kernel.compile(sig)
+        ensure_compiled(run_kernel, sig, "the kernel for any controller")
         return getattr(run_kernel.overloads[sig], "entry_point")  # type: ignore[no-any-return]  # noqa: B009
     sig1 = (LAW_TYPE, typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
-    if sig1 not in own.overloads:
-        own.compile(sig1)
+    ensure_compiled(own, sig1, "the kernel of the linear law")
     entry = getattr(own.overloads[sig1], "entry_point")  # noqa: B009
 
     def kernel(_law: Any, fb_law: Any, kp: KernelPlan, kout: KernelOut) -> None:
