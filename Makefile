@@ -5,22 +5,36 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 EXTRAS ?= dev
+# Kernels compiled into Numba's disk cache at install (python -m platoonlab.warmup --help);
+# add "lockstep" to also prepare the sweeps' batch kernel (1-3 min more).
+WARMUP ?= linear any
 
-.PHONY: demo test lint typecheck unit install bench clean
+.PHONY: demo test test-fast lint typecheck unit install bench clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	@$(BIN)/python -m platoonlab.warmup --kernels $(WARMUP)
 	@touch $(STAMP)
 
 install: $(STAMP)
 
 demo: $(STAMP)
+	@echo "== 1/3 analysis of the paper's platoon (table two_pf_parameters: examples/paper_tpf.toml)"
 	$(BIN)/platoonlab analyze examples/paper_tpf.toml --plot out/string_stability.png
-	$(BIN)/platoonlab simulate examples/paper_tpf.toml -o out
-	@echo "note: vehicle 1 (r_1 = 1) meets the leader at the end of its brake-to-stop: the table's"
-	@echo "      gains leave e = a0 (1 - kv h) / kp = -1.05 m under -0.2 m/s^2 (README, 'What make demo shows')."
+	@echo
+	@echo "== 2/3 the paper's experiment: its leader command, braking at -A_0 (examples/paper_experiment.toml)"
+	$(BIN)/platoonlab simulate examples/paper_experiment.toml -o out/paper_experiment
+	@echo
+	@echo "== 3/3 a finding: the same gains under a harder brake, -0.2 m/s^2 (examples/collision_brake.toml)"
+	$(BIN)/platoonlab simulate examples/collision_brake.toml -o out/collision_brake
+	@echo
+	@echo "demo done. The collision in 3/3 is the expected result, not a fault: under a long constant"
+	@echo "brake a_0 vehicle 1 (r_1 = 1) tends to the spacing error a_0 (1 - kv h) / kp = -1.05 m, more"
+	@echo "than its gap near standstill; the paper's experiment (2/3) brakes gently and ends at rest."
+	@echo "Figures: out/string_stability.png, out/paper_experiment/*.png, out/collision_brake/*.png"
+	@echo "(README, 'What make demo shows')."
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench examples
@@ -33,6 +47,10 @@ unit: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 test: lint typecheck unit
+
+# The tests without the slow ones (process-level and long simulations).
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: $(STAMP)
 	$(BIN)/python bench/run.py

@@ -1,0 +1,89 @@
+"""First-run wait: the first ``platoonlab simulate`` of a fresh install against the second.
+
+Copies the package sources into a temporary folder (no ``__pycache__``: no byte code and no
+Numba cache, as after a fresh ``pip install``) and times, as subprocesses, in one run:
+
+* without the warm-up: the first and the second ``platoonlab simulate CONFIG``;
+* with the warm-up (a second fresh copy): ``python -m platoonlab.warmup`` as ``make install``
+  runs it, then the first and the second ``simulate``.
+
+Prints the wall times and the ratio first / second for both (target with the warm-up:
+<= 3). Wall time is what a user waits; on a loaded machine every figure grows, so read the
+ratios. Run: ``.venv/bin/python bench/bench_firstrun.py [CONFIG ...]`` (default: the
+paper's ``examples/paper_tpf.toml``; ``examples/custom_controller.toml`` exercises the
+kernel for a user's law).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "paper_tpf.toml"
+
+
+def fresh_copy(into: Path) -> Path:
+    """A copy of ``src/platoonlab`` and ``examples`` under ``into`` without caches; returns
+    the folder to put on ``PYTHONPATH``."""
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
+    shutil.copytree(ROOT / "src" / "platoonlab", into / "src" / "platoonlab", ignore=ignore)
+    shutil.copytree(ROOT / "examples", into / "examples", ignore=ignore)
+    return into / "src"
+
+
+def timed(cmd: list[str], src: Path, cwd: Path) -> float:
+    """Wall time [s] of ``cmd`` with ``src`` first on ``PYTHONPATH``; raises if it fails."""
+    env = {**os.environ, "PYTHONPATH": str(src), "MPLBACKEND": "Agg"}
+    started = time.perf_counter()
+    done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=False)
+    elapsed = time.perf_counter() - started
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
+    return elapsed
+
+
+def first_and_second(config: Path, *, warm: bool) -> tuple[float, float, float]:
+    """(warm-up, first, second) wall times [s] on a fresh copy (warm-up 0 if not run)."""
+    with tempfile.TemporaryDirectory(prefix="platoonlab-firstrun-") as tmp:
+        root = Path(tmp)
+        src = fresh_copy(root)
+        cfg = root / "examples" / config.name
+        py = sys.executable
+        t_warm = timed([py, "-m", "platoonlab.warmup"], src, root) if warm else 0.0
+        runs = []
+        for k in (1, 2):
+            cmd = [py, "-m", "platoonlab", "simulate", str(cfg), "-o", str(root / f"out{k}")]
+            runs.append(timed(cmd, src, root))
+        return t_warm, runs[0], runs[1]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("configs", nargs="*", type=Path, default=[PAPER])
+    args = parser.parse_args()
+    print(
+        f"{'config':<24} {'warm-up':>8} {'warm-up [s]':>12} {'1st [s]':>8} {'2nd [s]':>8}"
+        f" {'1st/2nd':>8}"
+    )
+    for config in args.configs:
+        for warm in (False, True):
+            t_warm, first, second = first_and_second(config.resolve(), warm=warm)
+            print(
+                f"{config.name:<24} {'yes' if warm else 'no':>8}"
+                f" {t_warm if warm else float('nan'):>12.1f} {first:>8.1f} {second:>8.1f}"
+                f" {first / second:>8.2f}",
+                flush=True,
+            )
+    print("target: 1st/2nd <= 3 after the warm-up of make install")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
