@@ -1,42 +1,84 @@
-"""The stability-map figure: exact string-stability margin, internal-stability boundary,
-the sufficient-condition region and, for headway × delay, the h_min curve."""
+"""The stability-map figure: where the paper's specification holds, the internal-stability
+boundary, the sufficient-condition region, for headway × delay the h_min curve, and the
+config's own design point.
+
+The shading is the paper's specification (eq. ``string_stability_specification``) with
+exact norms, ``‖H_l‖∞ ≤ 1/r_i`` for the r_i the map covers: a per-vehicle criterion, not
+``analyze``'s ``string_stable`` (the exact ``‖E_i/E_{i-1}‖∞ ≤ 1`` of the whole platoon),
+and the legend says so. Legend entries appear only for the classes present on the map.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 if TYPE_CHECKING:
-    from platoonlab.analysis.maps import StabilityMap
+    from platoonlab.analysis.maps import Axis, StabilityMap
+
+SPEC_MET = "#9ecae1"  # the specification holds
+UNSTABLE = "0.55"  # internally unstable (masked points show the axes' face colour)
+DESIGN = "Design point"  # label prefix of the config's own point
+
+
+def design_value(smap: StabilityMap, axis: Axis) -> float | None:
+    """The config's own value at ``axis.path`` (e.g. ``controller.kp``), if it has one."""
+    node: Any = smap.config.to_dict()
+    for part in axis.path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return float(node) if isinstance(node, int | float) and not isinstance(node, bool) else None
+
+
+def _spec_label(smap: StabilityMap) -> str:
+    rs = ", ".join(str(r) for r in smap.r)
+    return f"paper's spec. met: ‖H_l‖∞ ≤ 1/r_i, r_i = {rs} (exact norms)"
 
 
 def plot_map(smap: StabilityMap, path: str | Path | None = None) -> Figure:
     """Draw ``smap``; save it to ``path`` (atomically) when given."""
     x, y = smap.x.values, smap.y.values
-    fig, ax = plt.subplots(figsize=(7.5, 5.5), layout="constrained")
-    # |H_l(0)| = 1/r, so the margin 1/r - max||H_l||∞ is <= 0: 0 means string stable
-    # (the peak is at ω = 0), negative values are the excess over the bound.
+    fig = Figure(figsize=(7.5, 5.8), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    # |H_l(0)| = 1/r, so the margin 1/r - max||H_l||∞ is <= 0: 0 means the specification
+    # holds (the peak is at ω = 0), negative values are the excess over the bound.
     bound = 1.0 / max(smap.r)
     margin = np.ma.masked_invalid(smap.string_margin)
     mesh = ax.pcolormesh(x, y, margin, shading="nearest", cmap="magma", vmin=-bound, vmax=0.0)
-    fig.colorbar(mesh, ax=ax, extend="min", label="exact margin 1/r − max_l ‖H_l‖∞ (0: stable)")
-    stable = np.ma.masked_where(~smap.string_stable, np.ones_like(smap.string_margin))
-    ax.pcolormesh(x, y, stable, shading="nearest", cmap=ListedColormap(["#9ecae1"]))
-    ax.set_facecolor("0.55")  # internally unstable points are masked: grey
-    handles: list[Line2D | Patch] = [
-        Patch(facecolor="#9ecae1", label="string stable, ‖H_l‖∞ ≤ 1/r (exact)"),
-        Patch(facecolor="0.55", label="internally unstable (exact)"),
-    ]
+    fig.colorbar(
+        mesh, ax=ax, extend="min", label="margin of the paper's spec. 1/r_i − max_l ‖H_l‖∞"
+    )
+    met = smap.string_stable
+    stable = np.asarray(smap.internally_stable, dtype=bool)
+    ax.pcolormesh(
+        x,
+        y,
+        np.ma.masked_where(~met, np.ones_like(smap.string_margin)),
+        shading="nearest",
+        cmap=ListedColormap([SPEC_MET]),
+    )
+    ax.set_facecolor(UNSTABLE)
+    handles: list[Line2D | Patch] = []
+    if met.any():
+        handles.append(Patch(facecolor=SPEC_MET, label=_spec_label(smap)))
+    if (stable & ~met).any():
+        handles.append(
+            Patch(
+                facecolor=mesh.cmap(0.7),
+                label="paper's spec. fails (colour: excess over 1/r_i)",
+            )
+        )
+    if (~stable).any():
+        handles.append(Patch(facecolor=UNSTABLE, label="internally unstable (exact)"))
     if smap.sufficient.any():
         ax.contourf(
             x,
@@ -60,19 +102,41 @@ def plot_map(smap: StabilityMap, path: str | Path | None = None) -> Figure:
         else:
             ax.plot(hmin, delays, "m--", lw=2)
         handles.append(Line2D([], [], color="m", ls="--", lw=2, label="h_min (eq. hmin_criteria)"))
+    dx, dy = design_value(smap, smap.x), design_value(smap, smap.y)
+    if dx is not None and dy is not None:
+        inside = min(x[0], x[-1]) <= dx <= max(x[0], x[-1]) and min(y[0], y[-1]) <= dy <= max(
+            y[0], y[-1]
+        )
+        where = "" if inside else ", outside the map"
+        (point,) = ax.plot(
+            [dx],
+            [dy],
+            ls="none",
+            marker="*",
+            ms=16,
+            mfc="white",
+            mec="black",
+            mew=1.2,
+            zorder=5,
+            label=f"{DESIGN} ({smap.x.symbol} = {dx:g}, {smap.y.symbol} = {dy:g}{where})",
+        )
+        handles.append(point)
     ax.set_xlim(x[0], x[-1])
     ax.set_ylim(y[0], y[-1])
     ax.set_xlabel(smap.x.label)
     ax.set_ylabel(smap.y.label)
     name = smap.config.source.name if smap.config.source else "config"
-    rs = ", ".join(str(r) for r in smap.r)
-    ax.set_title(f"Stability map of {name}: r_i = {rs} ({smap.method}, {x.size}×{y.size})")
-    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    ax.set_title(
+        f"Stability map of {name} ({smap.method}, {x.size}×{y.size})\n"
+        "shading: the paper's per-vehicle specification, not analyze's string_stable"
+        " (‖E_i/E_(i−1)‖∞ ≤ 1)",
+        fontsize=9.5,
+    )
+    ax.legend(handles=handles, loc="upper right", fontsize=7.5, framealpha=0.9)
     if path is not None:
         target = Path(path)
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
         fig.savefig(tmp, dpi=120)
         tmp.replace(target)
-        plt.close(fig)
     return fig
