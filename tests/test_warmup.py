@@ -1,0 +1,38 @@
+"""python -m platoonlab.warmup compiles the very specialisations the commands use: after it,
+simulating the examples adds no new machine code to any kernel."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from platoonlab import load_config
+from platoonlab.sim import simulate
+from platoonlab.sim.kernel import run_kernel, run_kernel_linear
+from platoonlab.warmup import DEFAULT, main, warm
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.mark.slow
+def test_after_the_warm_up_the_examples_compile_nothing() -> None:
+    lines: list[str] = []
+    took = warm(DEFAULT, report=lines.append)
+    assert set(took) == {"matplotlib", *DEFAULT}
+    assert len(lines) == len(took)
+    compiled = {
+        k: set(d.overloads) for k, d in (("linear", run_kernel_linear), ("any", run_kernel))
+    }
+    assert all(compiled.values())
+    for name in ("paper_tpf.toml", "paper_experiment.toml", "custom_controller.toml"):
+        simulate(load_config(EXAMPLES / name).replace({"sim.duration": 2.0}))
+    assert set(run_kernel_linear.overloads) == compiled["linear"]
+    assert set(run_kernel.overloads) == compiled["any"]
+
+
+def test_unknown_kernel_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--kernels", "nonsense"])
+    assert exc.value.code == 2
+    assert "invalid choice" in capsys.readouterr().err
