@@ -38,14 +38,18 @@ def fresh_copy(into: Path) -> Path:
     return into / "src"
 
 
-def timed(cmd: list[str], src: Path, cwd: Path) -> float:
-    """Wall time [s] of ``cmd`` with ``src`` first on ``PYTHONPATH``; raises if it fails."""
+def timed(cmd: list[str], src: Path, cwd: Path, *, echo: bool = False) -> float:
+    """Wall time [s] of ``cmd`` with ``src`` first on ``PYTHONPATH``; raises if it fails.
+    ``echo``: print its stdout, indented."""
     env = {**os.environ, "PYTHONPATH": str(src), "MPLBACKEND": "Agg"}
     started = time.perf_counter()
     done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=False)
     elapsed = time.perf_counter() - started
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
+    if echo:
+        for line in done.stdout.splitlines():
+            print(f"    | {line}")
     return elapsed
 
 
@@ -56,7 +60,7 @@ def first_and_second(config: Path, *, warm: bool) -> tuple[float, float, float]:
         src = fresh_copy(root)
         cfg = root / "examples" / config.name
         py = sys.executable
-        t_warm = timed([py, "-m", "platoonlab.warmup"], src, root) if warm else 0.0
+        t_warm = timed([py, "-m", "platoonlab.warmup"], src, root, echo=True) if warm else 0.0
         runs = []
         for k in (1, 2):
             cmd = [py, "-m", "platoonlab", "simulate", str(cfg), "-o", str(root / f"out{k}")]

@@ -115,7 +115,8 @@ def test_figure_draws_curves_and_bounds(report: AnalysisReport, tmp_path: Path) 
     assert ax_h.get_xscale() == "log"
     ys_h = [tuple(line.get_ydata()) for line in ax_h.get_lines()]
     assert (0.5, 0.5) in ys_h  # the 1/r line
-    assert len(ax_h.get_lines()) == 3  # |H_1|, |H_2|, 1/r
+    assert (1.0, 1.0) in ys_h  # vehicle 1's 1/r_1 line
+    assert len(ax_h.get_lines()) == 5  # r_1 = 1: |H_1|, 1/r_1; r_i = 2: |H_1|, |H_2|, 1/r
     ys_r = [tuple(line.get_ydata()) for line in ax_r.get_lines()]
     assert (1.0, 1.0) in ys_r
     labels = ax_r.get_legend_handles_labels()[1]

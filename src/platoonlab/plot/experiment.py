@@ -9,7 +9,9 @@
 * ``string_stability.png``: the empirical |E_i/E_{i-1}|(jω) (Welch; faint where the
   coherence is below 0.5) over the analytic curve of the same config.
 
-Agg backend through a :class:`~matplotlib.figure.Figure` of its own; never pyplot.
+Vehicle i has colour ``C{i}``; from :data:`platoonlab.plot.colors.MANY` vehicles on a
+colormap with a colourbar instead of legend entries (:mod:`platoonlab.plot.colors`). Agg
+backend through a :class:`~matplotlib.figure.Figure` of its own; never pyplot.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from platoonlab.plot.colors import Palette, palette
+
 if TYPE_CHECKING:
     from platoonlab.experiment.compare import Comparison, Trajectories
 
@@ -30,9 +34,9 @@ FIGURES: dict[str, Draw] = {}
 """Registry: file stem -> function drawing that figure (None: nothing to draw)."""
 
 STATES = (
-    ("position", "p_i − p_0 [m]"),
-    ("speed", "speed v [m/s]"),
-    ("acceleration", "acceleration a [m/s²]"),
+    ("position", "position p_i − p_0 [m]"),
+    ("speed", "speed v_i [m/s]"),
+    ("acceleration", "acceleration a_i [m/s²]"),
 )
 
 
@@ -46,6 +50,16 @@ def figure(name: str) -> Callable[[Draw], Draw]:
 
 def _label(i: int) -> str:
     return "leader" if i == 0 else f"vehicle {i}"
+
+
+def _colors(c: Comparison) -> Palette:
+    """The followers' palette (the leader: ``C0``, or black on a colormap)."""
+    return palette(range(1, c.experiment.position.shape[1]))
+
+
+def _name(pal: Palette, i: int) -> str | None:
+    """Legend label of vehicle ``i``: the leader always, followers when few."""
+    return _label(i) if i == 0 else pal.label(_label(i))
 
 
 def _new(rows: int, cols: int, width: float = 8.0) -> tuple[Figure, Any]:
@@ -71,7 +85,8 @@ def _vehicles(tr: Trajectories, quantity: str) -> range:
     return range(1 if quantity == "spacing_error" else 0, tr.position.shape[1])
 
 
-def _legend(fig: Figure, ax: Any, extra: list[Line2D] | None = None) -> None:
+def _legend(fig: Figure, ax: Any, pal: Palette, extra: list[Line2D] | None = None) -> None:
+    pal.colorbar(fig, fig.axes)
     handles, labels = ax.get_legend_handles_labels()
     for h in extra or []:
         handles.append(h)
@@ -82,6 +97,7 @@ def _legend(fig: Figure, ax: Any, extra: list[Line2D] | None = None) -> None:
 @figure("states_side_by_side")
 def states_side_by_side(c: Comparison) -> Figure:
     fig, axes = _new(3, 2, width=11.0)
+    pal = _colors(c)
     for col, (tr, title) in enumerate(
         ((c.simulation, "(a) simulation"), (c.experiment, "(b) experiment"))
     ):
@@ -89,44 +105,47 @@ def states_side_by_side(c: Comparison) -> Figure:
             ax = axes[row, col]
             lw = 0.9 if tr is c.experiment else 1.3
             for i in _vehicles(tr, q):
-                ax.plot(tr.t, _values(tr, q, i), color=f"C{i}", label=_label(i), linewidth=lw)
+                ax.plot(tr.t, _values(tr, q, i), color=pal.color(i), label=_name(pal, i), lw=lw)
             _style(ax)
             if col == 0:
                 ax.set_ylabel(ylabel)
         axes[0, col].set_title(title)
         axes[-1, col].set_xlabel("time t [s]")
-    fig.suptitle("States relative to the leader: simulation and experiment")
-    _legend(fig, axes[0, 0])
+    fig.suptitle(
+        "States (position relative to the leader, speed, acceleration): simulation and experiment"
+    )
+    _legend(fig, axes[0, 0], pal)
     return fig
 
 
 @figure("spacing_error_side_by_side")
 def spacing_error_side_by_side(c: Comparison) -> Figure:
     fig, axes = _new(1, 2, width=11.0)
+    pal = _colors(c)
     for col, (tr, title) in enumerate(
         ((c.simulation, "(a) simulation"), (c.experiment, "(b) experiment"))
     ):
         ax = axes[0, col]
         for i in _vehicles(tr, "spacing_error"):
-            ax.plot(tr.t, tr.spacing_error[:, i], color=f"C{i}", label=_label(i), linewidth=1.2)
+            ax.plot(tr.t, tr.spacing_error[:, i], color=pal.color(i), label=_name(pal, i), lw=1.2)
         ax.axhline(0.0, color="black", linewidth=0.6)
         _style(ax)
         ax.set_title(title)
         ax.set_xlabel("time t [s]")
     axes[0, 0].set_ylabel("spacing error e_i [m]")
     fig.suptitle("Spacing errors e_i = gap − (h v_i + d): simulation and experiment")
-    _legend(fig, axes[0, 0])
+    _legend(fig, axes[0, 0], pal)
     return fig
 
 
-def _EXP(i: int) -> dict[str, Any]:  # noqa: N802 - a style, like a constant
+def _EXP(pal: Palette, i: int) -> dict[str, Any]:  # noqa: N802 - a style, like a constant
     """The experiment in an overlay: thin and faded (it carries the sensor noise)."""
-    return {"color": f"C{i}", "linewidth": 0.8, "alpha": 0.55}
+    return {"color": pal.color(i), "linewidth": 0.8, "alpha": 0.55, "label": _name(pal, i)}
 
 
-def _SIM(i: int) -> dict[str, Any]:  # noqa: N802
+def _SIM(pal: Palette, i: int) -> dict[str, Any]:  # noqa: N802
     """The simulation in an overlay: dashed and on top."""
-    return {"color": f"C{i}", "linewidth": 1.7, "linestyle": "--", "zorder": 3}
+    return {"color": pal.color(i), "linewidth": 1.7, "linestyle": "--", "zorder": 3}
 
 
 def _kind_handles() -> list[Line2D]:
@@ -139,16 +158,17 @@ def _kind_handles() -> list[Line2D]:
 @figure("states_overlay")
 def states_overlay(c: Comparison) -> Figure:
     fig, axes = _new(3, 1)
+    pal = _colors(c)
     for row, (q, ylabel) in enumerate(STATES):
         ax = axes[row, 0]
         for i in _vehicles(c.experiment, q):
-            ax.plot(c.experiment.t, _values(c.experiment, q, i), label=_label(i), **_EXP(i))
-            ax.plot(c.simulation.t, _values(c.simulation, q, i), **_SIM(i))
+            ax.plot(c.experiment.t, _values(c.experiment, q, i), **_EXP(pal, i))
+            ax.plot(c.simulation.t, _values(c.simulation, q, i), **_SIM(pal, i))
         ax.set_ylabel(ylabel)
         _style(ax)
     axes[-1, 0].set_xlabel("time t [s]")
     axes[0, 0].set_title("States: experiment (thin) against simulation (dashed)")
-    _legend(fig, axes[0, 0], _kind_handles())
+    _legend(fig, axes[0, 0], pal, _kind_handles())
     return fig
 
 
@@ -156,15 +176,16 @@ def states_overlay(c: Comparison) -> Figure:
 def spacing_error_overlay(c: Comparison) -> Figure:
     fig, axes = _new(1, 1)
     ax = axes[0, 0]
+    pal = _colors(c)
     for i in _vehicles(c.experiment, "spacing_error"):
-        ax.plot(c.experiment.t, c.experiment.spacing_error[:, i], label=_label(i), **_EXP(i))
-        ax.plot(c.simulation.t, c.simulation.spacing_error[:, i], **_SIM(i))
+        ax.plot(c.experiment.t, c.experiment.spacing_error[:, i], **_EXP(pal, i))
+        ax.plot(c.simulation.t, c.simulation.spacing_error[:, i], **_SIM(pal, i))
     ax.axhline(0.0, color="black", linewidth=0.6)
     ax.set_ylabel("spacing error e_i [m]")
     ax.set_xlabel("time t [s]")
     _style(ax)
     ax.set_title("Spacing errors: experiment (thin) against simulation (dashed)")
-    _legend(fig, ax, _kind_handles())
+    _legend(fig, ax, pal, _kind_handles())
     return fig
 
 
@@ -177,28 +198,29 @@ def string_stability(c: Comparison) -> Figure | None:
     ax = axes[0, 0]
     from platoonlab.experiment.stability import MIN_COHERENCE
 
+    pal = _colors(c)
     for m in range(emp.ratio.shape[1]):
         i = m + 2
         trusted = emp.coherence[:, m] >= MIN_COHERENCE
-        ax.loglog(emp.omega, emp.ratio[:, m], color=f"C{i}", alpha=0.25, linewidth=0.8)
+        ax.loglog(emp.omega, emp.ratio[:, m], color=pal.color(i), alpha=0.25, linewidth=0.8)
         ax.loglog(
             emp.omega,
             np.where(trusted, emp.ratio[:, m], np.nan),
-            color=f"C{i}",
+            color=pal.color(i),
             marker=".",
             linestyle="-",
             linewidth=1.0,
             markersize=4,
-            label=f"$|E_{i}/E_{i - 1}|$ experiment",
+            label=pal.label(f"$|E_{i}/E_{i - 1}|$ experiment"),
         )
         if c.analytic_omega is not None and c.analytic_ratio is not None:
             ax.loglog(
                 c.analytic_omega,
                 c.analytic_ratio[:, m],
-                color=f"C{i}",
+                color=pal.color(i),
                 linestyle="--",
                 linewidth=1.4,
-                label=f"$|E_{i}/E_{i - 1}|$ analytic",
+                label=pal.label(f"$|E_{i}/E_{i - 1}|$ analytic"),
             )
     ax.axhline(1.0, color="black", linewidth=0.8, linestyle=":", label="string-stability bound 1")
     ax.set_xlabel("angular frequency ω [rad/s]")
@@ -206,7 +228,7 @@ def string_stability(c: Comparison) -> Figure | None:
     ax.set_title(f"Empirical string stability (Welch; faint: coherence < {MIN_COHERENCE})")
     _style(ax)
     ax.grid(True, which="minor", alpha=0.12)
-    _legend(fig, ax)
+    _legend(fig, ax, pal)
     return fig
 
 

@@ -146,7 +146,7 @@ def plot_ratios(curves: Curves, ax: Axes, title: str = "") -> Axes:
             ls="--",
             lw=1.2 if not pal.many else 0.8,
             color=pal.color(i),
-            label=pal.label(f"$|P_{{{i}}}/P_{{{i - 1}}}|$"),
+            label=pal.label(f"$|P_{i}/P_{i - 1}|$"),
         )
     for m, mag in enumerate(curves.spacing_ratio):
         i = m + 2
@@ -156,7 +156,7 @@ def plot_ratios(curves: Curves, ax: Axes, title: str = "") -> Axes:
             ls="-",
             lw=1.8 if not pal.many else 1.0,
             color=pal.color(i),
-            label=pal.label(f"$|E_{{{i}}}/E_{{{i - 1}}}|$"),
+            label=pal.label(f"$|E_{i}/E_{i - 1}|$"),
         )
     if pal.many:
         pal.colorbar(ax.figure, ax)  # type: ignore[arg-type]

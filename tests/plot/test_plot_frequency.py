@@ -67,12 +67,12 @@ def test_ratios_of_a_few_vehicles_have_one_legend_entry_each() -> None:
     ax = fig.add_subplot()
     plot_ratios(_curves(4), ax)
     labels = legend_labels(ax)
-    assert "$|P_{1}/P_{0}|$" in labels
-    assert "$|E_{3}/E_{2}|$" in labels
+    assert "$|P_1/P_0|$" in labels
+    assert "$|E_3/E_2|$" in labels
     assert colorbar_labels(fig) == []
     # vehicle 2's two ratios share its colour
     lines = {str(line.get_label()): line.get_color() for line in ax.get_lines()}
-    assert lines["$|P_{2}/P_{1}|$"] == lines["$|E_{2}/E_{1}|$"]
+    assert lines["$|P_2/P_1|$"] == lines["$|E_2/E_1|$"]
 
 
 def test_ratios_of_500_vehicles_use_a_colourbar_and_a_short_legend() -> None:
