@@ -7,22 +7,25 @@ Numba cache, as after a fresh ``pip install``) and times, as subprocesses, in on
 * with the warm-up (a second fresh copy): ``python -m platoonlab.warmup`` as ``make install``
   runs it, then the first and the second ``simulate``.
 
-Prints the wall times and the ratio first / second for both (target with the warm-up:
-<= 3). Wall time is what a user waits; on a loaded machine every figure grows, so read the
-ratios. Run: ``.venv/bin/python bench/bench_firstrun.py [CONFIG ...]`` (default: the
-paper's ``examples/paper_tpf.toml``; ``examples/custom_controller.toml`` exercises the
-kernel for a user's law).
+Prints wall and CPU times and the ratios first / second for both (target with the
+warm-up: <= 3). Wall time is what a user waits; on a machine shared with other jobs it
+varies from run to run, the CPU time (user + system of the subprocess) much less.
+Run: ``.venv/bin/python bench/bench_firstrun.py [CONFIG ...]`` (default: the paper's
+``examples/paper_tpf.toml``; ``examples/custom_controller.toml`` exercises the kernel for
+a user's law).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,13 +41,27 @@ def fresh_copy(into: Path) -> Path:
     return into / "src"
 
 
-def timed(cmd: list[str], src: Path, cwd: Path, *, echo: bool = False) -> float:
-    """Wall time [s] of ``cmd`` with ``src`` first on ``PYTHONPATH``; raises if it fails.
+@dataclass(frozen=True)
+class Timing:
+    """How long a subprocess took: wall time [s] and its CPU time (user + system) [s]."""
+
+    wall: float
+    cpu: float
+
+
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(cmd: list[str], src: Path, cwd: Path, *, echo: bool = False) -> Timing:
+    """Times of ``cmd`` with ``src`` first on ``PYTHONPATH``; raises if it fails.
     ``echo``: print its stdout, indented."""
     env = {**os.environ, "PYTHONPATH": str(src), "MPLBACKEND": "Agg"}
+    cpu0 = _children_cpu()
     started = time.perf_counter()
     done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=False)
-    elapsed = time.perf_counter() - started
+    elapsed = Timing(time.perf_counter() - started, _children_cpu() - cpu0)
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
     if echo:
@@ -53,14 +70,14 @@ def timed(cmd: list[str], src: Path, cwd: Path, *, echo: bool = False) -> float:
     return elapsed
 
 
-def first_and_second(config: Path, *, warm: bool) -> tuple[float, float, float]:
-    """(warm-up, first, second) wall times [s] on a fresh copy (warm-up 0 if not run)."""
+def first_and_second(config: Path, *, warm: bool) -> tuple[Timing | None, Timing, Timing]:
+    """(warm-up, first, second) times on a fresh copy (warm-up None if not run)."""
     with tempfile.TemporaryDirectory(prefix="platoonlab-firstrun-") as tmp:
         root = Path(tmp)
         src = fresh_copy(root)
         cfg = root / "examples" / config.name
         py = sys.executable
-        t_warm = timed([py, "-m", "platoonlab.warmup"], src, root, echo=True) if warm else 0.0
+        t_warm = timed([py, "-m", "platoonlab.warmup"], src, root, echo=True) if warm else None
         runs = []
         for k in (1, 2):
             cmd = [py, "-m", "platoonlab", "simulate", str(cfg), "-o", str(root / f"out{k}")]
@@ -72,20 +89,21 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("configs", nargs="*", type=Path, default=[PAPER])
     args = parser.parse_args()
-    print(
-        f"{'config':<24} {'warm-up':>8} {'warm-up [s]':>12} {'1st [s]':>8} {'2nd [s]':>8}"
-        f" {'1st/2nd':>8}"
-    )
+    print("wall time [s] (CPU time [s]) of each command; ratios of wall and of CPU time")
+    print(f"{'config':<24} {'warm-up':>16} {'1st':>16} {'2nd':>16} {'1st/2nd':>8} {'(CPU)':>7}")
+
+    def cell(t: Timing | None) -> str:
+        return "-" if t is None else f"{t.wall:.1f} ({t.cpu:.1f})"
+
     for config in args.configs:
         for warm in (False, True):
             t_warm, first, second = first_and_second(config.resolve(), warm=warm)
             print(
-                f"{config.name:<24} {'yes' if warm else 'no':>8}"
-                f" {t_warm if warm else float('nan'):>12.1f} {first:>8.1f} {second:>8.1f}"
-                f" {first / second:>8.2f}",
+                f"{config.name:<24} {cell(t_warm):>16} {cell(first):>16} {cell(second):>16}"
+                f" {first.wall / second.wall:>8.2f} {first.cpu / second.cpu:>7.2f}",
                 flush=True,
             )
-    print("target: 1st/2nd <= 3 after the warm-up of make install")
+    print("target: 1st/2nd <= 3 after the warm-up of make install ('-': no warm-up)")
     return 0
 
 

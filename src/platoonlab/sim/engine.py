@@ -146,7 +146,7 @@ def run_plan(
         )
     if fits and (lockstep or (lockstep is None and runs >= ls.MIN_RUNS)):
         sig = (typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
-        ensure_compiled(ls.run_lockstep, sig, "the lockstep batch kernel")
+        ensure_compiled(ls.run_lockstep, sig, "the lockstep batch kernel, about 1-3 min")
         ls.run_lockstep(plan, out)
     else:
         kernel = compiled(structure.law, plan, out, specialise=specialise)

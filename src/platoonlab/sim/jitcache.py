@@ -22,11 +22,9 @@ from typing import Any
 
 from numba.core.caching import NullCache
 
-NOTICE = (
-    "platoonlab: compiling the simulation engine once ({what}; about 20-60 s),"
-    " cached for later runs"
-)
-"""The line written to stderr before a kernel is compiled (``{what}`` names the kernel)."""
+NOTICE = "platoonlab: compiling the simulation engine once ({what}), cached for later runs"
+"""The line written to stderr before a kernel is compiled (``{what}``: the kernel and how
+long it takes)."""
 
 SLOW_AFTER = 2.0
 """[s] when the cache cannot be asked, the notice appears if loading takes longer than this."""

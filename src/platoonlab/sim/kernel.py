@@ -591,10 +591,10 @@ def compiled(law: Any, plan: KernelPlan, out: KernelOut, *, specialise: bool = T
     own = SPECIALISED.get(law) if specialise else None
     if own is None:
         sig = (LAW_TYPE, LAW_TYPE, typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
-        ensure_compiled(run_kernel, sig, "the kernel for any controller")
+        ensure_compiled(run_kernel, sig, "the kernel for any controller, about 20-60 s")
         return getattr(run_kernel.overloads[sig], "entry_point")  # type: ignore[no-any-return]  # noqa: B009
     sig1 = (LAW_TYPE, typeof(plan), typeof(out))  # type: ignore[no-untyped-call]
-    ensure_compiled(own, sig1, "the kernel of the linear law")
+    ensure_compiled(own, sig1, "the kernel of the linear law, about 20-60 s")
     entry = getattr(own.overloads[sig1], "entry_point")  # noqa: B009
 
     def kernel(_law: Any, fb_law: Any, kp: KernelPlan, kout: KernelOut) -> None:
