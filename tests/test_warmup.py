@@ -19,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 def test_after_the_warm_up_the_examples_compile_nothing() -> None:
     lines: list[str] = []
     took = warm(DEFAULT, report=lines.append)
-    assert set(took) == {"matplotlib", *DEFAULT}
+    assert set(took) == {"byte code", "matplotlib", *DEFAULT}
     assert len(lines) == len(took)
     compiled = {
         k: set(d.overloads) for k, d in (("linear", run_kernel_linear), ("any", run_kernel))

@@ -20,7 +20,8 @@ Kernels (``--kernels``; by default those of a single run, :data:`DEFAULT`):
     the slowest to compile (1-3 min), so only on request
     (``make install WARMUP="linear any lockstep"``).
 
-It also loads matplotlib once, which builds its font cache on a fresh install.
+It also writes the package's byte code (an editable install does not) and loads
+matplotlib once, which builds its font cache on a fresh install.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from platoonlab.config import Config, parse
 
@@ -68,6 +70,14 @@ def _lockstep() -> None:
     _run(_config({"kind": "linear", "kp": 0.1, "kv": 0.61, "ka": 0.41}), lockstep=True)
 
 
+def _byte_code() -> None:
+    import compileall
+
+    import platoonlab
+
+    compileall.compile_dir(Path(platoonlab.__file__).parent, quiet=1)
+
+
 def _matplotlib() -> None:
     import matplotlib
 
@@ -104,7 +114,10 @@ def warm(names: Sequence[str], report: Callable[[str], None] = print) -> dict[st
     from platoonlab.sim.jitcache import quiet
 
     took: dict[str, float] = {}
-    steps = [Step("matplotlib", "figures (matplotlib font cache)", _matplotlib)]
+    steps = [
+        Step("byte code", "byte code of the package", _byte_code),
+        Step("matplotlib", "figures (matplotlib font cache)", _matplotlib),
+    ]
     steps += [STEPS[name] for name in names]
     for step in steps:
         started = time.perf_counter()
