@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from platoonlab.config import Config, load_config, loads, parse
 from platoonlab.errors import ConfigError, InputError, PlatoonlabError
 
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:
     from platoonlab.analysis import AnalysisReport, analyze
+    from platoonlab.config import Config, load_config, loads, parse
     from platoonlab.sim import SimulationResult, simulate
 
 __all__ = [
@@ -27,15 +27,27 @@ __all__ = [
     "simulate",
 ]
 
+_LAZY = {
+    "Config": "platoonlab.config",
+    "load_config": "platoonlab.config",
+    "loads": "platoonlab.config",
+    "parse": "platoonlab.config",
+    "analyze": "platoonlab.analysis",
+    "AnalysisReport": "platoonlab.analysis",
+    "simulate": "platoonlab.sim",
+    "SimulationResult": "platoonlab.sim",
+}
+"""Public name -> module that defines it."""
+
 
 def __getattr__(name: str) -> Any:
-    # Heavy parts (scipy, numba) load on first use so that `import platoonlab` stays fast.
-    if name in ("analyze", "AnalysisReport"):
-        from platoonlab import analysis
+    # Everything heavy (pydantic, scipy, numba: the config already loads the controllers'
+    # compiled laws) loads on first use, so that `import platoonlab` is instant and
+    # `python -m platoonlab` installs its Ctrl-C handling before any of it runs.
+    try:
+        module_name = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'platoonlab' has no attribute {name!r}") from None
+    import importlib
 
-        return getattr(analysis, name)
-    if name in ("simulate", "SimulationResult"):
-        from platoonlab import sim
-
-        return getattr(sim, name)
-    raise AttributeError(f"module 'platoonlab' has no attribute {name!r}")
+    return getattr(importlib.import_module(module_name), name)
