@@ -25,7 +25,7 @@ from types import FrameType
 from typing import Any
 
 from platoonlab import __version__
-from platoonlab.errors import PlatoonlabError
+from platoonlab.errors import Interrupted, PlatoonlabError
 
 COMMANDS: dict[str, str] = {
     "analyze": "platoonlab.commands.analyze",
@@ -109,9 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _interrupted(guard: InterruptGuard) -> int:
+def _interrupted(guard: InterruptGuard, message: str = "interrupted") -> int:
     guard.settle()
-    print("platoonlab: interrupted", file=sys.stderr, flush=True)
+    print(f"platoonlab: {message}", file=sys.stderr, flush=True)
     return INTERRUPTED
 
 
@@ -141,26 +141,32 @@ def _main(argv: Sequence[str] | None, guard: InterruptGuard) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         code: int = args._run(args)
-    except PlatoonlabError as exc:
-        if guard.fired:
-            return _interrupted(guard)
-        print(f"platoonlab: {exc}", file=sys.stderr)
-        return exc.exit_code
     except BrokenPipeError:
         # The reader of stdout went away (`platoonlab analyze ... | head`): not an error.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
-    except BaseException:
-        # KeyboardInterrupt itself, or what it became on its way up (an ImportError from a
-        # C extension, an error of a library that caught and wrapped it).
-        if guard.fired:
-            return _interrupted(guard)
-        raise
+    except BaseException as exc:
+        return _failure(exc, guard)
     if guard.fired:
         # The interrupt was swallowed somewhere below, yet it came: report it.
         return _interrupted(guard)
     return code
+
+
+def _failure(exc: BaseException, guard: InterruptGuard) -> int:
+    """The exit status for ``exc``, with its one line; re-raises what is not ours."""
+    if isinstance(exc, Interrupted):
+        # A command that said what its interruption kept.
+        return _interrupted(guard, str(exc))
+    if guard.fired:
+        # KeyboardInterrupt itself, or what it became on its way up (an ImportError from a
+        # C extension, an error of a library that caught and wrapped it).
+        return _interrupted(guard)
+    if isinstance(exc, PlatoonlabError):
+        print(f"platoonlab: {exc}", file=sys.stderr)
+        return exc.exit_code
+    raise exc
 
 
 if __name__ == "__main__":

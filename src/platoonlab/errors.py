@@ -27,3 +27,9 @@ class AnalysisError(PlatoonlabError, ArithmeticError):
 
 class SimulationError(PlatoonlabError, RuntimeError):
     """A simulation could not be set up or run."""
+
+
+class Interrupted(PlatoonlabError):  # noqa: N818 (the user's choice, not an error)
+    """The user stopped a command (Ctrl-C); the message says what was kept."""
+
+    exit_code = 130

@@ -1,4 +1,10 @@
-"""``platoonlab sweep SWEEP.toml [-o DIR]``: Monte-Carlo and grid sweeps, resumable."""
+"""``platoonlab sweep SWEEP.toml [-o DIR]``: Monte-Carlo and grid sweeps, resumable.
+
+Everything that can be checked is checked before the first run: the sweep file (types,
+finite numbers, the number of runs, the ``[plot]`` metric), the options, and the results
+folder (created, writable, not used by another sweep). Ctrl-C stops the workers at once and
+keeps every finished chunk; the same command then resumes the sweep.
+"""
 
 from __future__ import annotations
 
@@ -32,18 +38,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from platoonlab.errors import ConfigError
+    from platoonlab.errors import ConfigError, Interrupted
     from platoonlab.sweep import load_sweep, make_executor, rich_progress, run_sweep
 
     if args.chunk < 1:
         raise ConfigError(f"--chunk: must be >= 1, got {args.chunk}")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
+    if args.dask_local is not None and args.dask_local < 1:
+        raise ConfigError(f"--dask-local: must be >= 1, got {args.dask_local}")
     spec = load_sweep(args.sweep)
     name = args.executor or ("dask" if args.scheduler or args.dask_local else "local")
     workers = args.dask_local if name == "dask" else args.workers
     executor = make_executor(name, workers=workers, scheduler=args.scheduler)
     out = args.out or Path("out") / args.sweep.stem
+    counts = [0, len(spec.runs)]
+
+    def record(done: int, total: int) -> None:
+        counts[:] = [done, total]
+        if update is not None:
+            update(done, total)
+
     update, close = (None, None) if args.no_progress else rich_progress()
     try:
         result = run_sweep(
@@ -52,8 +67,14 @@ def run(args: argparse.Namespace) -> int:
             executor,
             chunk_size=args.chunk,
             keep_trajectories=args.keep == "trajectories",
-            progress=update,
+            progress=record,
         )
+    except KeyboardInterrupt:
+        done, total = counts
+        raise Interrupted(
+            f"interrupted: {done} of {total} runs are stored in {out}; the same command"
+            " resumes the sweep"
+        ) from None
     finally:
         if close is not None:
             close()

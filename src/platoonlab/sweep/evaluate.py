@@ -36,6 +36,42 @@ from platoonlab.sim import metrics as sim_metrics
 
 RunTuple = tuple[str, int, dict[str, Any], int, int]
 
+METRICS = (
+    "max_abs_spacing_error",
+    "rms_spacing_error",
+    "l2_spacing_error",
+    "min_gap",
+    "max_abs_jerk",
+    "max_abs_accel",
+    "amplification_l2",
+    "amplification_linf",
+    "collided",
+    "collision_time",
+    "collision_vehicle",
+    "fallback_time",
+    "fallback_episodes",
+)
+"""Platoon-level metric columns of every row (see the module docstring)."""
+
+FOLLOWER_METRIC = "max_abs_spacing_error_{i}"
+"""Per-follower column, for i = 1 .. N-1."""
+
+ANALYSIS_METRICS = (
+    "string_stable",
+    "internally_stable",
+    "sufficient_conditions_hold",
+    "delay_margin",
+    "hinf_max",
+)
+"""Columns of the exact analysis, with ``analysis = true``."""
+
+
+def metric_columns(vehicles: int, analysis: bool) -> tuple[str, ...]:
+    """Every metric column of a row of a platoon of ``vehicles`` (leader included)."""
+    followers = tuple(FOLLOWER_METRIC.format(i=i) for i in range(1, vehicles))
+    return METRICS + followers + (ANALYSIS_METRICS if analysis else ())
+
+
 UNITS = {
     "max_abs_spacing_error": "m",
     "rms_spacing_error": "m",
@@ -105,7 +141,7 @@ def _metrics_row(batch: Any, k: int) -> dict[str, Any]:
         "fallback_episodes": int(col["fallback_episodes"][followers].sum()),
     }
     for i in range(1, len(emax)):
-        row[f"max_abs_spacing_error_{i}"] = float(emax[i])
+        row[FOLLOWER_METRIC.format(i=i)] = float(emax[i])
     return row
 
 

@@ -1,7 +1,9 @@
 """Where sweep chunks run: a registry of executors behind one small interface.
 
 ``local``
-    processes on this machine (``concurrent.futures``), all cores by default;
+    processes on this machine (``concurrent.futures``), all cores by default; the workers
+    ignore Ctrl-C, die with their parent (:mod:`platoonlab.sweep.workers`) and are ended at
+    once when the sweep stops on an error or an interrupt;
 ``dask``
     a Dask distributed cluster: an existing scheduler (``--scheduler tcp://HOST:8786``) or
     a local cluster started for the sweep (``--dask-local N``);
@@ -15,15 +17,15 @@ gives the same table.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from platoonlab.errors import ConfigError
+from platoonlab.sweep.workers import WorkerContext, init_worker
 
 Task = Callable[[Any], Any]
 
@@ -33,7 +35,7 @@ class Executor(Protocol):
 
     def __enter__(self) -> Executor: ...
     def __exit__(self, *exc: object) -> None: ...
-    def imap_unordered(self, fn: Task, items: Sequence[Any]) -> Iterator[Any]: ...
+    def imap_unordered(self, fn: Task, items: Iterable[Any]) -> Iterator[Any]: ...
 
 
 @dataclass
@@ -41,7 +43,7 @@ class SerialExecutor(AbstractContextManager["SerialExecutor"]):
     def __exit__(self, *exc: object) -> None:
         return None
 
-    def imap_unordered(self, fn: Task, items: Sequence[Any]) -> Iterator[Any]:
+    def imap_unordered(self, fn: Task, items: Iterable[Any]) -> Iterator[Any]:
         for item in items:
             yield fn(item)
 
@@ -50,20 +52,31 @@ class SerialExecutor(AbstractContextManager["SerialExecutor"]):
 class LocalExecutor(AbstractContextManager["LocalExecutor"]):
     workers: int | None = None
     _pool: ProcessPoolExecutor | None = None
+    _context: WorkerContext | None = None
 
     def __enter__(self) -> LocalExecutor:
         # "spawn": workers must not inherit threads (rich's live display, Zenoh) by fork.
+        self._context = WorkerContext()
         self._pool = ProcessPoolExecutor(
             max_workers=self.workers or os.cpu_count() or 1,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=self._context,
+            initializer=init_worker,
+            initargs=(os.getpid(),),
         )
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._pool is None or self._context is None:
+            return
+        if exc and exc[0] is not None:
+            # Stopped by an error or Ctrl-C: drop the queued chunks and end the running
+            # ones now instead of waiting for them (finished chunks are already stored).
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._context.terminate_all()
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = None
 
-    def imap_unordered(self, fn: Task, items: Sequence[Any]) -> Iterator[Any]:
+    def imap_unordered(self, fn: Task, items: Iterable[Any]) -> Iterator[Any]:
         assert self._pool is not None, "use LocalExecutor in a with block"
         # Keep a bounded number of chunks in flight so an interrupt loses little work.
         pending: set[Future[Any]] = set()
@@ -115,7 +128,7 @@ class DaskExecutor(AbstractContextManager["DaskExecutor"]):
         if self._cluster is not None:
             self._cluster.close()
 
-    def imap_unordered(self, fn: Task, items: Sequence[Any]) -> Iterator[Any]:
+    def imap_unordered(self, fn: Task, items: Iterable[Any]) -> Iterator[Any]:
         from distributed import as_completed
 
         futures = self._client.map(fn, list(items), pure=False)

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import json
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
 from platoonlab.sweep.evaluate import evaluate_chunk
 from platoonlab.sweep.executors import Executor
-from platoonlab.sweep.spec import Run, SweepSpec
+from platoonlab.sweep.plan import Run
+from platoonlab.sweep.spec import SweepSpec
 from platoonlab.sweep.store import ResultStore
 
 
@@ -33,8 +32,15 @@ class SweepResult:
         return plot_sweep(self.frame, metric=metric, x=x, y=y, path=target)
 
 
-def _chunks(runs: Sequence[Run], size: int) -> list[list[Run]]:
-    return [list(runs[k : k + size]) for k in range(0, len(runs), size)]
+def _chunks(runs: Iterable[Run], size: int) -> Iterator[list[Run]]:
+    chunk: list[Run] = []
+    for run in runs:
+        chunk.append(run)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
 
 
 def run_sweep(
@@ -46,44 +52,56 @@ def run_sweep(
     keep_trajectories: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepResult:
-    """Compute every run of ``spec`` not yet in ``out_dir`` and merge the table."""
+    """Compute every run of ``spec`` not yet in ``out_dir`` and merge the table.
+
+    The folder is checked and locked before any run starts (:meth:`ResultStore.open`). On an
+    exception, Ctrl-C included, the executor ends its workers and the finished chunks stay
+    stored: the same call resumes the sweep.
+    """
     store = ResultStore(out_dir)
-    store.prepare()
-    done = store.done_ids()
-    todo = [r for r in spec.runs if r.run_id not in done]
-    base = spec.base.to_dict()
-    source = str(spec.base.source) if spec.base.source is not None else None
-    traj_dir = str(out_dir / "trajectories") if keep_trajectories else None
-    payloads = [
-        {
-            "base": base,
-            "source": source,
-            "runs": [(r.run_id, r.index, r.values, r.repetition, r.seed) for r in chunk],
-            "analysis": spec.analysis,
-            "trajectories": traj_dir,
-        }
-        for chunk in _chunks(todo, chunk_size)
-    ]
-    _write_json(out_dir / "sweep.json", spec.to_dict())
-    finished = len(spec.runs) - len(todo)
-    if progress:
-        progress(finished, len(spec.runs))
-    with executor as ex:
-        for rows in ex.imap_unordered(evaluate_chunk, payloads):
-            store.write_part(rows)
-            finished += len(rows)
-            if progress:
-                progress(finished, len(spec.runs))
-    frame = store.merge()
+    with store.open({**spec.to_dict(), "fingerprint": spec.fingerprint}):
+        done = store.done_ids()
+        total = len(spec.runs)
+        skipped = 0
+
+        def todo() -> Iterator[Run]:
+            nonlocal skipped
+            for r in spec.runs:
+                if r.run_id in done:
+                    skipped += 1
+                else:
+                    yield r
+
+        base = spec.base.to_dict()
+        source = str(spec.base.source) if spec.base.source is not None else None
+        traj_dir = str(out_dir / "trajectories") if keep_trajectories else None
+        # Made as the executor takes them: the first runs start at once, however many.
+        payloads = (
+            {
+                "base": base,
+                "source": source,
+                "runs": [(r.run_id, r.index, r.values, r.repetition, r.seed) for r in chunk],
+                "analysis": spec.analysis,
+                "trajectories": traj_dir,
+            }
+            for chunk in _chunks(todo(), chunk_size)
+        )
+        finished = min(len(done), total)
+        if progress:
+            progress(finished, total)
+        with executor as ex:
+            for rows in ex.imap_unordered(evaluate_chunk, payloads):
+                store.write_part(rows)
+                finished += len(rows)
+                if progress:
+                    progress(finished, total)
+        frame = store.merge()
     return SweepResult(
-        frame=frame, path=out_dir / "results.parquet", computed=len(todo), skipped=len(done)
+        frame=frame,
+        path=out_dir / "results.parquet",
+        computed=total - skipped,
+        skipped=skipped,
     )
-
-
-def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
-    tmp.replace(path)
 
 
 def rich_progress() -> tuple[Callable[[int, int], None], Callable[[], None]]:

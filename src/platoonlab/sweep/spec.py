@@ -21,23 +21,35 @@ Grid and list axes form a Cartesian product; random axes are drawn jointly (all 
 same ``samples``) and crossed with the product; each point is repeated ``repetitions`` times
 with ``comms.seed`` drawn from ``seed``. Every run has a stable ``run_id`` (a hash of its
 values), so a sweep resumes where it stopped.
+
+Everything is checked before a run starts: numbers must be finite, the plan may hold at most
+:data:`MAX_RUNS` runs (counted before anything is drawn or allocated), and the ``[plot]``
+metric must be a column the runs will have.
 """
 
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, ValidationError, model_validator
 
 from platoonlab.config import Config, _validation, load_config
 from platoonlab.errors import ConfigError
+from platoonlab.sweep.evaluate import ANALYSIS_METRICS, metric_columns
+from platoonlab.sweep.plan import Run, RunPlan, duplicates
+
+MAX_RUNS = 1_000_000
+"""Most runs one sweep may plan. Runs are made as the executor asks for them
+(:class:`~platoonlab.sweep.plan.RunPlan`), but the finished run ids and the merged table are
+held in memory (a few hundred bytes per run), and a million runs of the paper's 60 s
+scenario take about an hour on two cores: split larger studies."""
 
 
 class _Section(BaseModel):
@@ -45,17 +57,17 @@ class _Section(BaseModel):
 
 
 class GridAxis(_Section):
-    start: float
-    stop: float
+    start: FiniteFloat
+    stop: FiniteFloat
     num: int = Field(ge=1)
 
 
 class RandomAxis(_Section):
     dist: Literal["uniform", "normal", "loguniform"]
-    low: float | None = None
-    high: float | None = None
-    mean: float | None = None
-    std: float | None = Field(default=None, ge=0)
+    low: FiniteFloat | None = None
+    high: FiniteFloat | None = None
+    mean: FiniteFloat | None = None
+    std: FiniteFloat | None = Field(default=None, ge=0)
     samples: int = Field(ge=1)
 
     @model_validator(mode="after")
@@ -70,7 +82,7 @@ class RandomAxis(_Section):
         return self
 
 
-Scalar = float | int | bool | str
+Scalar = FiniteFloat | int | bool | str
 Axis = Annotated[GridAxis | RandomAxis | list[Scalar], Field(union_mode="left_to_right")]
 
 
@@ -90,17 +102,6 @@ class SweepFile(_Section):
 
 
 @dataclass(frozen=True)
-class Run:
-    """One point of the sweep: the values of every axis and its repetition."""
-
-    run_id: str
-    index: int
-    values: dict[str, Any]
-    repetition: int
-    seed: int
-
-
-@dataclass(frozen=True)
 class SweepSpec:
     """A validated sweep: the base config, the axes and the planned runs."""
 
@@ -112,7 +113,7 @@ class SweepSpec:
     seed: int
     analysis: bool
     plot: PlotSection | None
-    runs: tuple[Run, ...]
+    runs: RunPlan
 
     def config_for(self, run: Run) -> Config:
         """The full config of one run."""
@@ -128,27 +129,85 @@ class SweepSpec:
             "runs": len(self.runs),
         }
 
+    @property
+    def fingerprint(self) -> str:
+        """A hash of everything that decides the runs' results: two sweeps with the same
+        fingerprint plan the same runs with the same seeds, so one may resume the other."""
+        plan = {
+            "base": self.base.to_dict(),
+            "axes": self.axes,
+            "repetitions": self.repetitions,
+            "seed": self.seed,
+            "analysis": self.analysis,
+        }
+        text = json.dumps(plan, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _axis_size(axis: GridAxis | RandomAxis | list[Any]) -> int:
+    if isinstance(axis, GridAxis):
+        return axis.num
+    if isinstance(axis, RandomAxis):
+        return axis.samples
+    return len(axis)
+
 
 def _axis_values(path: str, axis: GridAxis | RandomAxis | list[Any], rng: Any) -> list[Any]:
-    if isinstance(axis, GridAxis):
-        return [float(x) for x in np.linspace(axis.start, axis.stop, axis.num)]
-    if isinstance(axis, RandomAxis):
-        if axis.dist == "uniform":
-            draws = rng.uniform(axis.low, axis.high, axis.samples)
-        elif axis.dist == "loguniform":
-            low, high = float(axis.low or 0.0), float(axis.high or 0.0)  # set: checked above
-            draws = np.exp(rng.uniform(np.log(low), np.log(high), axis.samples))
-        else:
-            draws = rng.normal(axis.mean, axis.std, axis.samples)
+    if isinstance(axis, GridAxis | RandomAxis):
+        with np.errstate(all="ignore"):
+            draws = _draw(axis, rng)
+        if not np.isfinite(draws).all():
+            raise ConfigError(f"axes.{path}: the values overflow (not finite); narrow the range")
         return [float(x) for x in draws]
     if not axis:
         raise ConfigError(f"axes.{path}: the axis is empty")
     return list(axis)
 
 
-def _run_id(values: dict[str, Any], repetition: int) -> str:
-    text = json.dumps({"values": values, "repetition": repetition}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+def _draw(axis: GridAxis | RandomAxis, rng: Any) -> Any:
+    if isinstance(axis, GridAxis):
+        return np.linspace(axis.start, axis.stop, axis.num)
+    if axis.dist == "uniform":
+        return rng.uniform(axis.low, axis.high, axis.samples)
+    if axis.dist == "loguniform":
+        low, high = float(axis.low or 0.0), float(axis.high or 0.0)  # set: checked above
+        return np.exp(rng.uniform(np.log(low), np.log(high), axis.samples))
+    return rng.normal(axis.mean, axis.std, axis.samples)
+
+
+def _count(doc: SweepFile) -> int:
+    """How many runs ``doc`` plans, from the axis sizes alone (nothing drawn yet)."""
+    grid = [_axis_size(a) for a in doc.axes.values() if not isinstance(a, RandomAxis)]
+    samples = {a.samples for a in doc.axes.values() if isinstance(a, RandomAxis)}
+    if len(samples) > 1:
+        raise ConfigError(f"axes: random axes must have the same 'samples', got {sorted(samples)}")
+    points = math.prod(grid) * (samples.pop() if samples else 1)
+    total = points * doc.repetitions
+    if total > MAX_RUNS:
+        sizes = " x ".join(str(_axis_size(a)) for a in doc.axes.values())
+        raise ConfigError(
+            f"the sweep plans {total} runs ({points} points [{sizes}] x {doc.repetitions}"
+            f" repetitions); at most {MAX_RUNS} in one sweep: split it or lower repetitions"
+        )
+    return total
+
+
+def _check_plot(doc: SweepFile, base: Config, axes: dict[str, list[Any]]) -> None:
+    """Raise before any run when ``[plot]`` names a column the results will not have."""
+    if doc.plot is None:
+        return
+    for name in (doc.plot.x, doc.plot.y):
+        if name is not None and name not in axes:
+            raise ConfigError(f"plot: {name!r} is not an axis of the sweep")
+    metric = doc.plot.metric
+    counts = [v for v in axes.get("platoon.vehicles", ()) if isinstance(v, int)]
+    vehicles = max([base.n, *counts])
+    columns = {*metric_columns(vehicles, analysis=True), *axes, "repetition", "seed"}
+    if metric not in columns:
+        known = ", ".join(metric_columns(base.n, doc.analysis))
+        raise ConfigError(f"plot.metric: no metric {metric!r} (known: {known})")
+    if metric in ANALYSIS_METRICS and not doc.analysis:
+        raise ConfigError(f"plot.metric: {metric!r} needs analysis = true")
 
 
 def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
@@ -167,6 +226,7 @@ def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
     except ConfigError as exc:
         raise ConfigError(f"base: {exc}") from None
 
+    total = _count(doc)
     rng = np.random.default_rng(doc.seed)
     axes: dict[str, list[Any]] = {}
     random_axes: list[str] = []
@@ -176,37 +236,17 @@ def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
         if isinstance(axis, RandomAxis):
             random_axes.append(path)
         _check_path(base, path, values[0])
-    sizes = {len(axes[p]) for p in random_axes}
-    if len(sizes) > 1:
-        raise ConfigError(f"axes: random axes must have the same 'samples', got {sorted(sizes)}")
-    for name in (doc.plot.x, doc.plot.y) if doc.plot else ():
-        if name is not None and name not in axes:
-            raise ConfigError(f"plot: {name!r} is not an axis of the sweep")
+    _check_plot(doc, base, axes)
 
     grid_paths = [p for p in axes if p not in random_axes]
-    grid = list(itertools.product(*(axes[p] for p in grid_paths)))
-    samples = list(zip(*(axes[p] for p in random_axes), strict=True)) if random_axes else [()]
-    seeds = np.random.default_rng([doc.seed, 0x5EED]).integers(
-        0, 2**31 - 1, size=len(grid) * len(samples) * doc.repetitions
-    )
-    runs: list[Run] = []
-    for point in itertools.product(grid, samples):
-        assignment = dict(zip(grid_paths, point[0], strict=True))
-        assignment.update(dict(zip(random_axes, point[1], strict=True)))
-        for rep in range(doc.repetitions):
-            k = len(runs)
-            runs.append(
-                Run(
-                    run_id=_run_id(assignment, rep),
-                    index=k,
-                    values=assignment,
-                    repetition=rep,
-                    seed=int(seeds[k]),
-                )
-            )
-    ids = {r.run_id for r in runs}
-    if len(ids) != len(runs):
-        raise ConfigError("axes: the sweep repeats a point (duplicate values in a list axis?)")
+    for path in grid_paths:
+        if duplicates(axes[path]):
+            raise ConfigError(f"axes.{path}: the sweep repeats a point (duplicate values)")
+    samples = {p: axes[p] for p in random_axes}
+    if samples and duplicates(list(zip(*samples.values(), strict=True))):
+        raise ConfigError("axes: the sweep repeats a point (two equal random samples)")
+    seeds = np.random.default_rng([doc.seed, 0x5EED]).integers(0, 2**31 - 1, size=total)
+    runs = RunPlan({p: axes[p] for p in grid_paths}, samples, doc.repetitions, seeds)
     return SweepSpec(
         source=source,
         base=base,
@@ -216,7 +256,7 @@ def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
         seed=doc.seed,
         analysis=doc.analysis,
         plot=doc.plot,
-        runs=tuple(runs),
+        runs=runs,
     )
 
 
