@@ -1,12 +1,21 @@
-"""``platoonlab launch CONFIG [--duration S] [--bag DIR]``: run the platoon in real time."""
+"""``platoonlab launch CONFIG [--duration S] [--bag DIR]``: run the platoon in real time.
+
+The options are checked before any vehicle process starts: ``--duration`` must be a finite
+number of seconds > 0, and ``--bag`` must name a new or empty folder that can be created
+and written (an existing file, a folder holding other files, or a place that cannot be
+written is refused).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import tempfile
 from pathlib import Path
 
 from platoonlab.config import load_config
+from platoonlab.errors import ConfigError, InputError
 
 HELP = "run the platoon as real-time vehicle processes over Zenoh, with the GCS backend"
 
@@ -35,6 +44,10 @@ def run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     duration = args.duration if args.duration is not None else config.sim.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"--duration: must be a finite number of seconds > 0, got {duration}")
+    if args.bag is not None:
+        check_bag(args.bag)
     attach = None
     if args.gcs:
         from platoonlab.gcs.live import serve_backend
@@ -57,3 +70,31 @@ def run(args: argparse.Namespace) -> int:
                     )
         print(f"bag: {result.bag}")
     return 0 if result.clean else 1
+
+
+def check_bag(bag: Path) -> None:
+    """Raise one line unless ``bag`` is a new or empty folder that can be written.
+
+    Nothing is created: writability is probed with a temporary file in the nearest
+    existing folder (permission bits alone would not tell a root user or a read-only
+    file system apart).
+    """
+    if bag.exists():
+        if not bag.is_dir():
+            raise InputError(f"--bag: {bag} exists and is not a folder")
+        try:
+            used = any(bag.iterdir())
+        except OSError as exc:
+            raise InputError(f"--bag: cannot read {bag}: {exc.strerror or exc}") from None
+        if used:
+            raise InputError(f"--bag: {bag} exists and is not empty; choose a new folder")
+    parent = bag
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"--bag: cannot create {bag}: {parent} is not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise InputError(f"--bag: cannot write to {parent}: {exc.strerror or exc}") from None

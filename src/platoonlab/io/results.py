@@ -2,13 +2,17 @@
 
 :class:`AtomicDir` gives each output file a temporary name in the target folder and
 renames them all at the end; if anything fails on the way, the temporaries are removed
-and files already in the folder are left as they were.
+and files already in the folder are left as they were. A temporary's name carries the pid
+of its writer (``.NAME.PID-XXXXXXXX.tmp``), so those of a killed process, which had no
+chance to remove them, are removed by the next :func:`atomic_dir` on that folder.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import re
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -72,7 +76,7 @@ class AtomicDir:
     def path(self, name: str) -> Path:
         """A temporary path to write the file ``name`` to."""
         final = self.directory / name
-        tmp = self.directory / f".{name}.{uuid.uuid4().hex[:8]}.tmp"
+        tmp = self.directory / f".{name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
         self._pending.append((tmp, final))
         return tmp
 
@@ -90,10 +94,37 @@ class AtomicDir:
         self._pending.clear()
 
 
+_TEMPORARY = re.compile(r"^\..+\.(\d+)-[0-9a-f]{8}\.tmp$")
+
+
+def _pid_alive(pid: int) -> bool:
+    if os.name == "nt":
+        return True  # os.kill(pid, 0) would terminate it there: keep the file
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # exists, owned by someone else
+    return True
+
+
+def remove_stale_temporaries(directory: Path) -> list[Path]:
+    """Remove the temporaries of :class:`AtomicDir` writers that are no longer running."""
+    removed = []
+    for path in directory.glob(".*.tmp"):
+        match = _TEMPORARY.match(path.name)
+        if match and not _pid_alive(int(match.group(1))):
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
+
+
 @contextmanager
 def atomic_dir(directory: Path) -> Iterator[AtomicDir]:
     """``with atomic_dir(d) as out: write to out.path(name)``; renamed on success only."""
     directory.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(directory)
     out = AtomicDir(directory)
     try:
         yield out
