@@ -3,6 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -133,3 +139,59 @@ def test_existing_output_dir_keeps_only_complete_files(tmp_path: Path) -> None:
     (tmp_path / "keep.txt").write_text("x")
     assert main(["simulate", str(PAPER), "-o", str(tmp_path), "--no-plots"]) == 0
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_temporaries_of_a_killed_run_are_removed_by_the_next(tmp_path: Path) -> None:
+    # A SIGKILLed writer leaves `.NAME.PID-XXXXXXXX.tmp` behind; a live writer's stay.
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    stale = tmp_path / f".trajectory.parquet.{gone.pid}-0123abcd.tmp"
+    live = tmp_path / f".summary.json.{os.getpid()}-0123abcd.tmp"
+    stale.write_text("half", encoding="utf-8")
+    live.write_text("in progress", encoding="utf-8")
+    assert main(["simulate", str(PAPER), "-o", str(tmp_path), "--no-plots"]) == 0
+    assert not stale.exists()
+    assert live.exists()
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == [
+        "summary.json",
+        "trajectory.parquet",
+    ]
+
+
+def _interrupt_simulate(tmp_path: Path, delay: float, cache: Path) -> None:
+    out = tmp_path / f"out-{delay:.3f}"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(EXAMPLES.parent / "src"))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "platoonlab", "simulate", str(PAPER), "-o", str(out)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C
+    _, err = proc.communicate(timeout=600)
+    files = sorted(p.name for p in out.iterdir()) if out.exists() else []
+    assert not [f for f in files if f.endswith(".tmp")], files
+    if proc.returncode == 0:
+        return  # it finished before the signal came
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines == ["platoonlab: interrupted"], err
+    # Nothing half-written: all the outputs (interrupted while printing) or none.
+    assert len(files) in (0, 6), files
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_the_first_seconds_is_one_line_and_exit_130(tmp_path: Path) -> None:
+    """SIGINT at random moments of a first run: while Python imports numba and the
+    controllers, while the engine compiles (an empty Numba cache), while it runs."""
+    seed = random.randrange(2**32)
+    delays = sorted(random.Random(seed).uniform(0.3, 6.0) for _ in range(5))
+    print(f"seed {seed}: SIGINT after {[round(d, 3) for d in delays]} s")
+    for delay in delays:
+        cache = tmp_path / f"numba-{delay:.3f}"
+        cache.mkdir()
+        _interrupt_simulate(tmp_path, delay, cache)

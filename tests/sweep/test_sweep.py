@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import psutil
 import pytest
 
-from platoonlab.errors import ConfigError
-from platoonlab.sweep import load_sweep, make_executor, parse_sweep, run_sweep
+from platoonlab.errors import ConfigError, InputError
+from platoonlab.sweep import MAX_RUNS, load_sweep, make_executor, parse_sweep, run_sweep
+from platoonlab.sweep.evaluate import metric_columns
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -185,3 +190,126 @@ def test_cli(tmp_path: Path, base: Path) -> None:
     )
     assert proc.returncode == 2
     assert proc.stderr.strip() == "platoonlab: axes.comms.losss: unknown config path"
+
+
+def test_plan_is_lazy_and_indexable(tmp_path: Path, base: Path) -> None:
+    body = """
+repetitions = 3
+[axes]
+"comms.loss" = [0.0, 0.1]
+"controller.kp" = { start = 0.1, stop = 0.3, num = 3 }
+"comms.delay" = { dist = "uniform", low = 0.0, high = 0.2, samples = 2 }
+"""
+    spec = load_sweep(sweep_file(tmp_path, body, base))
+    runs = list(spec.runs)
+    assert len(runs) == len(spec.runs) == 2 * 3 * 2 * 3
+    assert [spec.runs[k] for k in range(len(runs))] == runs
+    assert spec.runs[-1] == runs[-1]
+    assert spec.runs[2:5] == runs[2:5]
+    # The last grid axis varies fastest, then the random samples, then the repetitions.
+    assert [r.values["controller.kp"] for r in runs[:3]] == [0.1] * 3
+    assert runs[6].values["controller.kp"] == 0.2
+    assert [r.repetition for r in runs[:4]] == [0, 1, 2, 0]
+    # Run ids are the hash of the values and repetition (stable across versions: resumable).
+    r = runs[7]
+    text = json.dumps({"values": r.values, "repetition": r.repetition}, sort_keys=True)
+    assert r.run_id == hashlib.sha256(text.encode()).hexdigest()[:16]
+    assert len({r.run_id for r in runs}) == len(runs)
+
+
+def test_a_million_runs_are_planned_at_once_and_more_are_refused(
+    tmp_path: Path, base: Path
+) -> None:
+    body = f'repetitions = {MAX_RUNS // 2}\n[axes]\n"comms.loss" = [0.0, 0.1]\n'
+    spec = load_sweep(sweep_file(tmp_path, body, base))
+    assert len(spec.runs) == MAX_RUNS
+    assert spec.runs[MAX_RUNS - 1].repetition == MAX_RUNS // 2 - 1
+    body = f'repetitions = {MAX_RUNS}\n[axes]\n"comms.loss" = [0.0, 0.1]\n'
+    with pytest.raises(ConfigError, match=rf"^the sweep plans {2 * MAX_RUNS} runs"):
+        load_sweep(sweep_file(tmp_path, body, base))
+
+
+def test_metric_columns_are_the_columns_of_a_row(tmp_path: Path, base: Path) -> None:
+    body = 'analysis = true\n[axes]\n"comms.loss" = [0.0]\n'
+    spec = load_sweep(sweep_file(tmp_path, body, base))
+    frame = run_sweep(spec, tmp_path / "o", make_executor("serial")).frame
+    head = {"run_id", "run_index", "repetition", "seed", "comms.loss", "error"}
+    assert set(frame.columns) == head | set(metric_columns(spec.base.n, analysis=True))
+
+
+def test_stale_temporaries_are_removed_and_the_plan_must_match(tmp_path: Path, base: Path) -> None:
+    spec = load_sweep(sweep_file(tmp_path, BODY, base))
+    out = tmp_path / "o"
+    run_sweep(spec, out, make_executor("serial"), chunk_size=6)
+    stale = [out / ".results.parquet.tmp", out / "parts" / ".part-x.parquet.tmp"]
+    for path in stale:
+        path.write_text("half written by a killed sweep")
+    again = run_sweep(spec, out, make_executor("serial"))
+    assert (again.computed, again.skipped) == (0, 12)
+    assert not any(path.exists() for path in stale)
+    other = load_sweep(sweep_file(tmp_path, BODY.replace("seed = 11", "seed = 12"), base))
+    with pytest.raises(InputError, match="holds the results of another sweep"):
+        run_sweep(other, out, make_executor("serial"))
+
+
+def _until_gone(pid: int) -> None:
+    end = time.monotonic() + 60.0
+    while time.monotonic() < end:
+        try:
+            if psutil.Process(pid).status() == psutil.STATUS_ZOMBIE:
+                return
+        except psutil.NoSuchProcess:
+            return
+        time.sleep(0.05)
+    psutil.Process(pid).kill()
+    pytest.fail(f"process {pid} outlived its parent")
+
+
+WORKER = (
+    "import os, sys, time\n"
+    "from platoonlab.sweep.workers import {fn}\n"
+    "{fn}({arg})\n"
+    "print(os.getpid(), flush=True)\n"
+    "time.sleep(600)\n"
+)
+PARENT = (
+    "import os, subprocess, sys\n"
+    "child = subprocess.Popen(\n"
+    "    [sys.executable, '-c', sys.argv[1]], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL\n"
+    ")\n"
+    "print(child.stdout.readline().decode().strip(), flush=True)\n"
+    "os._exit(0)\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("fn", "arg"),
+    [("init_worker", "os.getppid()"), ("watch_parent", "os.getppid(), 0.05")],
+    ids=["prctl", "getppid-poll"],
+)
+def test_worker_dies_with_its_parent(fn: str, arg: str) -> None:
+    """The kernel's parent-death signal (Linux), and the getppid poll used elsewhere."""
+    code = WORKER.format(fn=fn, arg=arg)
+    parent = subprocess.run(
+        [sys.executable, "-c", PARENT, code],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    _until_gone(int(parent.stdout.strip()))
+
+
+def test_worker_ignores_sigint() -> None:
+    code = (
+        "import os, signal, time\n"
+        "from platoonlab.sweep.workers import init_worker\n"
+        "init_worker(os.getppid())\n"
+        "os.kill(os.getpid(), signal.SIGINT)\n"
+        "time.sleep(0.2)\n"
+        "print('alive')\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120
+    )
+    assert (proc.returncode, proc.stdout, proc.stderr) == (0, "alive\n", "")

@@ -35,7 +35,7 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, ValidationError, model_validator
@@ -82,8 +82,33 @@ class RandomAxis(_Section):
         return self
 
 
-Scalar = FiniteFloat | int | bool | str
-Axis = Annotated[GridAxis | RandomAxis | list[Scalar], Field(union_mode="left_to_right")]
+Axis = GridAxis | RandomAxis | list[Any]
+"""A grid, random draws, or a list of values (finite numbers, booleans, strings)."""
+
+AXIS_SHAPES = (
+    "a list of values, a grid table {start, stop, num} or a random table {dist, ..., samples}"
+)
+
+
+def _parse_axis(path: str, raw: Any) -> Axis:
+    """Validate one axis by its shape, so an error names that shape's fields only."""
+    where = f"axes.{path}"
+    if isinstance(raw, list):
+        for i, value in enumerate(raw):
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(f"{where}[{i}]: must be a finite number, got {value!r}")
+            if not isinstance(value, bool | int | float | str):
+                raise ConfigError(
+                    f"{where}[{i}]: must be a number, true/false or a string, got {value!r}"
+                )
+        return list(raw)
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{where}: an axis is {AXIS_SHAPES}, got {raw!r}")
+    model: type[GridAxis | RandomAxis] = RandomAxis if "dist" in raw else GridAxis
+    try:
+        return model.model_validate(raw)
+    except ValidationError as exc:
+        raise _validation(exc, where) from None
 
 
 class PlotSection(_Section):
@@ -97,7 +122,7 @@ class SweepFile(_Section):
     repetitions: int = Field(default=1, ge=1)
     seed: int = 0
     analysis: bool = False
-    axes: dict[str, Axis]
+    axes: dict[str, Any]  # each checked by _parse_axis
     plot: PlotSection | None = None
 
 
@@ -175,18 +200,18 @@ def _draw(axis: GridAxis | RandomAxis, rng: Any) -> Any:
     return rng.normal(axis.mean, axis.std, axis.samples)
 
 
-def _count(doc: SweepFile) -> int:
-    """How many runs ``doc`` plans, from the axis sizes alone (nothing drawn yet)."""
-    grid = [_axis_size(a) for a in doc.axes.values() if not isinstance(a, RandomAxis)]
-    samples = {a.samples for a in doc.axes.values() if isinstance(a, RandomAxis)}
+def _count(parsed: dict[str, Axis], repetitions: int) -> int:
+    """How many runs the axes plan, from their sizes alone (nothing drawn yet)."""
+    grid = [_axis_size(a) for a in parsed.values() if not isinstance(a, RandomAxis)]
+    samples = {a.samples for a in parsed.values() if isinstance(a, RandomAxis)}
     if len(samples) > 1:
         raise ConfigError(f"axes: random axes must have the same 'samples', got {sorted(samples)}")
     points = math.prod(grid) * (samples.pop() if samples else 1)
-    total = points * doc.repetitions
+    total = points * repetitions
     if total > MAX_RUNS:
-        sizes = " x ".join(str(_axis_size(a)) for a in doc.axes.values())
+        sizes = " x ".join(str(_axis_size(a)) for a in parsed.values())
         raise ConfigError(
-            f"the sweep plans {total} runs ({points} points [{sizes}] x {doc.repetitions}"
+            f"the sweep plans {total} runs ({points} points [{sizes}] x {repetitions}"
             f" repetitions); at most {MAX_RUNS} in one sweep: split it or lower repetitions"
         )
     return total
@@ -218,6 +243,8 @@ def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
         raise _validation(exc) from None
     if not doc.axes:
         raise ConfigError("axes: a sweep needs at least one axis")
+    parsed = {path: _parse_axis(path, raw) for path, raw in doc.axes.items()}
+    total = _count(parsed, doc.repetitions)
     base_path = Path(doc.base)
     if not base_path.is_absolute() and source is not None:
         base_path = source.parent / base_path
@@ -226,11 +253,10 @@ def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
     except ConfigError as exc:
         raise ConfigError(f"base: {exc}") from None
 
-    total = _count(doc)
     rng = np.random.default_rng(doc.seed)
     axes: dict[str, list[Any]] = {}
     random_axes: list[str] = []
-    for path, axis in doc.axes.items():
+    for path, axis in parsed.items():
         values = _axis_values(path, axis, rng)
         axes[path] = values
         if isinstance(axis, RandomAxis):

@@ -51,9 +51,10 @@ class ResultStore:
         """Check, lock and prepare the folder for the sweep ``description`` (its sweep.json,
         with a ``fingerprint``); the lock is held for the ``with`` block."""
         self._create()
+        self._check_foreign()
         lock = self._lock()
         try:
-            self._check_owner(description)
+            self._check_fingerprint(description)
             self._remove_temporaries()
             self.parts.mkdir(exist_ok=True)
             _write_json(self.root / SWEEP_FILE, description)
@@ -68,6 +69,17 @@ class ResultStore:
             self.root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"-o: cannot create {self.root}: {exc.strerror or exc}") from None
+
+    def _check_foreign(self) -> None:
+        """Refuse a folder that holds files but no sweep (before writing anything there)."""
+        if (self.root / SWEEP_FILE).is_file():
+            return
+        ours = {LOCK_FILE, self.parts.name}
+        if any(p.name not in ours for p in self.root.iterdir()) or self._part_files():
+            raise InputError(
+                f"-o: {self.root} is not empty and holds no sweep (no {SWEEP_FILE});"
+                " choose an empty or new folder"
+            )
 
     def _lock(self) -> IO[bytes]:
         try:
@@ -85,27 +97,20 @@ class ResultStore:
                 ) from None
         return handle
 
-    def _check_owner(self, description: Mapping[str, Any]) -> None:
+    def _check_fingerprint(self, description: Mapping[str, Any]) -> None:
         path = self.root / SWEEP_FILE
-        if path.is_file():
-            try:
-                stored = json.loads(path.read_text(encoding="utf-8"))
-            except (OSError, ValueError) as exc:
-                raise InputError(f"{path}: unreadable ({exc}); delete it to rerun") from None
-            theirs = stored.get("fingerprint") if isinstance(stored, dict) else None
-            if theirs is not None and theirs != description["fingerprint"]:
-                raise InputError(
-                    f"-o: {self.root} holds the results of another sweep (the base config,"
-                    " axes, repetitions, seed or analysis differ); choose another folder"
-                    " or delete it"
-                )
+        if not path.is_file():
             return
-        ours = {LOCK_FILE, self.parts.name}
-        other = sorted(p.name for p in self.root.iterdir() if p.name not in ours)
-        if other or self._part_files():
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{path}: unreadable ({exc}); delete it to rerun") from None
+        theirs = stored.get("fingerprint") if isinstance(stored, dict) else None
+        if theirs is not None and theirs != description["fingerprint"]:
             raise InputError(
-                f"-o: {self.root} is not empty and holds no sweep (no {SWEEP_FILE});"
-                " choose an empty or new folder"
+                f"-o: {self.root} holds the results of another sweep (the base config,"
+                " axes, repetitions, seed or analysis differ); choose another folder"
+                " or delete it"
             )
 
     def _remove_temporaries(self) -> None:
