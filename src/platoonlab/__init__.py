@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
 from platoonlab.errors import ConfigError, InputError, PlatoonlabError
 
 __version__ = "0.1.0"
 
+# Not typing.TYPE_CHECKING: importing typing would delay the CLI's Ctrl-C handling at start.
+TYPE_CHECKING = False
 if TYPE_CHECKING:
     from platoonlab.analysis import AnalysisReport, analyze
     from platoonlab.config import Config, load_config, loads, parse
@@ -40,7 +40,7 @@ _LAZY = {
 """Public name -> module that defines it."""
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     # Everything heavy (pydantic, scipy, numba: the config already loads the controllers'
     # compiled laws) loads on first use, so that `import platoonlab` is instant and
     # `python -m platoonlab` installs its Ctrl-C handling before any of it runs.

@@ -1,12 +1,19 @@
 """``python -m platoonlab`` runs the command line.
 
-Only :mod:`platoonlab.cli` (argparse and the error classes) is imported before
-:func:`~platoonlab.cli.main` installs its SIGINT handling; the package's ``__init__`` loads
-nothing heavy, and every command's modules load inside ``main``.
+The SIGINT guard is installed first, before the command line's own modules load (the
+package's ``__init__`` loads nothing heavy), so Ctrl-C at any moment after Python has
+started is one line and exit status 130.
 """
 
 import sys
 
-from platoonlab.cli import main
+from platoonlab.interrupt import InterruptGuard
 
-sys.exit(main())
+guard = InterruptGuard().install(program=True)
+try:
+    from platoonlab.cli import run_command
+except BaseException:
+    if not guard.fired:
+        raise
+    sys.exit(guard.report())
+sys.exit(run_command(None, guard))

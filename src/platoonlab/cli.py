@@ -6,11 +6,7 @@ Subcommands live in :mod:`platoonlab.commands`, one module each, registered in
 :data:`COMMANDS`.
 
 Ctrl-C (SIGINT) ends any command with the line ``platoonlab: interrupted`` and exit status
-130 (128 + SIGINT, the shell's convention), whenever it arrives: while the command's
-modules are imported (numba's C extensions turn a ``KeyboardInterrupt`` raised during their
-initialisation into ``ImportError: initialization failed``), while the engine compiles, or
-while it runs. :class:`InterruptGuard` records that the signal came, so whatever exception
-it turned into on the way up is reported as the interruption it was.
+130, whenever it arrives (:mod:`platoonlab.interrupt`).
 """
 
 from __future__ import annotations
@@ -18,14 +14,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import signal
 import sys
 from collections.abc import Sequence
-from types import FrameType
-from typing import Any
 
 from platoonlab import __version__
 from platoonlab.errors import Interrupted, PlatoonlabError
+from platoonlab.interrupt import InterruptGuard
 
 COMMANDS: dict[str, str] = {
     "analyze": "platoonlab.commands.analyze",
@@ -38,60 +32,6 @@ COMMANDS: dict[str, str] = {
     "gcs": "platoonlab.commands.gcs",
 }
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""
-
-INTERRUPTED = 130
-"""Exit status after SIGINT: 128 + signal number 2."""
-
-
-class InterruptGuard:
-    """SIGINT handling for one command.
-
-    Until the command has been interrupted, each SIGINT raises :class:`KeyboardInterrupt`
-    in the main thread (as Python's default handler does) and is counted. Once the
-    interruption has been reported (:meth:`settle`), further SIGINTs are ignored, so the
-    clean-up and the one line are not interrupted in turn. ``KeyboardInterrupt`` raised in a
-    finaliser, which Python reports as "Exception ignored in ...", is silenced.
-    """
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.settled = False
-        self._previous: Any = None
-        self._previous_hook = sys.unraisablehook
-
-    @property
-    def fired(self) -> bool:
-        """Whether at least one SIGINT arrived."""
-        return self.count > 0
-
-    def install(self) -> InterruptGuard:
-        """Take over SIGINT, unless it is ignored (``nohup``, a shell's background job)."""
-        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
-            return self
-        self._previous = signal.signal(signal.SIGINT, self._handle)
-        sys.unraisablehook = self._unraisable
-        return self
-
-    def restore(self) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
-        sys.unraisablehook = self._previous_hook
-
-    def settle(self) -> None:
-        """From now on SIGINT is ignored (the command is on its way out)."""
-        self.settled = True
-
-    def _handle(self, _signum: int, _frame: FrameType | None) -> None:
-        if self.settled:
-            return
-        self.count += 1
-        raise KeyboardInterrupt
-
-    def _unraisable(self, unraisable: Any) -> None:
-        if isinstance(unraisable.exc_value, KeyboardInterrupt):
-            return
-        self._previous_hook(unraisable)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -109,30 +49,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _interrupted(guard: InterruptGuard, message: str = "interrupted") -> int:
-    guard.settle()
-    print(f"platoonlab: {message}", file=sys.stderr, flush=True)
-    return INTERRUPTED
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; return its exit status (0, 1 for a failed run, 2 for bad input, 130).
 
     Called as the program (``argv`` None) the SIGINT handling stays in place until the
-    interpreter exits; called with ``argv`` (tests, scripts) the previous handler is put back.
+    process exits; called with ``argv`` (tests, scripts) the previous handler is put back.
     """
-    guard = InterruptGuard().install()
+    return run_command(argv, InterruptGuard().install(program=argv is None))
+
+
+def run_command(argv: Sequence[str] | None, guard: InterruptGuard) -> int:
+    """:func:`main` with a guard already installed (``python -m platoonlab`` installs it
+    before it imports this module)."""
     try:
         return _main(argv, guard)
     except BaseException:
         # A second SIGINT that came while the first was being reported.
         if guard.fired:
-            return _interrupted(guard)
+            return guard.report()
         raise
     finally:
-        if argv is None:
-            guard.settle()
-        else:
+        if argv is not None:
             guard.restore()
 
 
@@ -150,7 +87,7 @@ def _main(argv: Sequence[str] | None, guard: InterruptGuard) -> int:
         return _failure(exc, guard)
     if guard.fired:
         # The interrupt was swallowed somewhere below, yet it came: report it.
-        return _interrupted(guard)
+        return guard.report()
     return code
 
 
@@ -158,11 +95,11 @@ def _failure(exc: BaseException, guard: InterruptGuard) -> int:
     """The exit status for ``exc``, with its one line; re-raises what is not ours."""
     if isinstance(exc, Interrupted):
         # A command that said what its interruption kept.
-        return _interrupted(guard, str(exc))
+        return guard.report(str(exc))
     if guard.fired:
         # KeyboardInterrupt itself, or what it became on its way up (an ImportError from a
         # C extension, an error of a library that caught and wrapped it).
-        return _interrupted(guard)
+        return guard.report()
     if isinstance(exc, PlatoonlabError):
         print(f"platoonlab: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -67,7 +67,7 @@ def launch(tmp_path: Path, options: Sequence[str]) -> str:
 
 @pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "-inf", "1e400"])
 def test_duration_must_be_finite_and_positive(tmp_path: Path, value: str) -> None:
-    line = launch(tmp_path, ["--duration", value])
+    line = launch(tmp_path, [f"--duration={value}"])  # "=": argparse takes "-inf" for an option
     assert line.startswith("platoonlab: --duration: must be a finite number of seconds > 0")
 
 

@@ -285,15 +285,17 @@ def test_ctrl_c_keeps_finished_runs_and_the_same_command_resumes(
 
 
 @pytest.mark.slow
-def test_ctrl_c_during_start_up_is_one_line(tmp_path: Path, base: Path) -> None:
+def test_ctrl_c_while_the_workers_start_is_one_line(tmp_path: Path, base: Path) -> None:
     spec = sweep_file(tmp_path, BODY)
-    for delay in (0.3, 1.0, 2.0):
-        cli = Cli(_sweep_argv(spec, tmp_path / f"out{delay}", "--workers", "2"), tmp_path)
-        time.sleep(delay)
+    for k in range(3):
+        cli = Cli(_sweep_argv(spec, tmp_path / f"out{k}", "--workers", "2"), tmp_path)
+        # Until the workers exist, then at once or a little later (still importing).
+        end = time.monotonic() + DEADLINE
+        while len(psutil.Process(cli.proc.pid).children()) < 2 and time.monotonic() < end:
+            time.sleep(0.01)
+        time.sleep(0.5 * k)
         cli.interrupt()
         code, out, err = cli.finish()
-        if code == 0:
-            continue  # it finished first: nothing to interrupt
         assert code == 130, (out, err)
         assert one_line(err).startswith("platoonlab: interrupted")
         cli.wait_until_alone()
@@ -315,7 +317,8 @@ def test_sigkill_takes_the_workers_and_the_resource_tracker_along(
     cli.wait_until_alone()
     assert cli.finish()[0] == -signal.SIGKILL
     # The folder is usable again: the lock died with the sweep, the temporaries are cleaned.
-    code, _, err = Cli(_sweep_argv(spec, out, "--workers", "2"), tmp_path).finish()
+    resume = _sweep_argv(spec, out, "--workers", "2", "--chunk", "4")
+    code, _, err = Cli(resume, tmp_path).finish()
     assert code == 0, err
     assert not list(out.rglob(".*.tmp"))
     assert len(pd.read_parquet(out / "results.parquet")) == 120

@@ -8,6 +8,7 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -158,20 +159,52 @@ def test_temporaries_of_a_killed_run_are_removed_by_the_next(tmp_path: Path) -> 
     ]
 
 
+class Started:
+    """Reads a child's stderr under ``python -X importtime``: :attr:`guarded` is set once
+    :mod:`platoonlab.interrupt` is imported, the statement before the SIGINT guard is
+    installed, so a test's "moment" counts from there and not from an interpreter start
+    that a loaded machine can stretch to a second."""
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.guarded = threading.Event()
+        self.lines: list[str] = []
+        assert proc.stderr is not None
+        self._stream = proc.stderr
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        for line in self._stream:
+            if line.startswith("import time:"):
+                if line.rstrip().endswith("| platoonlab.interrupt"):
+                    self.guarded.set()
+            else:
+                self.lines.append(line)
+        self.guarded.set()  # the stream ended (the process did)
+
+    def err(self) -> str:
+        self._thread.join(timeout=600)
+        return "".join(self.lines)
+
+
 def _interrupt_simulate(tmp_path: Path, delay: float, cache: Path) -> None:
     out = tmp_path / f"out-{delay:.3f}"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(EXAMPLES.parent / "src"))
+    argv = ["-X", "importtime", "-m", "platoonlab", "simulate", str(PAPER), "-o", str(out)]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "platoonlab", "simulate", str(PAPER), "-o", str(out)],
+        [sys.executable, *argv],
         env=env,
-        stdout=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
     )
+    started = Started(proc)
+    assert started.guarded.wait(timeout=600)
     time.sleep(delay)
     os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C
-    _, err = proc.communicate(timeout=600)
+    proc.wait(timeout=600)
+    err = started.err()
     files = sorted(p.name for p in out.iterdir()) if out.exists() else []
     assert not [f for f in files if f.endswith(".tmp")], files
     if proc.returncode == 0:
@@ -186,10 +219,11 @@ def _interrupt_simulate(tmp_path: Path, delay: float, cache: Path) -> None:
 
 @pytest.mark.slow
 def test_ctrl_c_in_the_first_seconds_is_one_line_and_exit_130(tmp_path: Path) -> None:
-    """SIGINT at random moments of a first run: while Python imports numba and the
-    controllers, while the engine compiles (an empty Numba cache), while it runs."""
+    """SIGINT at random moments of a first run, counted from the SIGINT guard's install:
+    while Python imports numba and the controllers, while the engine compiles (an empty
+    Numba cache), while it runs."""
     seed = random.randrange(2**32)
-    delays = sorted(random.Random(seed).uniform(0.3, 6.0) for _ in range(5))
+    delays = sorted(random.Random(seed).uniform(0.0, 6.0) for _ in range(6))
     print(f"seed {seed}: SIGINT after {[round(d, 3) for d in delays]} s")
     for delay in delays:
         cache = tmp_path / f"numba-{delay:.3f}"

@@ -138,10 +138,10 @@ class ResultStore:
         """Store one finished chunk atomically."""
         frame = pd.DataFrame(list(rows))
         name = f"part-{uuid.uuid4().hex}.parquet"
-        tmp = self.parts / f".{name}.tmp"
-        frame.to_parquet(tmp, index=False)
         final = self.parts / name
-        tmp.replace(final)
+        with _temporary(self.parts / f".{name}.tmp") as tmp:
+            frame.to_parquet(tmp, index=False)
+            tmp.replace(final)
         return final
 
     def merge(self) -> pd.DataFrame:
@@ -153,13 +153,23 @@ class ResultStore:
             frame = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
             frame = frame.drop_duplicates("run_id", keep="last").sort_values("run_index")
             frame = frame.reset_index(drop=True)
-        tmp = self.root / ".results.parquet.tmp"
-        frame.to_parquet(tmp, index=False)
-        tmp.replace(self.root / "results.parquet")
+        with _temporary(self.root / ".results.parquet.tmp") as tmp:
+            frame.to_parquet(tmp, index=False)
+            tmp.replace(self.root / "results.parquet")
         return frame
 
 
+@contextmanager
+def _temporary(tmp: Path) -> Iterator[Path]:
+    """``tmp``, removed if the ``with`` block fails (Ctrl-C included) before renaming it."""
+    try:
+        yield tmp
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    with _temporary(path.with_name(f".{path.name}.tmp")) as tmp:
+        tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+        tmp.replace(path)
