@@ -188,7 +188,7 @@ class Started:
 
 
 def _interrupt_simulate(tmp_path: Path, delay: float, cache: Path) -> None:
-    out = tmp_path / f"out-{delay:.3f}"
+    out = tmp_path / "out"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(EXAMPLES.parent / "src"))
     argv = ["-X", "importtime", "-m", "platoonlab", "simulate", str(PAPER), "-o", str(out)]
     proc = subprocess.Popen(
@@ -223,9 +223,10 @@ def test_ctrl_c_in_the_first_seconds_is_one_line_and_exit_130(tmp_path: Path) ->
     while Python imports numba and the controllers, while the engine compiles (an empty
     Numba cache), while it runs."""
     seed = random.randrange(2**32)
-    delays = sorted(random.Random(seed).uniform(0.0, 6.0) for _ in range(6))
+    rng = random.Random(seed)
+    delays = sorted(rng.uniform(0.0, 6.0) for _ in range(6))
     print(f"seed {seed}: SIGINT after {[round(d, 3) for d in delays]} s")
-    for delay in delays:
-        cache = tmp_path / f"numba-{delay:.3f}"
+    for k, delay in enumerate(delays):
+        cache = tmp_path / f"numba-{k}"
         cache.mkdir()
-        _interrupt_simulate(tmp_path, delay, cache)
+        _interrupt_simulate(tmp_path / f"run-{k}", delay, cache)

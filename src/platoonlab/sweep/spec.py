@@ -47,9 +47,10 @@ from platoonlab.sweep.plan import Run, RunPlan, duplicates
 
 MAX_RUNS = 1_000_000
 """Most runs one sweep may plan. Runs are made as the executor asks for them
-(:class:`~platoonlab.sweep.plan.RunPlan`), but the finished run ids and the merged table are
-held in memory (a few hundred bytes per run), and a million runs of the paper's 60 s
-scenario take about an hour on two cores: split larger studies."""
+(:class:`~platoonlab.sweep.plan.RunPlan`), but the finished run ids and the merged table
+are held in memory (a few hundred bytes per run: some 0.5 GB at the limit). At the lockstep
+kernel's ~8e7 vehicle-steps/s/core (``bench/bench_sim.py``) a million runs of the paper's
+60 s, 4-vehicle scenario are minutes of work on two cores; split larger studies."""
 
 
 class _Section(BaseModel):
