@@ -4,6 +4,9 @@ Every :class:`~platoonlab.errors.PlatoonlabError` becomes one line on stderr
 (``platoonlab: <message>``) and exit status 2; nothing here holds logic of its own.
 Subcommands live in :mod:`platoonlab.commands`, one module each, registered in
 :data:`COMMANDS`.
+
+Ctrl-C (SIGINT) ends any command with the line ``platoonlab: interrupted`` and exit status
+130, whenever it arrives (:mod:`platoonlab.interrupt`).
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ import sys
 from collections.abc import Sequence
 
 from platoonlab import __version__
-from platoonlab.errors import PlatoonlabError
+from platoonlab.errors import Interrupted, PlatoonlabError
+from platoonlab.interrupt import InterruptGuard
 
 COMMANDS: dict[str, str] = {
     "analyze": "platoonlab.commands.analyze",
@@ -46,22 +50,60 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run one command; return its exit status (0, 1 for a failed run, 2 for bad input, 130).
+
+    Called as the program (``argv`` None) the SIGINT handling stays in place until the
+    process exits; called with ``argv`` (tests, scripts) the previous handler is put back.
+    """
+    return run_command(argv, InterruptGuard().install(program=argv is None))
+
+
+def run_command(argv: Sequence[str] | None, guard: InterruptGuard) -> int:
+    """:func:`main` with a guard already installed (``python -m platoonlab`` installs it
+    before it imports this module)."""
     try:
+        return _main(argv, guard)
+    except BaseException:
+        # A second SIGINT that came while the first was being reported.
+        if guard.fired:
+            return guard.report()
+        raise
+    finally:
+        if argv is not None:
+            guard.restore()
+
+
+def _main(argv: Sequence[str] | None, guard: InterruptGuard) -> int:
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
         code: int = args._run(args)
-    except PlatoonlabError as exc:
-        print(f"platoonlab: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("platoonlab: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:
         # The reader of stdout went away (`platoonlab analyze ... | head`): not an error.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except BaseException as exc:
+        return _failure(exc, guard)
+    if guard.fired:
+        # The interrupt was swallowed somewhere below, yet it came: report it.
+        return guard.report()
     return code
+
+
+def _failure(exc: BaseException, guard: InterruptGuard) -> int:
+    """The exit status for ``exc``, with its one line; re-raises what is not ours."""
+    if isinstance(exc, Interrupted):
+        # A command that said what its interruption kept.
+        return guard.report(str(exc))
+    if guard.fired:
+        # KeyboardInterrupt itself, or what it became on its way up (an ImportError from a
+        # C extension, an error of a library that caught and wrapped it).
+        return guard.report()
+    if isinstance(exc, PlatoonlabError):
+        print(f"platoonlab: {exc}", file=sys.stderr)
+        return exc.exit_code
+    raise exc
 
 
 if __name__ == "__main__":

@@ -3,6 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -133,3 +140,93 @@ def test_existing_output_dir_keeps_only_complete_files(tmp_path: Path) -> None:
     (tmp_path / "keep.txt").write_text("x")
     assert main(["simulate", str(PAPER), "-o", str(tmp_path), "--no-plots"]) == 0
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_temporaries_of_a_killed_run_are_removed_by_the_next(tmp_path: Path) -> None:
+    # A SIGKILLed writer leaves `.NAME.PID-XXXXXXXX.tmp` behind; a live writer's stay.
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    stale = tmp_path / f".trajectory.parquet.{gone.pid}-0123abcd.tmp"
+    live = tmp_path / f".summary.json.{os.getpid()}-0123abcd.tmp"
+    stale.write_text("half", encoding="utf-8")
+    live.write_text("in progress", encoding="utf-8")
+    assert main(["simulate", str(PAPER), "-o", str(tmp_path), "--no-plots"]) == 0
+    assert not stale.exists()
+    assert live.exists()
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == [
+        "summary.json",
+        "trajectory.parquet",
+    ]
+
+
+class Started:
+    """Reads a child's stderr under ``python -X importtime``: :attr:`guarded` is set once
+    :mod:`platoonlab.interrupt` is imported, the statement before the SIGINT guard is
+    installed, so a test's "moment" counts from there and not from an interpreter start
+    that a loaded machine can stretch to a second."""
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.guarded = threading.Event()
+        self.lines: list[str] = []
+        assert proc.stderr is not None
+        self._stream = proc.stderr
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        for line in self._stream:
+            if line.startswith("import time:"):
+                if line.rstrip().endswith("| platoonlab.interrupt"):
+                    self.guarded.set()
+            else:
+                self.lines.append(line)
+        self.guarded.set()  # the stream ended (the process did)
+
+    def err(self) -> str:
+        self._thread.join(timeout=600)
+        return "".join(self.lines)
+
+
+def _interrupt_simulate(tmp_path: Path, delay: float, cache: Path) -> None:
+    out = tmp_path / "out"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(EXAMPLES.parent / "src"))
+    argv = ["-X", "importtime", "-m", "platoonlab", "simulate", str(PAPER), "-o", str(out)]
+    proc = subprocess.Popen(
+        [sys.executable, *argv],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    started = Started(proc)
+    assert started.guarded.wait(timeout=600)
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C
+    proc.wait(timeout=600)
+    err = started.err()
+    files = sorted(p.name for p in out.iterdir()) if out.exists() else []
+    assert not [f for f in files if f.endswith(".tmp")], files
+    if proc.returncode == 0:
+        return  # it finished before the signal came
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines == ["platoonlab: interrupted"], err
+    # Nothing half-written: all the outputs (interrupted while printing) or none.
+    assert len(files) in (0, 6), files
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_the_first_seconds_is_one_line_and_exit_130(tmp_path: Path) -> None:
+    """SIGINT at random moments of a first run, counted from the SIGINT guard's install:
+    while Python imports numba and the controllers, while the engine compiles (an empty
+    Numba cache), while it runs."""
+    seed = random.randrange(2**32)
+    rng = random.Random(seed)
+    delays = sorted(rng.uniform(0.0, 6.0) for _ in range(6))
+    print(f"seed {seed}: SIGINT after {[round(d, 3) for d in delays]} s")
+    for k, delay in enumerate(delays):
+        cache = tmp_path / f"numba-{k}"
+        cache.mkdir()
+        _interrupt_simulate(tmp_path / f"run-{k}", delay, cache)

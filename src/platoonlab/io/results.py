@@ -3,8 +3,10 @@
 :class:`AtomicDir` gives each output file a temporary name in the target folder and
 renames them all at the end; if anything fails on the way, the temporaries are removed,
 folders it created are removed again, and files already in the folder are left as they
-were. :func:`check_output_dir` and :func:`check_output_file` tell, before any work, whether
-an output can be written at all.
+were. A temporary's name carries the pid of its writer (``.NAME.PID-XXXXXXXX.tmp``), so
+those of a killed process, which had no chance to remove them, are removed by the next
+:func:`atomic_dir` on that folder. :func:`check_output_dir` and :func:`check_output_file`
+tell, before any work, whether an output can be written at all.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import tempfile
 import uuid
 from collections.abc import Callable, Iterator
@@ -124,7 +127,7 @@ class AtomicDir:
     def path(self, name: str) -> Path:
         """A temporary path to write the file ``name`` to."""
         final = self.directory / name
-        tmp = self.directory / f".{name}.{uuid.uuid4().hex[:8]}.tmp"
+        tmp = self.directory / f".{name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
         self._pending.append((tmp, final))
         return tmp
 
@@ -157,6 +160,32 @@ def _missing_dirs(directory: Path) -> list[Path]:
     return out[::-1]
 
 
+_TEMPORARY = re.compile(r"^\..+\.(\d+)-[0-9a-f]{8}\.tmp$")
+
+
+def _pid_alive(pid: int) -> bool:
+    if os.name == "nt":
+        return True  # os.kill(pid, 0) would terminate it there: keep the file
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # exists, owned by someone else
+    return True
+
+
+def remove_stale_temporaries(directory: Path) -> list[Path]:
+    """Remove the temporaries of :class:`AtomicDir` writers that are no longer running."""
+    removed = []
+    for path in directory.glob(".*.tmp"):
+        match = _TEMPORARY.match(path.name)
+        if match and not _pid_alive(int(match.group(1))):
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
+
+
 @contextmanager
 def atomic_dir(directory: Path) -> Iterator[AtomicDir]:
     """``with atomic_dir(d) as out: write to out.path(name)``; renamed on success only.
@@ -169,6 +198,7 @@ def atomic_dir(directory: Path) -> Iterator[AtomicDir]:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"{directory}: cannot create the folder: {exc.strerror or exc}") from None
+    remove_stale_temporaries(directory)
     out = AtomicDir(directory)
     try:
         yield out
