@@ -16,6 +16,7 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from platoonlab import __version__
 from platoonlab.errors import Interrupted, PlatoonlabError
@@ -34,8 +35,19 @@ COMMANDS: dict[str, str] = {
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the project's error contract: one line on stderr and exit status 2
+    (argparse's own prints the usage block first)."""
+
+    def error(self, message: str) -> NoReturn:
+        command = self.prog.removeprefix("platoonlab").strip()
+        where = f"{command}: " if command else ""
+        print(f"platoonlab: {where}{message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="platoonlab",
         description="Design, prove, simulate, run and compare CACC vehicle platoons.",
     )
