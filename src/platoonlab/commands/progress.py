@@ -1,7 +1,8 @@
 """The commands' progress bar: rich, on stderr, shown only once the work takes > ``after`` s.
 
 Quick runs print nothing; a long one shows what it is doing and for how long. The bar is
-transient (erased when done), so stdout and the final stderr stay clean.
+transient (erased when done), so stdout and the final stderr stay clean; it is drawn on a
+terminal only.
 """
 
 from __future__ import annotations
@@ -24,12 +25,16 @@ class DelayedProgress:
             TimeElapsedColumn,
         )
 
+        console = Console(stderr=True)
+        # Off a terminal (a log file, a pipe) the bar cannot redraw; rich would leave an
+        # empty line behind, so nothing is shown there.
+        self._interactive = console.is_terminal
         self._bar = Progress(
             TextColumn("{task.description}"),
             BarColumn(),
             MofNCompleteColumn(),
             TimeElapsedColumn(),
-            console=Console(stderr=True),
+            console=console,
             transient=True,
         )
         self._task = self._bar.add_task(description, total=total)
@@ -39,6 +44,8 @@ class DelayedProgress:
         self._timer.daemon = True
 
     def _start(self) -> None:
+        if not self._interactive:
+            return
         with self._lock:
             self._bar.start()
             self._started = True
