@@ -127,10 +127,19 @@ def test_a_second_page_sees_the_same_data(page: Any, live: Live, browser: Any) -
     try:
         other.goto(live.server.url)
         other.wait_for_function("window.gcs.received.length >= 5", timeout=WAIT)
-        mine = {r["seq"]: r["snapshot"] for r in page.evaluate("window.gcs.received")}
-        theirs = {r["seq"]: r["snapshot"] for r in other.evaluate("window.gcs.received")}
-        common = sorted(set(mine) & set(theirs))
-        assert common, "the two pages received no snapshot in common"
+        # A busy browser is sent only the newest push (the server conflates), so the two
+        # pages' seqs are sparse under load: poll until they share some.
+        deadline = time.monotonic() + WAIT / 1000
+        while True:
+            mine = {r["seq"]: r["snapshot"] for r in page.evaluate("window.gcs.received")}
+            theirs = {r["seq"]: r["snapshot"] for r in other.evaluate("window.gcs.received")}
+            common = sorted(set(mine) & set(theirs))
+            if common or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
+        assert common, (
+            f"the two pages received no snapshot in common: {sorted(mine)} {sorted(theirs)}"
+        )
         diff = [(k, mine[k], theirs[k]) for k in common if mine[k] != theirs[k]]
         assert not diff, diff[:1]
         other.wait_for_function(

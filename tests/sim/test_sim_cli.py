@@ -211,7 +211,12 @@ def _interrupt_simulate(tmp_path: Path, delay: float, cache: Path) -> None:
         return  # it finished before the signal came
     assert proc.returncode == 130, err
     assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if line.strip()]
+    # The engine's "compiling ... once" notice may come first: it is progress, not an error.
+    lines = [
+        line
+        for line in err.splitlines()
+        if line.strip() and not line.startswith("platoonlab: compiling")
+    ]
     assert lines == ["platoonlab: interrupted"], err
     # Nothing half-written: all the outputs (interrupted while printing) or none.
     assert len(files) in (0, 6), files
