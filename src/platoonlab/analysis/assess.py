@@ -15,6 +15,7 @@ import numpy as np
 
 from platoonlab.analysis import conditions as cond
 from platoonlab.analysis import interconnection as ic_
+from platoonlab.analysis.criteria import DEFAULT, StringCriterion
 from platoonlab.analysis.frequency import hinf_h_l
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.analysis.params import LoopParams, is_mpf_vehicle, loop_params, require_linear
@@ -161,8 +162,12 @@ def _notes(config: Config, vehicles: tuple[VehicleReport, ...]) -> tuple[str, ..
     return tuple(notes)
 
 
-def analyze(config: Config) -> AnalysisReport:
-    """Analyse ``config``: per vehicle and for the whole platoon, sufficient and exact."""
+def analyze(config: Config, criterion: StringCriterion = DEFAULT) -> AnalysisReport:
+    """Analyse ``config``: per vehicle and for the whole platoon, sufficient and exact.
+
+    ``criterion`` names the string-stability criterion of the headline and of ``--strict``;
+    every criterion is computed either way (:mod:`platoonlab.analysis.criteria`).
+    """
     require_linear(config)
     ic = ic_.build(config)
     norms = ic_.string_norms(ic)
@@ -181,4 +186,5 @@ def analyze(config: Config) -> AnalysisReport:
         hinf=top[0].hinf if top else (),
         platoon=stability(ic),
         notes=_notes(config, vehicles),
+        criterion=criterion,
     )

@@ -102,6 +102,26 @@ def _verdicts(rep: AnalysisReport) -> Table:
     return t
 
 
+def _criteria(rep: AnalysisReport) -> Table:
+    t = Table(
+        title=f"String stability by criterion (chosen: {rep.criterion.value}, --criterion)",
+        box=box.SIMPLE_HEAD,
+        title_justify="left",
+    )
+    for name in ("criterion", "definition", "holds", "margin", "tightest"):
+        t.add_column(name)
+    for crit, v in rep.criteria.items():
+        m = v.margin
+        t.add_row(
+            crit.value + (" *" if crit is rep.criterion else ""),
+            escape(v.definition),
+            _yes(v.holds),
+            "n/a" if m is None else ("inf" if m == math.inf else f"{m:+.4f}"),
+            escape(v.worst),
+        )
+    return t
+
+
 def _vehicles(rep: AnalysisReport) -> Table:
     t = Table(title="Per vehicle", box=box.SIMPLE_HEAD, title_justify="left")
     for name in (
@@ -191,6 +211,7 @@ def render(rep: AnalysisReport, width: int = 110) -> str:
         f" {'delayed' if cfg.controller.delay_own_state else 'undelayed'}"
     )
     con.print(_verdicts(rep))
+    con.print(_criteria(rep))
     con.print(_vehicles(rep))
     if any(v.hinf for v in rep.vehicles):
         con.print(_hinf(rep))

@@ -34,6 +34,7 @@ import numpy as np
 
 from platoonlab.analysis import conditions as cond
 from platoonlab.analysis import interconnection as ic_
+from platoonlab.analysis.criteria import DEFAULT, CriterionVerdict, StringCriterion, verdicts
 from platoonlab.analysis.frequency import h_l
 from platoonlab.analysis.params import loop_params
 from platoonlab.analysis.peaks import FloatArray
@@ -185,8 +186,19 @@ class AnalysisReport:
     hinf: tuple[HinfEntry, ...]  # H_l of a vehicle with the platoon's r
     platoon: PlatoonStability
     notes: tuple[str, ...]
+    criterion: StringCriterion = DEFAULT  # the one ``--strict`` and the headline use
 
     # --------------------------------------------------------------- verdicts
+    @property
+    def criteria(self) -> dict[StringCriterion, CriterionVerdict]:
+        """Every string-stability criterion's verdict (:mod:`platoonlab.analysis.criteria`)."""
+        return verdicts(self)
+
+    @property
+    def chosen(self) -> CriterionVerdict:
+        """The verdict of :attr:`criterion`."""
+        return self.criteria[self.criterion]
+
     @property
     def internally_stable(self) -> bool:
         """Exact, whole platoon, at the configured Δ."""
@@ -265,6 +277,9 @@ class AnalysisReport:
             "conditions": [
                 {"vehicle": v.index, **c.to_dict()} for v in self.vehicles for c in v.conditions
             ],
+            "string_criterion": self.criterion.value,
+            "string_stable_chosen": self.chosen.holds,
+            "string_criteria": {c.value: v.to_dict() for c, v in self.criteria.items()},
             "verdict_kinds": VERDICT_KINDS,
             "notes": list(self.notes),
         }
@@ -322,7 +337,10 @@ class AnalysisReport:
 VERDICT_KINDS: dict[str, str] = {
     "internally_stable": "exact: every root of det M(s) (whole platoon, true delay) in Re s < 0",
     "delay_margin": "exact: largest Δ* with internal stability for all Δ in [0, Δ*); null = inf",
-    "string_stable": "exact: internally stable and ||E_i/E_{i-1}||∞ <= 1 for every i >= 2",
+    "string_stable": "exact: internally stable and ||E_i/E_{i-1}||∞ <= 1 for every i >= 2"
+    " (the criterion 'error', whatever string_criterion says)",
+    "string_stable_chosen": "exact: the criterion named by string_criterion (error, position,"
+    " paper or all; see string_criteria for every one)",
     "paper_specification_holds": "exact norms of the paper's sufficient specification"
     " ||H_l||∞ <= 1/r_i (eq. string_stability_specification), MPF vehicles",
     "sufficient_conditions_hold": "sufficient only: Theorem 1 with its delay bound and"

@@ -21,15 +21,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--strict",
         action="store_true",
-        help="exit 1 unless exactly string stable and internally stable",
+        help="exit 1 unless exactly internally stable and string stable under --criterion",
+    )
+    parser.add_argument(
+        "--criterion",
+        default="error",
+        metavar="NAME",
+        help="string-stability criterion of --strict and the headline: error (default,"
+        " ||E_i/E_(i-1)||∞ <= 1, i >= 2), position (||P_i/P_(i-1)||∞ <= 1, i >= 1),"
+        " paper (||H_l||∞ <= 1/r_i) or all; every one is reported",
     )
 
 
 def run(args: argparse.Namespace) -> int:
     from platoonlab.analysis import analyze
+    from platoonlab.analysis.criteria import parse_criterion
     from platoonlab.config import load_config
 
-    report = analyze(load_config(args.config))
+    criterion = parse_criterion(args.criterion)
+    report = analyze(load_config(args.config), criterion)
     if args.plot is not None:
         report.plot(args.plot)
     if args.json:
@@ -39,6 +49,6 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(report.render())
         if args.plot is not None:
             sys.stdout.write(f"figure: {args.plot}\n")
-    if args.strict and not (report.string_stable and report.internally_stable):
+    if args.strict and not (report.chosen.holds and report.internally_stable):
         return 1
     return 0
