@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "compare": "platoonlab.commands.compare",
     "identify": "platoonlab.commands.identify",
     "gcs": "platoonlab.commands.gcs",
+    "design": "platoonlab.commands.design",
 }
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""
 

@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import minimize
 
 from platoonlab.analysis.assess import analyze
@@ -250,8 +251,8 @@ def _best_at(
     h: float,
     scen: tuple[FloatArray, FloatArray],
     refine: bool,
-) -> tuple[FloatArray, float]:
-    """The best gains (3,) at headway ``h`` and their exact value (slack or J)."""
+) -> tuple[FloatArray, float, float]:
+    """The best gains (3,) at headway ``h``, their exact value and the best screened one."""
     axes = _axes(problem)
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     hh = np.full(grid.shape[0], h)
@@ -277,7 +278,7 @@ def _best_at(
     g, val = top[best], float(exact[best])
     if refine and free and np.isfinite(val):
         g, val = _nelder_mead(problem, g, val, h, scen)
-    return g, val
+    return g, val, float(vals.max())
 
 
 def _nelder_mead(
@@ -492,7 +493,7 @@ def design(problem: DesignProblem, progress: Progress | None = None) -> DesignRe
         if problem.objective is Objective.HEADWAY:
             g, h, ok = _shortest_headway(problem, scen, tried, say)
         else:
-            g, val = _best_at(problem, base_h, scen, refine=True)
+            g, val, _ = _best_at(problem, base_h, scen, refine=True)
             h, ok = base_h, val >= 0
             say(f"margin objective at h = {h:g} s: {'feasible' if ok else 'infeasible'}")
         point = _rounded(g, h) if ok else Point(*(float(x) for x in g), h)
@@ -507,7 +508,7 @@ def design(problem: DesignProblem, progress: Progress | None = None) -> DesignRe
             "no gain set in the bounds meets the request"
             + (f" at any h in [{problem.bounds['h'][0]:g}, {problem.bounds['h'][1]:g}] s"
                if problem.objective is Objective.HEADWAY else f" at h = {base_h:g} s")
-            + f"; closest point binds on {ev.binding}"
+            + f"; the closest point (h = {point.h:.4g} s) binds on {ev.binding}"
         )  # fmt: skip
         return DesignResult(problem, False, ev, original, (), tuple(tried), reason)
     checks = _verification_scenarios(problem, ev.worst)
@@ -547,12 +548,14 @@ def _shortest_headway(
 ) -> tuple[FloatArray, float, bool]:
     """Scan then bisect h; returns the re-centred gains at the shortest feasible h."""
     lo, hi = problem.bounds["h"]
+    closest: list[tuple[float, FloatArray, float]] = []  # (score, gains, h)
 
     def feasible(h: float) -> tuple[FloatArray, float]:
-        g, val = _best_at(problem, h, scen, refine=False)
-        if val < 0 and math.isfinite(val):  # screened hope: refine before saying no
+        g, val, screened = _best_at(problem, h, scen, refine=False)
+        if val < 0 <= screened and math.isfinite(val):  # the screen saw hope: refine
             g, val = _nelder_mead(problem, g, val, h, scen)
         tried.append((h, val >= 0))
+        closest.append((val, g, h))
         say(f"h = {h:.4f} s: {'feasible' if val >= 0 else 'infeasible'} (score {val:+.4f})")
         return g, val
 
@@ -564,7 +567,8 @@ def _shortest_headway(
             break
         prev = float(h)
     else:
-        return g, float(hs[-1]), False
+        _, g_best, h_best = max(closest, key=lambda c: c[0])
+        return g_best, h_best, False
     h_ok, g_ok = float(h), g
     if prev is not None:
         a = prev
@@ -579,3 +583,51 @@ def _shortest_headway(
     g_fin, val = _nelder_mead(problem, g_ok, -math.inf, h_final, scen)
     say(f"shortest headway {h_final:.3f} s ({'feasible' if val >= 0 else 'not re-confirmed'})")
     return g_fin, h_final, True
+
+
+# ---------------------------------------------------------------- the figure's data
+@dataclass(frozen=True)
+class RegionSlice:
+    """The feasible region in the kp-kv plane at the design's ka and h (exact verdicts)."""
+
+    kp: FloatArray  # (nx,) [1/s²]
+    kv: FloatArray  # (ny,) [1/s]
+    ka: float
+    h: float
+    feasible: npt.NDArray[np.bool_]  # (ny, nx)
+    stable: npt.NDArray[np.bool_]  # (ny, nx): internally stable in every scenario
+    design: Point
+    original: Point
+    criterion: StringCriterion
+
+
+def region_slice(res: DesignResult, num: int = 41) -> RegionSlice:
+    """Screen the kp-kv grid, then decide every point the screen lets through exactly."""
+    problem = res.problem
+    pt = res.design.point
+    kp_lo, kp_hi = problem.bounds["kp"]
+    kv_lo, kv_hi = problem.bounds["kv"]
+    kps = np.geomspace(kp_lo, kp_hi, num) if kp_hi > kp_lo else np.array([kp_lo])
+    kvs = np.linspace(kv_lo, kv_hi, num) if kv_hi > kv_lo else np.array([kv_lo])
+    vv, pp = np.meshgrid(kvs, kps, indexing="ij")
+    g = np.stack([pp.ravel(), vv.ravel(), np.full(pp.size, pt.ka)], axis=-1)
+    scen = _scenarios(problem, START_POINTS)
+    hh = np.full(g.shape[0], pt.h)
+    coarse = _score(problem, g, hh, scen, exact=False)
+    ok = coarse.slack >= 0
+    if ok.any():
+        exact = _score(problem, g[ok], hh[ok], scen, exact=True)
+        ok[ok] = exact.slack >= 0
+    stable = coarse.raw.internally_stable.all(axis=1)
+    shape = (kvs.size, kps.size)
+    return RegionSlice(
+        kp=kps,
+        kv=kvs,
+        ka=pt.ka,
+        h=pt.h,
+        feasible=ok.reshape(shape),
+        stable=stable.reshape(shape),
+        design=pt,
+        original=res.original.point,
+        criterion=problem.criterion,
+    )

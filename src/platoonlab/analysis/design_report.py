@@ -1,0 +1,130 @@
+"""A :class:`~platoonlab.analysis.design.DesignResult` as text, JSON and a config TOML."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from platoonlab.analysis.criteria import DEFINITIONS
+from platoonlab.analysis.design import DesignResult, Evaluation
+from platoonlab.config import loads
+
+
+def _num(x: float | None, unit: str = "") -> str:
+    if x is None:
+        return "n/a"
+    return "inf" if math.isinf(x) else f"{x:.4g}{unit}"
+
+
+def to_dict(res: DesignResult) -> dict[str, Any]:
+    """The JSON document of ``platoonlab design --json``."""
+    p = res.problem
+    return {
+        "config": p.config.source.name if p.config.source is not None else None,
+        "objective": p.objective.value,
+        "criterion": p.criterion.value,
+        "criterion_definition": DEFINITIONS[p.criterion],
+        "feasible": res.feasible,
+        "reason": res.reason or None,
+        "bounds": {k: list(v) for k, v in p.bounds.items()},
+        "robust": [{"name": r.name, "lo": r.lo, "hi": r.hi} for r in p.robust],
+        "min_delay_margin": p.min_delay_margin,
+        "vehicles_covered": p.vehicles,
+        "design" if res.feasible else "closest": res.design.to_dict(),
+        "original": res.original.to_dict(),
+        "headways_tried": [{"h": h, "feasible": ok} for h, ok in res.headways],
+        "verification": [v.to_dict() for v in res.verifications],
+    }
+
+
+def _row(name: str, e: Evaluation) -> str:
+    pt = e.point
+    margins = "  ".join(f"{k} {_num(v)}" for k, v in e.margins.items())
+    return (
+        f"  {name:<9} kp = {pt.kp:<8.4g} kv = {pt.kv:<8.4g} ka = {pt.ka:<8.4g}"
+        f" h = {pt.h:.4g} s\n"
+        f"  {'':<9} margins (1 - norm/bound): {margins}\n"
+        f"  {'':<9} delay margin {_num(e.delay_margin, ' s')}, ||P_(N-1)/P_0||∞ ="
+        f" {_num(e.peak)}, J = {_num(e.objective)}\n"
+        f"  {'':<9} worst case τ = {e.worst.tau:g} s, Δ = {e.worst.delay:g} s,"
+        f" N = {e.worst.vehicles}: {e.binding}"
+    )
+
+
+def render(res: DesignResult) -> str:
+    """The readable report."""
+    p = res.problem
+    lines = [
+        f"platoonlab design: objective {p.objective.value}, criterion {p.criterion.value}"
+        f" ({DEFINITIONS[p.criterion]}), N = {p.vehicles} (covers 2..{p.vehicles})",
+    ]
+    if p.robust:
+        lines.append(
+            "robust over: " + ", ".join(f"{r.name} in [{r.lo:g}, {r.hi:g}]" for r in p.robust)
+        )
+    if res.feasible:
+        pt = res.design.point
+        head = (
+            f"shortest feasible headway h = {pt.h:.3f} s"
+            if p.objective.value == "headway"
+            else f"best margins at h = {pt.h:.3f} s"
+        )
+        lines.append(f"FEASIBLE: {head}")
+        lines.append(_row("design", res.design))
+    else:
+        lines.append(f"INFEASIBLE: {res.reason}")
+        lines.append(_row("closest", res.design))
+    lines.append(_row("original", res.original))
+    if res.verifications:
+        lines.append("verified by the full analyze (every vehicle, general interconnection):")
+        for v in res.verifications:
+            sc = v.scenario
+            crit = "  ".join(
+                f"{c.value} {'yes' if x.holds else ('n/a' if x.holds is None else 'NO')}"
+                for c, x in v.verdicts.items()
+            )
+            lines.append(
+                f"  τ = {sc.tau:g} s, Δ = {sc.delay:g} s, N = {sc.vehicles}:"
+                f" internally stable {'yes' if v.internally_stable else 'NO'},"
+                f" Δ* = {_num(v.delay_margin, ' s')}; {crit}"
+            )
+    if res.headways:
+        tried = ", ".join(f"{h:.4g}{'+' if ok else '-'}" for h, ok in res.headways)
+        lines.append(f"headways tried [s] (+ feasible, - not): {tried}")
+    return "\n".join(lines) + "\n"
+
+
+def toml_text(res: DesignResult) -> str:
+    """The designed config as TOML, with the criteria it satisfies in comments."""
+    from platoonlab.experiment.identified import dumps
+
+    p = res.problem
+    pt = res.design.point
+    header = [
+        "Designed by `platoonlab design`"
+        + (f" from {p.config.source.name}" if p.config.source is not None else ""),
+        f"objective {p.objective.value}: kp = {pt.kp:g}, kv = {pt.kv:g}, ka = {pt.ka:g},"
+        f" h = {pt.h:g} s",
+        f"criterion {p.criterion.value}: {DEFINITIONS[p.criterion]}",
+    ]
+    if p.robust:
+        header.append(
+            "holds over "
+            + ", ".join(f"{r.name} in [{r.lo:g}, {r.hi:g}]" for r in p.robust)
+            + f"; worst case τ = {res.design.worst.tau:g} s, Δ = {res.design.worst.delay:g} s"
+        )
+    for v in res.verifications:
+        sc = v.scenario
+        held = [c.value for c, x in v.verdicts.items() if x.holds]
+        header.append(
+            f"analyze at τ = {sc.tau:g} s, Δ = {sc.delay:g} s, N = {sc.vehicles}: internally"
+            f" stable, delay margin {_num(v.delay_margin, ' s')}, string stable under"
+            f" {', '.join(held) if held else 'none'}"
+        )
+    header.append(
+        f"original: kp = {res.original.point.kp:g}, kv = {res.original.point.kv:g},"
+        f" ka = {res.original.point.ka:g}, h = {res.original.point.h:g} s"
+    )
+    text = dumps(res.config.to_dict(), header)
+    loads(text)  # never hand out a config that does not load
+    return text
