@@ -458,8 +458,9 @@ def _round_up(x: float, step: float) -> float:
 
 
 def _rounded(g: FloatArray, h: float) -> Point:
-    """Gains to 4 decimals, h up to the ms: the values that are written and verified."""
-    return Point(*(round(float(x), 4) for x in g), round(_round_up(h, 1e-3), 3))
+    """h up to the ms (a longer headway only helps); the gains as found (at the shortest
+    headway the design is on the boundary, where rounding a gain can break a verdict)."""
+    return Point(*(float(x) for x in g), round(_round_up(h, 1e-3), 3))
 
 
 def _check(problem: DesignProblem) -> None:
@@ -490,6 +491,7 @@ def design(problem: DesignProblem, progress: Progress | None = None) -> DesignRe
     base_h = loop_params(problem.config, problem.config.n - 1).h
     tried: list[tuple[float, bool]] = []
     for _round in range(ROBUST_ROUNDS):
+        tried.clear()
         if problem.objective is Objective.HEADWAY:
             g, h, ok = _shortest_headway(problem, scen, tried, say)
         else:

@@ -34,7 +34,7 @@ def plot_region(region: RegionSlice) -> Figure:
         Line2D([], [], marker="o", ms=8, mfc="none", mec="r", mew=2, ls="none",
                label=f"original ({o.kp:.4g}, {o.kv:.4g}, {o.ka:.4g}), h = {o.h:.3g} s"),
     ]  # fmt: skip
-    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.9)
     ax.set_xlabel("controller.kp [1/s²]")
     ax.set_ylabel("controller.kv [1/s]")
     ax.set_title(f"Feasible gains at ka = {region.ka:.4g}, h = {region.h:.3g} s")
