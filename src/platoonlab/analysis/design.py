@@ -187,7 +187,7 @@ def _design_r(config: Config) -> int:
     return max(len(config.topology.predecessors(i)) for i in range(1, config.n))
 
 
-def _value(problem: DesignProblem, s: _Scores) -> FloatArray:
+def _value(s: _Scores) -> FloatArray:
     """What the search maximises: feasible sets rank above every infeasible one.
 
     A feasible set scores ``1 + tanh(J)`` in (0, 2) (J the margin objective: among gain
@@ -256,7 +256,7 @@ def _best_at(
     axes = _axes(problem)
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     hh = np.full(grid.shape[0], h)
-    coarse = _value(problem, _score(problem, grid, hh, scen, exact=False))
+    coarse = _value(_score(problem, grid, hh, scen, exact=False))
     # Finer grids around the best coarse cells (one coarse step either side).
     step = 1.0 / max(problem.resolution - 1, 1)
     free = _free(problem)
@@ -264,16 +264,18 @@ def _best_at(
     for k in np.argsort(-coarse)[:3]:
         u0 = _to_unit(problem, grid[k])
         offs = np.linspace(-step, step, 5)
-        mesh = np.stack(np.meshgrid(*([offs] * len(free)), indexing="ij"), -1).reshape(-1, len(free))
+        mesh = np.stack(np.meshgrid(*([offs] * len(free)), indexing="ij"), -1).reshape(
+            -1, len(free)
+        )
         u = np.repeat(u0[None, :], mesh.shape[0], axis=0)
         u[:, free] += mesh
         local.append(_from_unit(problem, u))
     fine = np.concatenate(local)
-    fine_v = _value(problem, _score(problem, fine, np.full(fine.shape[0], h), scen, exact=False))
+    fine_v = _value(_score(problem, fine, np.full(fine.shape[0], h), scen, exact=False))
     cand = np.concatenate([grid, fine])
     vals = np.concatenate([coarse, fine_v])
     top = cand[np.argsort(-vals, kind="stable")[:TOP_EXACT]]
-    exact = _value(problem, _score(problem, top, np.full(top.shape[0], h), scen, exact=True))
+    exact = _value(_score(problem, top, np.full(top.shape[0], h), scen, exact=True))
     best = int(np.argmax(exact))
     g, val = top[best], float(exact[best])
     if refine and free and np.isfinite(val):
@@ -298,7 +300,7 @@ def _nelder_mead(
 
     def cost(x: FloatArray) -> float:
         g = gains(np.asarray(x))[None, :]
-        v = float(_value(problem, _score(problem, g, np.array([h]), scen, exact=True))[0])
+        v = float(_value(_score(problem, g, np.array([h]), scen, exact=True))[0])
         return -v if math.isfinite(v) else 1e6
 
     x0 = u0[free]
@@ -361,7 +363,9 @@ def _binding(problem: DesignProblem, v: BatchVerdicts, m: int) -> str:
     if problem.min_delay_margin > 0:
         rel = (dm - problem.min_delay_margin) / problem.min_delay_margin
         if rel < margins[crit] - problem.min_margin:
-            return f"delay margin Δ* = {dm:.4g} s vs --min-delay-margin {problem.min_delay_margin:g} s"
+            return (
+                f"delay margin Δ* = {dm:.4g} s vs --min-delay-margin {problem.min_delay_margin:g} s"
+            )
     names = ("error", "position", "paper") if crit == "all" else (crit,)
     which = min(names, key=lambda k: margins[k])
     if which == "position":
@@ -460,7 +464,7 @@ def _round_up(x: float, step: float) -> float:
 def _rounded(g: FloatArray, h: float) -> Point:
     """h up to the ms (a longer headway only helps); the gains as found (at the shortest
     headway the design is on the boundary, where rounding a gain can break a verdict)."""
-    return Point(*(float(x) for x in g), round(_round_up(h, 1e-3), 3))
+    return Point(float(g[0]), float(g[1]), float(g[2]), round(_round_up(h, 1e-3), 3))
 
 
 def _check(problem: DesignProblem) -> None:
@@ -498,13 +502,14 @@ def design(problem: DesignProblem, progress: Progress | None = None) -> DesignRe
             g, val, _ = _best_at(problem, base_h, scen, refine=True)
             h, ok = base_h, val >= 0
             say(f"margin objective at h = {h:g} s: {'feasible' if ok else 'infeasible'}")
-        point = _rounded(g, h) if ok else Point(*(float(x) for x in g), h)
+        point = _rounded(g, h) if ok else Point(float(g[0]), float(g[1]), float(g[2]), h)
         ev, worst = _robust_check(problem, point)
         say(f"robust check: worst slack {ev.slack:+.4f} at τ = {worst.tau:g}, Δ = {worst.delay:g}")
         if not ok or ev.feasible:
             break
         scen = (np.append(scen[0], worst.tau), np.append(scen[1], worst.delay))
-    original = evaluate_point(problem, Point(*_original_gains(problem.config), base_h))
+    kp0, kv0, ka0 = _original_gains(problem.config)
+    original = evaluate_point(problem, Point(kp0, kv0, ka0, base_h))
     if not ok or not ev.feasible:
         reason = (
             "no gain set in the bounds meets the request"

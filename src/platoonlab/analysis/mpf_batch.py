@@ -35,6 +35,8 @@ from platoonlab.analysis.interconnection import LIMIT_PHASES, OMEGA_LIMIT
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.analysis.peaks import OMEGA_MAX, FloatArray, hinf, log_grid
 
+__all__ = ["Batch", "BatchVerdicts", "FloatArray", "evaluate"]
+
 ComplexArray = npt.NDArray[np.complex128]
 BoolArray = npt.NDArray[np.bool_]
 
@@ -69,10 +71,13 @@ class Batch:
         r: int,
         delay_own_state: bool = True,
     ) -> Batch:
-        arrs = np.broadcast_arrays(
-            *(np.asarray(x, dtype=np.float64) for x in (tau, kp, kv, ka, h, delay))
-        )
-        return Batch(*(np.ascontiguousarray(a) for a in arrs), n, r, delay_own_state)
+        a = [
+            np.ascontiguousarray(x, dtype=np.float64)
+            for x in np.broadcast_arrays(
+                *(np.asarray(v, np.float64) for v in (tau, kp, kv, ka, h, delay))
+            )
+        ]
+        return Batch(a[0], a[1], a[2], a[3], a[4], a[5], n, r, delay_own_state)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -116,7 +121,8 @@ def _ratios(
     and ``|P_{N-1}/P_0|``, ``S+(K,)``."""
     out = _responses(b, w, z)
     m = b.n - 1
-    pos, err = (1.0, *out[:m]), out[m:]
+    one = np.ones_like(out[0])
+    pos, err = (one, *out[:m]), out[m:]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         cols = [np.abs(pos[i] / pos[i - 1]) for i in range(1, m + 1)]
         cols += [np.abs(err[i] / err[i - 1]) for i in range(1, m)]
@@ -173,8 +179,8 @@ def evaluate(b: Batch, *, exact: bool) -> BatchVerdicts:
                     mag = magnitude_h_l(
                         COARSE_GRID,
                         **{k: v[..., None] for k, v in common.items()},
-                        r=np.float64(r),
-                        l=np.float64(l),
+                        r=np.full(1, float(r)),
+                        l=np.full(1, float(l)),
                         delay_own_state=b.delay_own_state,
                     )
                 norm = np.nan_to_num(mag, nan=np.inf).max(axis=-1)
