@@ -73,17 +73,40 @@ class Point:
     kv: float
     ka: float
     h: float
+    vehicles: tuple[tuple[float, float, float], ...] = ()  # per follower 1..N-1, if designed
 
-    def updates(self) -> dict[str, float]:
-        return {
+    def updates(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
             "controller.kp": self.kp,
             "controller.kv": self.kv,
             "controller.ka": self.ka,
             "spacing.headway": self.h,
         }
+        if self.vehicles:
+            out["vehicles"] = [
+                {"index": i, "kp": g[0], "kv": g[1], "ka": g[2]}
+                for i, g in enumerate(self.vehicles, start=1)
+            ]
+        return out
 
-    def to_dict(self) -> dict[str, float]:
-        return {"kp": self.kp, "kv": self.kv, "ka": self.ka, "h": self.h}
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"kp": self.kp, "kv": self.kv, "ka": self.ka, "h": self.h}
+        if self.vehicles:
+            out["per_vehicle"] = [
+                {"index": i, "kp": g[0], "kv": g[1], "ka": g[2]}
+                for i, g in enumerate(self.vehicles, start=1)
+            ]
+        return out
+
+    @staticmethod
+    def of(g: FloatArray, h: float, vehicles: int = 0) -> Point:
+        """From gains (3,) or per-vehicle gains (V, 3), padded with the last row to ``vehicles``."""
+        if g.ndim == 1:
+            return Point(float(g[0]), float(g[1]), float(g[2]), h)
+        rows = [tuple(float(x) for x in row) for row in g]
+        rows += [rows[-1]] * max(0, vehicles - len(rows))
+        per = tuple((r[0], r[1], r[2]) for r in rows)
+        return Point(per[0][0], per[0][1], per[0][2], h, per)
 
 
 @dataclass(frozen=True)
@@ -336,6 +359,8 @@ def evaluate_point(
 ) -> Evaluation:
     """``point`` judged exactly over ``scen`` (default: the fine robust grid)."""
     scen = _scenarios(problem, ROBUST_POINTS) if scen is None else scen
+    if point.vehicles:
+        return _evaluate_chain(problem, point, scen)
     g = np.array([[point.kp, point.kv, point.ka]])
     s = _score(problem, g, np.array([point.h]), scen, exact=True)
     m = int(np.argmin(s.per_scenario[0]))
@@ -350,6 +375,30 @@ def evaluate_point(
         objective=float(s.objective[0]),
         worst=worst,
         binding=_binding(problem, s.raw, m),
+    )
+
+
+def _evaluate_chain(
+    problem: DesignProblem, point: Point, scen: tuple[FloatArray, FloatArray]
+) -> Evaluation:
+    """Per-vehicle gains judged exactly, vehicle by vehicle, over ``scen``."""
+    from platoonlab.analysis.design_vehicles import chain
+
+    slack, dmargin, margin = chain(
+        problem, list(point.vehicles), point.h, scen, _design_r(problem.config)
+    )
+    v, m = np.unravel_index(int(np.argmin(slack)), slack.shape)
+    crit = problem.criterion.value
+    return Evaluation(
+        point=point,
+        slack=float(slack.min()),
+        margins={crit: float(margin.min())},
+        delay_margin=float(dmargin.min()),
+        peak=math.nan,
+        objective=math.nan,
+        worst=Scenario(float(scen[0][m]), float(scen[1][m]), problem.config.n),
+        binding=f"vehicle {int(v) + 1}: {crit} margin {float(margin[v, m]):+.3g}"
+        + ("" if slack[v, m] >= 0 else " (fails)"),
     )
 
 
@@ -461,12 +510,6 @@ def _round_up(x: float, step: float) -> float:
     return math.ceil(x / step - 1e-9) * step
 
 
-def _rounded(g: FloatArray, h: float) -> Point:
-    """h up to the ms (a longer headway only helps); the gains as found (at the shortest
-    headway the design is on the boundary, where rounding a gain can break a verdict)."""
-    return Point(float(g[0]), float(g[1]), float(g[2]), round(_round_up(h, 1e-3), 3))
-
-
 def _check(problem: DesignProblem) -> None:
     require_linear(problem.config)
     if not homogeneous_mpf(problem.config):
@@ -482,6 +525,11 @@ def _check(problem: DesignProblem) -> None:
                 f"vehicles[index={ov.index}]: design sets tau, headway and gains for every"
                 " vehicle; remove the per-vehicle override"
             )
+    if problem.per_vehicle and problem.range_of("vehicles") is not None:
+        raise AnalysisError("--per-vehicle: gains are designed for the config's vehicles;"
+                            " drop --robust platoon.vehicles")  # fmt: skip
+    if problem.per_vehicle and problem.objective is not Objective.HEADWAY:
+        raise AnalysisError("--per-vehicle: only with --objective headway")
     lo, hi = problem.bounds["h"]
     if problem.objective is Objective.HEADWAY and not 0 < lo <= hi:
         raise AnalysisError(f"--bound h: need 0 < LO <= HI, got {lo:g}:{hi:g}")
@@ -502,7 +550,7 @@ def design(problem: DesignProblem, progress: Progress | None = None) -> DesignRe
             g, val, _ = _best_at(problem, base_h, scen, refine=True)
             h, ok = base_h, val >= 0
             say(f"margin objective at h = {h:g} s: {'feasible' if ok else 'infeasible'}")
-        point = _rounded(g, h) if ok else Point(float(g[0]), float(g[1]), float(g[2]), h)
+        point = Point.of(g, h, problem.config.n - 1 if problem.per_vehicle else 0)
         ev, worst = _robust_check(problem, point)
         say(f"robust check: worst slack {ev.slack:+.4f} at τ = {worst.tau:g}, Δ = {worst.delay:g}")
         if not ok or ev.feasible:
@@ -547,6 +595,39 @@ def _verification_scenarios(problem: DesignProblem, worst: Scenario) -> list[Sce
     return out
 
 
+Probe = Callable[[float], tuple[FloatArray, float]]
+"""h -> (gains, value): value >= 0 when feasible."""
+
+
+def _homogeneous_probe(
+    problem: DesignProblem, scen: tuple[FloatArray, FloatArray]
+) -> tuple[Probe, Callable[[FloatArray, float], tuple[FloatArray, float]]]:
+    def probe(h: float) -> tuple[FloatArray, float]:
+        g, val, screened = _best_at(problem, h, scen, refine=False)
+        if val < 0 <= screened and math.isfinite(val):  # the screen saw hope: refine
+            g, val = _nelder_mead(problem, g, val, h, scen)
+        return g, val
+
+    def finish(g: FloatArray, h: float) -> tuple[FloatArray, float]:
+        return _nelder_mead(problem, g, -math.inf, h, scen)
+
+    return probe, finish
+
+
+def _per_vehicle_probe(
+    problem: DesignProblem, scen: tuple[FloatArray, FloatArray]
+) -> tuple[Probe, Callable[[FloatArray, float], tuple[FloatArray, float]]]:
+    from platoonlab.analysis.design_vehicles import sequential
+
+    n, r = problem.config.n, _design_r(problem.config)
+
+    def probe(h: float) -> tuple[FloatArray, float]:
+        gains, slack, _ = sequential(problem, h, scen, n, r)
+        return np.array(gains), slack
+
+    return probe, lambda _g, h: probe(h)
+
+
 def _shortest_headway(
     problem: DesignProblem,
     scen: tuple[FloatArray, FloatArray],
@@ -556,11 +637,12 @@ def _shortest_headway(
     """Scan then bisect h; returns the re-centred gains at the shortest feasible h."""
     lo, hi = problem.bounds["h"]
     closest: list[tuple[float, FloatArray, float]] = []  # (score, gains, h)
+    probe, finish = (_per_vehicle_probe if problem.per_vehicle else _homogeneous_probe)(
+        problem, scen
+    )
 
     def feasible(h: float) -> tuple[FloatArray, float]:
-        g, val, screened = _best_at(problem, h, scen, refine=False)
-        if val < 0 <= screened and math.isfinite(val):  # the screen saw hope: refine
-            g, val = _nelder_mead(problem, g, val, h, scen)
+        g, val = probe(h)
         tried.append((h, val >= 0))
         closest.append((val, g, h))
         say(f"h = {h:.4f} s: {'feasible' if val >= 0 else 'infeasible'} (score {val:+.4f})")
@@ -587,8 +669,10 @@ def _shortest_headway(
             else:
                 a = mid
     h_final = _round_up(h_ok, 1e-3)
-    g_fin, val = _nelder_mead(problem, g_ok, -math.inf, h_final, scen)
-    say(f"shortest headway {h_final:.3f} s ({'feasible' if val >= 0 else 'not re-confirmed'})")
+    g_fin, val = finish(g_ok, h_final)
+    if val < 0:  # not re-confirmed at the rounded headway: keep the bisection's own point
+        g_fin, h_final = g_ok, h_ok
+    say(f"shortest headway {h_final:.4g} s")
     return g_fin, h_final, True
 
 

@@ -133,6 +133,7 @@ class DesignProblem:
     resolution: int = 10  # coarse grid points per gain
     h_tol: float = 2e-3  # headway bisection tolerance [s]
     refine_iterations: int = 80  # Nelder-Mead evaluations per local refinement
+    per_vehicle: bool = False  # one (kp, kv, ka) per follower, designed front to back
 
     def range_of(self, name: str) -> Range | None:
         found = [r for r in self.robust if r.name == name]

@@ -39,6 +39,10 @@ def to_dict(res: DesignResult) -> dict[str, Any]:
 
 def _row(name: str, e: Evaluation) -> str:
     pt = e.point
+    per = "".join(
+        f"\n  {'':<9} vehicle {i}: kp = {g[0]:.4g}, kv = {g[1]:.4g}, ka = {g[2]:.4g}"
+        for i, g in enumerate(pt.vehicles, start=1)
+    )
     margins = "  ".join(f"{k} {_num(v)}" for k, v in e.margins.items())
     return (
         f"  {name:<9} kp = {pt.kp:<8.4g} kv = {pt.kv:<8.4g} ka = {pt.ka:<8.4g}"
@@ -47,7 +51,7 @@ def _row(name: str, e: Evaluation) -> str:
         f"  {'':<9} delay margin {_num(e.delay_margin, ' s')}, ||P_(N-1)/P_0||∞ ="
         f" {_num(e.peak)}, J = {_num(e.objective)}\n"
         f"  {'':<9} worst case τ = {e.worst.tau:g} s, Δ = {e.worst.delay:g} s,"
-        f" N = {e.worst.vehicles}: {e.binding}"
+        f" N = {e.worst.vehicles}: {e.binding}" + per
     )
 
 
@@ -100,11 +104,16 @@ def toml_text(res: DesignResult) -> str:
 
     p = res.problem
     pt = res.design.point
+    gains = (
+        "; ".join(f"vehicle {i}: ({g[0]:.6g}, {g[1]:.6g}, {g[2]:.6g})"
+                  for i, g in enumerate(pt.vehicles, start=1))
+        if pt.vehicles
+        else f"kp = {pt.kp:g}, kv = {pt.kv:g}, ka = {pt.ka:g}"
+    )  # fmt: skip
     header = [
         "Designed by `platoonlab design`"
         + (f" from {p.config.source.name}" if p.config.source is not None else ""),
-        f"objective {p.objective.value}: kp = {pt.kp:g}, kv = {pt.kv:g}, ka = {pt.ka:g},"
-        f" h = {pt.h:g} s",
+        f"objective {p.objective.value}: {gains}, h = {pt.h:g} s",
         f"criterion {p.criterion.value}: {DEFINITIONS[p.criterion]}",
     ]
     if p.robust:

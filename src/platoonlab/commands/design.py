@@ -70,6 +70,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--resolution", type=int, default=10, help="coarse grid points per gain (default 10)"
     )
+    parser.add_argument(
+        "--per-vehicle",
+        action="store_true",
+        help="one (kp, kv, ka) per follower, designed front to back (default: shared gains)",
+    )
     parser.add_argument("--plot", type=Path, metavar="FILE", help="figure of the feasible region")
     parser.add_argument("--json", action="store_true", help="print only the JSON document")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -166,7 +171,10 @@ def run(args: argparse.Namespace) -> int:
         min_margin=args.min_margin,
         weights=Weights(**_weights(args.weights)),
         resolution=args.resolution,
+        per_vehicle=args.per_vehicle,
     )
+    if args.per_vehicle and args.plot is not None:
+        raise ConfigError("--plot: the feasible-region figure is for shared gains")
     out = args.out or Path("out") / f"{args.config.stem}.designed.toml"
     _check_writable(out, "-o")
     if args.plot is not None:
