@@ -146,3 +146,24 @@ def test_robust_design_holds_inside_the_ranges(
     rep = analyze(cfg.replace({"vehicle.tau": tau, "comms.delay": delay}))
     assert rep.internally_stable
     assert verdict(rep, StringCriterion.PAPER).holds
+
+
+@pytest.mark.slow
+def test_per_vehicle_gains_meet_all_on_the_paper_platoon() -> None:
+    # Shared gains cannot meet `all` on TPF (||P_2/P_1||∞ > 1, test above); one gain set per
+    # follower can: every vehicle, vehicle 1 included, under the independent analyze.
+    cfg = load_config(PAPER)
+    problem = DesignProblem(
+        cfg,
+        criterion=StringCriterion.ALL,
+        bounds=_bounds(h=(4.5, 4.5)),
+        resolution=6,
+        per_vehicle=True,
+    )
+    res = design(problem)
+    assert res.feasible, res.reason
+    assert len(res.design.point.vehicles) == cfg.n - 1
+    rep = analyze(res.config, StringCriterion.ALL)
+    assert rep.internally_stable
+    assert rep.chosen.holds
+    assert all(v.position_ratio.holds for v in rep.vehicles)

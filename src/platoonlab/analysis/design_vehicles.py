@@ -36,6 +36,8 @@ Gains = tuple[float, float, float]
 GainArrays = tuple[FloatArray, FloatArray, FloatArray]
 
 TOP_EXACT = 12  # screened candidates evaluated exactly per vehicle
+ALTERNATIVES = 2  # further feasible candidates per vehicle kept for backtracking
+NODE_BUDGET = 7  # vehicle searches per headway (3 followers: 1 + 2 + 4 at most)
 
 
 @dataclass(frozen=True)
@@ -173,8 +175,9 @@ def _unit_axes(problem: DesignProblem) -> list[FloatArray]:
     return _axes(problem)
 
 
-def _vehicle(problem: DesignProblem, ctx: _Ctx, prefix: list[Gains]) -> tuple[Gains, float]:
-    """The best gains of the next vehicle and their exact slack."""
+def _vehicle(problem: DesignProblem, ctx: _Ctx, prefix: list[Gains]) -> list[tuple[Gains, float]]:
+    """Ranked gains for the next vehicle with their exact slack: the Nelder-Mead-refined best
+    first, then up to ``ALTERNATIVES`` other feasible screened candidates (for backtracking)."""
     from platoonlab.analysis.design import _free, _from_unit, _to_unit
 
     axes = _unit_axes(problem)
@@ -182,7 +185,8 @@ def _vehicle(problem: DesignProblem, ctx: _Ctx, prefix: list[Gains]) -> tuple[Ga
     coarse, _, _, _ = _step_scores(problem, ctx, prefix, grid, exact=False)
     top = grid[np.argsort(-coarse, kind="stable")[:TOP_EXACT]]
     val, slack, _, _ = _step_scores(problem, ctx, prefix, top, exact=True)
-    k = int(np.argmax(val))
+    order = np.argsort(-val, kind="stable")
+    k = int(order[0])
     g0, v0, s0 = top[k], float(val[k]), float(slack[k])
     free = _free(problem)
     if free and math.isfinite(v0):
@@ -205,24 +209,44 @@ def _vehicle(problem: DesignProblem, ctx: _Ctx, prefix: list[Gains]) -> tuple[Ga
         if -float(res.fun) > v0:
             g0 = gains_of(np.asarray(res.x))
             s0 = float(_step_scores(problem, ctx, prefix, g0[None, :], True)[1][0])
-    return (float(g0[0]), float(g0[1]), float(g0[2])), s0
+    out = [((float(g0[0]), float(g0[1]), float(g0[2])), s0)]
+    for j in order[1:]:
+        if len(out) > ALTERNATIVES or slack[j] < 0:
+            break
+        out.append(((float(top[j][0]), float(top[j][1]), float(top[j][2])), float(slack[j])))
+    return out
 
 
 def sequential(
     problem: DesignProblem, h: float, scen: tuple[FloatArray, FloatArray], n: int, r: int
 ) -> tuple[list[Gains], float, int]:
     """Gains of followers 1..n-1 at headway ``h``: (gains, worst slack, first failing vehicle
-    or 0)."""
+    or 0). Depth-first, front to back; a vehicle that cannot be made feasible sends the search
+    back to the previous vehicle's next candidate, within ``NODE_BUDGET`` vehicle searches."""
     ctx = _Ctx(scen[0][None, :], scen[1][None, :], h, r, problem.config.controller.delay_own_state)
-    prefix: list[Gains] = []
-    worst = math.inf
-    for i in range(1, n):
-        g, slack = _vehicle(problem, ctx, prefix)
-        prefix.append(g)
-        worst = min(worst, slack)
-        if slack < 0:
-            return prefix, worst, i
-    return prefix, worst, 0
+    budget = [NODE_BUDGET]
+    closest: list[tuple[int, float, list[Gains]]] = []  # (vehicles placed, slack, gains)
+
+    def dfs(prefix: list[Gains], worst: float) -> list[Gains] | None:
+        if len(prefix) == n - 1:
+            return prefix
+        if budget[0] <= 0:
+            return None
+        budget[0] -= 1
+        for g, slack in _vehicle(problem, ctx, prefix):
+            closest.append((len(prefix) + (slack >= 0), min(worst, slack), [*prefix, g]))
+            if slack < 0:
+                continue
+            found = dfs([*prefix, g], min(worst, slack))
+            if found is not None:
+                return found
+        return None
+
+    found = dfs([], math.inf)
+    if found is not None:
+        return found, min(c[1] for c in closest if c[2] == found[: len(c[2])]), 0
+    placed, slack, gains = max(closest, key=lambda c: (c[0], c[1]))
+    return gains, min(slack, -1e-12), len(gains)
 
 
 def chain(
