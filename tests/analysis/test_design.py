@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from platoonlab.analysis import analyze
 from platoonlab.analysis.criteria import StringCriterion, verdict
 from platoonlab.analysis.design import DesignResult, design, designed_config
-from platoonlab.analysis.design_problem import DEFAULT_BOUNDS, DesignProblem, Range
+from platoonlab.analysis.design_problem import DEFAULT_BOUNDS, DesignProblem, GainMode, Range
 from platoonlab.analysis.mpf_batch import Batch, evaluate
 from platoonlab.config import load_config
 
@@ -158,7 +158,7 @@ def test_per_vehicle_gains_meet_all_on_the_paper_platoon() -> None:
         criterion=StringCriterion.ALL,
         bounds=_bounds(h=(4.5, 4.5)),
         resolution=6,
-        per_vehicle=True,
+        gains=GainMode.PER_VEHICLE,
     )
     res = design(problem)
     assert res.feasible, res.reason

@@ -10,7 +10,17 @@ import pytest
 from platoonlab import cli
 
 PAPER = Path(__file__).parents[2] / "examples" / "paper_tpf.toml"
-FAST = ["--criterion", "paper", "--bound", "h=0.3:0.8", "--resolution", "6", "--no-progress"]
+FAST = [
+    "--gains",
+    "shared",
+    "--criterion",
+    "paper",
+    "--bound",
+    "h=0.3:0.8",
+    "--resolution",
+    "6",
+    "--no-progress",
+]
 
 
 def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
@@ -48,7 +58,7 @@ def test_infeasible_request_exits_1_and_writes_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out_file = tmp_path / "designed.toml"
-    argv = ["design", str(PAPER), "-o", str(out_file), "--criterion", "paper"]
+    argv = ["design", str(PAPER), "-o", str(out_file), "--criterion", "paper", "--gains", "shared"]
     code, out, _ = run([*argv, "--bound", "h=0.05:0.1", "--resolution", "5"], capsys)
     assert code == 1
     assert "INFEASIBLE" in out
@@ -64,6 +74,7 @@ def test_infeasible_request_exits_1_and_writes_nothing(
         (["--robust", "vehicle.length=1:2"], "--robust: cannot vary 'vehicle.length'"),
         (["--criterion", "bogus"], "--criterion: unknown criterion 'bogus'"),
         (["--weights", "speed=2"], "--weights: expected"),
+        (["--gains", "per-vehicle", "--objective", "margin"], "--gains per-vehicle: only with"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(

@@ -46,7 +46,7 @@ from scipy.optimize import minimize
 
 from platoonlab.analysis.assess import analyze
 from platoonlab.analysis.criteria import CriterionVerdict, StringCriterion, verdicts
-from platoonlab.analysis.design_problem import GAINS, DesignProblem, Objective
+from platoonlab.analysis.design_problem import GAINS, DesignProblem, GainMode, Objective
 from platoonlab.analysis.maps import homogeneous_mpf
 from platoonlab.analysis.mpf_batch import Batch, BatchVerdicts, FloatArray, evaluate
 from platoonlab.analysis.params import loop_params, require_linear
@@ -499,6 +499,7 @@ class DesignResult:
     verifications: tuple[Verification, ...]
     headways: tuple[tuple[float, bool], ...]  # (h, feasible) in the order tried
     reason: str  # why infeasible, or "" when feasible
+    notes: tuple[str, ...] = ()
 
     @property
     def config(self) -> Config:
@@ -526,17 +527,36 @@ def _check(problem: DesignProblem) -> None:
                 " vehicle; remove the per-vehicle override"
             )
     if problem.per_vehicle and problem.range_of("vehicles") is not None:
-        raise AnalysisError("--per-vehicle: gains are designed for the config's vehicles;"
+        raise AnalysisError("--gains per-vehicle: gains are designed for the config's vehicles;"
                             " drop --robust platoon.vehicles")  # fmt: skip
     if problem.per_vehicle and problem.objective is not Objective.HEADWAY:
-        raise AnalysisError("--per-vehicle: only with --objective headway")
+        raise AnalysisError("--gains per-vehicle: only with --objective headway")
     lo, hi = problem.bounds["h"]
     if problem.objective is Objective.HEADWAY and not 0 < lo <= hi:
         raise AnalysisError(f"--bound h: need 0 < LO <= HI, got {lo:g}:{hi:g}")
 
 
 def design(problem: DesignProblem, progress: Progress | None = None) -> DesignResult:
-    """Solve ``problem`` (see the module docstring for the method)."""
+    """Solve ``problem`` (see the module docstring for the method).
+
+    ``gains = auto``: shared gains first; when no shared design exists (and per-vehicle gains
+    apply: the headway objective, no robust platoon size), one gain set per follower.
+    """
+    if problem.gains is not GainMode.AUTO:
+        return _design(problem, progress)
+    shared = _design(replace(problem, gains=GainMode.SHARED), progress)
+    if shared.feasible or problem.objective is not Objective.HEADWAY:
+        return shared
+    if problem.range_of("vehicles") is not None or problem.config.n < 3:
+        return shared
+    if progress is not None:
+        progress("no shared design: one gain set per follower")
+    per = _design(replace(problem, gains=GainMode.PER_VEHICLE), progress)
+    note = f"shared gains: infeasible ({shared.reason}); designed one gain set per follower"
+    return replace(per, notes=(*per.notes, note))
+
+
+def _design(problem: DesignProblem, progress: Progress | None) -> DesignResult:
     _check(problem)
     say = progress or (lambda _msg: None)
     scen = _scenarios(problem, START_POINTS)

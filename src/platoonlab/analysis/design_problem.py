@@ -43,6 +43,15 @@ ROBUST: dict[str, str] = {
 """``--robust`` paths -> the uncertain parameter."""
 
 
+class GainMode(StrEnum):
+    """``shared``: one (kp, kv, ka) for every follower; ``per-vehicle``: one per follower;
+    ``auto``: shared, and per-vehicle when no shared design exists."""
+
+    SHARED = "shared"
+    PER_VEHICLE = "per-vehicle"
+    AUTO = "auto"
+
+
 class Objective(StrEnum):
     """``headway``: the shortest feasible h; ``margin``: the best margins at the config's h."""
 
@@ -133,7 +142,11 @@ class DesignProblem:
     resolution: int = 10  # coarse grid points per gain
     h_tol: float = 2e-3  # headway bisection tolerance [s]
     refine_iterations: int = 80  # Nelder-Mead evaluations per local refinement
-    per_vehicle: bool = False  # one (kp, kv, ka) per follower, designed front to back
+    gains: GainMode = GainMode.SHARED  # shared, per follower (front to back), or auto
+
+    @property
+    def per_vehicle(self) -> bool:
+        return self.gains is GainMode.PER_VEHICLE
 
     def range_of(self, name: str) -> Range | None:
         found = [r for r in self.robust if r.name == name]

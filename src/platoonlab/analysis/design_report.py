@@ -33,7 +33,9 @@ def to_dict(res: DesignResult) -> dict[str, Any]:
         "design" if res.feasible else "closest": res.design.to_dict(),
         "original": res.original.to_dict(),
         "headways_tried": [{"h": h, "feasible": ok} for h, ok in res.headways],
+        "gains": "per-vehicle" if res.design.point.vehicles else "shared",
         "verification": [v.to_dict() for v in res.verifications],
+        "notes": list(res.notes),
     }
 
 
@@ -66,6 +68,7 @@ def render(res: DesignResult) -> str:
         lines.append(
             "robust over: " + ", ".join(f"{r.name} in [{r.lo:g}, {r.hi:g}]" for r in p.robust)
         )
+    lines.extend(f"note: {n}" for n in res.notes)
     if res.feasible:
         pt = res.design.point
         head = (

@@ -245,7 +245,7 @@ def sequential(
     found = dfs([], math.inf)
     if found is not None:
         return found, min(c[1] for c in closest if c[2] == found[: len(c[2])]), 0
-    placed, slack, gains = max(closest, key=lambda c: (c[0], c[1]))
+    _placed, slack, gains = max(closest, key=lambda c: (c[0], c[1]))
     return gains, min(slack, -1e-12), len(gains)
 
 

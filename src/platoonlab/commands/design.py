@@ -71,9 +71,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--resolution", type=int, default=10, help="coarse grid points per gain (default 10)"
     )
     parser.add_argument(
-        "--per-vehicle",
-        action="store_true",
-        help="one (kp, kv, ka) per follower, designed front to back (default: shared gains)",
+        "--gains",
+        default="auto",
+        choices=("auto", "shared", "per-vehicle"),
+        help="one (kp, kv, ka) for all (shared), one per follower designed front to back"
+        " (per-vehicle), or shared then per-vehicle if no shared design exists (auto, default)",
     )
     parser.add_argument("--plot", type=Path, metavar="FILE", help="figure of the feasible region")
     parser.add_argument("--json", action="store_true", help="print only the JSON document")
@@ -144,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.analysis.design_problem import (
         DEFAULT_BOUNDS,
         DesignProblem,
+        GainMode,
         Objective,
         Weights,
         parse_bound,
@@ -171,10 +174,8 @@ def run(args: argparse.Namespace) -> int:
         min_margin=args.min_margin,
         weights=Weights(**_weights(args.weights)),
         resolution=args.resolution,
-        per_vehicle=args.per_vehicle,
+        gains=GainMode(args.gains),
     )
-    if args.per_vehicle and args.plot is not None:
-        raise ConfigError("--plot: the feasible-region figure is for shared gains")
     out = args.out or Path("out") / f"{args.config.stem}.designed.toml"
     _check_writable(out, "-o")
     if args.plot is not None:
@@ -183,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     with _progress(show) as say:
         result = design(problem, progress=say)
         figure = None
-        if args.plot is not None:
+        if args.plot is not None and not result.design.point.vehicles:
             say("mapping the feasible region")
             from platoonlab.plot.design import plot_region
 
@@ -203,6 +204,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(render(result))
         if result.feasible:
             sys.stdout.write(f"designed config: {out}\n")
-        if args.plot is not None:
+        if figure is not None:
             sys.stdout.write(f"figure: {args.plot}\n")
+        elif args.plot is not None:
+            sys.stdout.write("no figure: the feasible-region figure is for shared gains\n")
     return 0 if result.feasible else 1
