@@ -52,7 +52,7 @@ def paper_design() -> DesignResult:
     """The paper's τ = 0.9 s, Δ = 0.05 s, r = 2 (table two_pf_parameters), criterion paper."""
     cfg = load_config(PAPER)
     problem = DesignProblem(
-        cfg, criterion=StringCriterion.PAPER, bounds=_bounds(h=(0.3, 0.8)), resolution=7
+        cfg, criterion=StringCriterion.PAPER, bounds=_bounds(h=(0.3, 0.5)), resolution=7
     )
     return design(problem)
 

@@ -16,7 +16,7 @@ FAST = [
     "--criterion",
     "paper",
     "--bound",
-    "h=0.3:0.8",
+    "h=0.3:0.45",
     "--resolution",
     "6",
     "--no-progress",
