@@ -25,6 +25,12 @@ these loops as the scan shows; bisection returns a feasible h whatever the shape
 gains at that h are re-centred by step 3 for the largest slack. ``margin``: at the config's
 h, maximise :class:`~platoonlab.analysis.design_problem.Weights`' J over feasible gains.
 
+Gains (``DesignProblem.gains``): ``shared`` searches one (kp, kv, ka) as above;
+``per-vehicle`` designs one set per follower front to back
+(:mod:`platoonlab.analysis.design_vehicles`) inside the same headway scan and bisection;
+``auto`` tries shared gains first and per-vehicle ones when no shared design exists (on the
+paper's TPF platoon no shared gain set meets ``position``: vehicle 2's ||P_2/P_1||∞ > 1).
+
 Robustness (``_robust_check``): the design is checked exactly on a fine scenario grid
 (9 points per range) refined around its worst point; a violating scenario is added to the
 set and the search repeats (an exchange method; at most ``ROBUST_ROUNDS`` rounds). Finally

@@ -162,6 +162,8 @@ def run(args: argparse.Namespace) -> int:
         bounds[name] = (lo, hi)
     if args.resolution < 3:
         raise ConfigError(f"--resolution: must be >= 3, got {args.resolution}")
+    if args.min_margin < 0:
+        raise ConfigError(f"--min-margin: must be >= 0, got {args.min_margin}")
     if args.min_delay_margin < 0:
         raise ConfigError(f"--min-delay-margin: must be >= 0, got {args.min_delay_margin}")
     problem = DesignProblem(
