@@ -11,7 +11,7 @@ from platoonlab.config import loads
 
 
 def _num(x: float | None, unit: str = "") -> str:
-    if x is None:
+    if x is None or math.isnan(x):
         return "n/a"
     return "inf" if math.isinf(x) else f"{x:.4g}{unit}"
 

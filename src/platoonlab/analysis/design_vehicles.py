@@ -35,6 +35,7 @@ ComplexArray = npt.NDArray[np.complex128]
 Gains = tuple[float, float, float]
 GainArrays = tuple[FloatArray, FloatArray, FloatArray]
 
+FEASIBLE_TOL = 1e-10  # as in platoonlab.analysis.design [-]
 TOP_EXACT = 12  # screened candidates evaluated exactly per vehicle
 ALTERNATIVES = 2  # further feasible candidates per vehicle kept for backtracking
 NODE_BUDGET = 7  # vehicle searches per headway (3 followers: 1 + 2 + 4 at most)
@@ -156,7 +157,7 @@ def _step_scores(
          "paper": m_spec}  # fmt: skip
     m["all"] = np.minimum(np.minimum(m["position"], m["error"]), m["paper"])
     margin = np.where(loop.stable, m[crit], -np.inf)
-    slack = margin - problem.min_margin + 1e-10
+    slack = margin - problem.min_margin + FEASIBLE_TOL
     if problem.min_delay_margin > 0:
         dm = (loop.delay_margin - problem.min_delay_margin) / problem.min_delay_margin
         slack = np.minimum(slack, np.where(loop.stable, dm, -np.inf))
@@ -265,7 +266,7 @@ def chain(
         slacks.append(per[0])
         margins.append(dm[0])
     sl = np.array(slacks)
-    return sl, np.array(margins), sl + problem.min_margin
+    return sl, np.array(margins), sl + problem.min_margin - FEASIBLE_TOL
 
 
 __all__ = ["GAINS", "chain", "sequential"]
