@@ -18,6 +18,7 @@ import numpy as np
 from platoonlab import bounds
 from platoonlab.analysis import conditions as cond
 from platoonlab.analysis import interconnection as ic_
+from platoonlab.analysis.criteria import DEFAULT, StringCriterion
 from platoonlab.analysis.frequency import hinf_h_l
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.analysis.params import LoopParams, is_mpf_vehicle, loop_params, require_linear
@@ -183,8 +184,13 @@ def check_size(config: Config) -> None:
         )
 
 
-def analyze(config: Config, progress: Progress | None = None) -> AnalysisReport:
+def analyze(
+    config: Config, criterion: StringCriterion = DEFAULT, progress: Progress | None = None
+) -> AnalysisReport:
     """Analyse ``config``: per vehicle and for the whole platoon, sufficient and exact.
+
+    ``criterion`` names the string-stability criterion of the headline and of ``--strict``;
+    every criterion is computed either way (:mod:`platoonlab.analysis.criteria`).
 
     ``progress`` hears of the three stages (string norms, each vehicle's loop, the whole
     platoon's internal stability). Floating-point overflow and 0/0 at extreme frequencies
@@ -216,4 +222,5 @@ def analyze(config: Config, progress: Progress | None = None) -> AnalysisReport:
         hinf=top[0].hinf if top else (),
         platoon=platoon,
         notes=_notes(config, vehicles),
+        criterion=criterion,
     )
