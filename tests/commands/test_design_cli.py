@@ -115,3 +115,26 @@ def test_analyze_names_every_criterion_on_the_paper(capsys: pytest.CaptureFixtur
     assert run(["analyze", str(PAPER), "--strict"], capsys)[0] == 0
     assert run(["analyze", str(PAPER), "--strict", "--criterion", "position"], capsys)[0] == 1
     assert run(["analyze", str(PAPER), "--strict", "--criterion", "all"], capsys)[0] == 1
+
+
+def test_the_design_is_simulated_and_a_spacing_error_limit_binds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Issue 17: every design is also simulated with the config's leader profile (here the
+    # example's -0.2 m/s^2 brake-to-stop); a limit on the spacing error it reaches is a
+    # constraint. 1 mm is far below what any loop reaches under that brake.
+    out_file = tmp_path / "designed.toml"
+    argv = ["design", str(PAPER), "-o", str(out_file), "--json", *FAST]
+    code, out, err = run([*argv, "--max-spacing-error", "0.001"], capsys)
+    assert code == 1, err
+    doc = json.loads(out)
+    sim = doc["simulation"]
+    assert sim["max_spacing_error"] > 0.001
+    assert sim["holds"] is False
+    assert "spacing-error limit" in doc["reason"]
+    assert doc["written"] is None
+    assert not out_file.exists()
+    code, out, err = run([*argv, "--max-spacing-error", "50"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["simulation"]["holds"] is True
+    assert out_file.exists()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
@@ -76,6 +77,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("auto", "shared", "per-vehicle"),
         help="one (kp, kv, ka) for all (shared), one per follower designed front to back"
         " (per-vehicle), or shared then per-vehicle if no shared design exists (auto, default)",
+    )
+    parser.add_argument(
+        "--max-spacing-error",
+        type=float,
+        metavar="M",
+        help="the designed config, simulated with its own leader profile (e.g. a braking),"
+        " must keep every |spacing error| <= M metres (it is simulated either way)",
     )
     parser.add_argument("--plot", type=Path, metavar="FILE", help="figure of the feasible region")
     parser.add_argument("--json", action="store_true", help="print only the JSON document")
@@ -153,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
         parse_robust,
     )
     from platoonlab.analysis.design_report import render, to_dict, toml_text
+    from platoonlab.commands.design_sim import check as check_simulation
     from platoonlab.config import load_config
 
     config = load_config(args.config)
@@ -166,6 +175,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--min-margin: must be >= 0, got {args.min_margin}")
     if args.min_delay_margin < 0:
         raise ConfigError(f"--min-delay-margin: must be >= 0, got {args.min_delay_margin}")
+    limit = args.max_spacing_error
+    if limit is not None and not (math.isfinite(limit) and limit > 0):
+        raise ConfigError(f"--max-spacing-error: must be finite and > 0, got {limit}")
     problem = DesignProblem(
         config=config,
         criterion=parse_criterion(args.criterion),
@@ -185,13 +197,18 @@ def run(args: argparse.Namespace) -> int:
     show = not args.no_progress and not args.json and sys.stderr.isatty()
     with _progress(show) as say:
         result = design(problem, progress=say)
+        simulated = None
+        if result.feasible:
+            say("simulating the designed config's leader profile")
+            simulated = check_simulation(result.config, limit)
+        feasible = result.feasible and (simulated is None or simulated.holds)
         figure = None
         if args.plot is not None and not result.design.point.vehicles:
             say("mapping the feasible region")
             from platoonlab.plot.design import plot_region
 
             figure = plot_region(region_slice(result))
-    if result.feasible:
+    if feasible:
         _write_atomically(out, toml_text(result))
     if figure is not None:
         from platoonlab.plot.frequency import save_figure
@@ -199,15 +216,23 @@ def run(args: argparse.Namespace) -> int:
         save_figure(figure, args.plot)
     if args.json:
         doc = to_dict(result)
-        doc["written"] = str(out) if result.feasible else None
+        doc["simulation"] = None if simulated is None else simulated.to_dict()
+        if simulated is not None and not simulated.holds:
+            doc["feasible"] = False
+            doc["reason"] = simulated.reason
+        doc["written"] = str(out) if feasible else None
         json.dump(doc, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
         sys.stdout.write(render(result))
-        if result.feasible:
+        if simulated is not None:
+            sys.stdout.write(simulated.line())
+        if feasible:
             sys.stdout.write(f"designed config: {out}\n")
+        elif simulated is not None:
+            sys.stdout.write("not written: the exact design does not pass the simulation\n")
         if figure is not None:
             sys.stdout.write(f"figure: {args.plot}\n")
         elif args.plot is not None:
             sys.stdout.write("no figure: the feasible-region figure is for shared gains\n")
-    return 0 if result.feasible else 1
+    return 0 if feasible else 1
