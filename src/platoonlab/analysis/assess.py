@@ -46,14 +46,7 @@ def _vehicle(
     if mpf:
         p = loop_params(config, i)
         own = loop_stability(
-            tau=p.tau,
-            kp=p.kp,
-            kv=p.kv,
-            ka=p.ka,
-            h=p.h,
-            delay=p.delay,
-            r=p.r,
-            delay_own_state=p.delay_own_state,
+            **p.as_kwargs(),
         )
         stable, margin = bool(own.stable), float(own.delay_margin)
         return VehicleReport(

@@ -8,7 +8,8 @@ predecessors it listens to. Only the linear law (``controller.kind = "linear"``)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from typing import Any
 
 from platoonlab.config import Config
 from platoonlab.control.params import LinearGains
@@ -27,6 +28,10 @@ class LoopParams:
     delay: float  # uniform communication delay Δ [s]
     r: int  # predecessors listened to, r_i [-]
     delay_own_state: bool = True  # own p, v, a also delayed by Δ
+
+    def as_kwargs(self) -> dict[str, Any]:
+        """The fields as keyword arguments of the closed forms (``h_l``, ``loop_stability``)."""
+        return asdict(self)
 
     @property
     def c(self) -> float:

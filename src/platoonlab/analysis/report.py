@@ -319,15 +319,8 @@ class AnalysisReport:
             mags = np.abs(
                 h_l(
                     w[None, :],
-                    tau=p.tau,
-                    kp=p.kp,
-                    kv=p.kv,
-                    ka=p.ka,
-                    h=p.h,
-                    delay=p.delay,
-                    r=p.r,
                     l=np.arange(1, p.r + 1)[:, None],
-                    delay_own_state=p.delay_own_state,
+                    **p.as_kwargs(),
                 )
             )
         else:

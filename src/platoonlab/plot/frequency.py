@@ -68,15 +68,8 @@ def h_l_groups(report: AnalysisReport, omega: FloatArray) -> tuple[HGroup, ...]:
     for p, vehicles in members.items():
         mags = h_l(
             omega[None, :],
-            tau=p.tau,
-            kp=p.kp,
-            kv=p.kv,
-            ka=p.ka,
-            h=p.h,
-            delay=p.delay,
-            r=p.r,
             l=np.arange(1, p.r + 1)[:, None],
-            delay_own_state=p.delay_own_state,
+            **p.as_kwargs(),
         )
         groups.append(HGroup(r=p.r, vehicles=tuple(vehicles), mags=np.abs(mags)))
     return tuple(sorted(groups, key=lambda g: (g.r, g.vehicles)))
