@@ -126,7 +126,9 @@ def test_a_second_page_sees_the_same_data(page: Any, live: Live, browser: Any) -
     other = browser.new_page()
     try:
         other.goto(live.server.url)
-        other.wait_for_function("window.gcs.received.length >= 5", timeout=WAIT)
+        # Interval polling: a page that is not in front gets no animation frames, so
+        # Playwright's default requestAnimationFrame polling would never look again.
+        other.wait_for_function("window.gcs.received.length >= 5", polling=100, timeout=WAIT)
         # A busy browser is sent only the newest push (the server conflates), so the two
         # pages' seqs are sparse under load: poll until they share some.
         deadline = time.monotonic() + WAIT / 1000
@@ -143,7 +145,9 @@ def test_a_second_page_sees_the_same_data(page: Any, live: Live, browser: Any) -
         diff = [(k, mine[k], theirs[k]) for k in common if mine[k] != theirs[k]]
         assert not diff, diff[:1]
         other.wait_for_function(
-            "document.getElementById('clients').textContent === '2 browsers'", timeout=WAIT
+            "document.getElementById('clients').textContent === '2 browsers'",
+            polling=100,
+            timeout=WAIT,
         )
     finally:
         other.close()
