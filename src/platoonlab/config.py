@@ -444,6 +444,11 @@ class RuntimeSection(Section):
     heartbeat_timeout: Wall = Field(
         default=1.0, description="silence after which a vehicle is lost [s, wall clock]"
     )
+    gcs_timeout: Wall = Field(
+        default=10.0,
+        description="GCS heartbeat silence after which a vehicle stops on its own [s, wall"
+        " clock]; longer than heartbeat_timeout, so a slow GCS host does not stop the platoon",
+    )
     gap_timeout: PosDelay = Field(
         default=0.5, description="age after which the range sensor counts as lost [s]"
     )

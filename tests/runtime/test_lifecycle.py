@@ -101,3 +101,15 @@ def test_a_recorder_that_fails_during_the_run_stops_the_launch_non_zero(tmp_path
     assert len(lines) == 1, err
     assert lines[0].startswith("platoonlab:")
     assert "bag" in lines[0]
+
+
+def test_gcs_silence_stops_a_vehicle_only_after_gcs_timeout() -> None:
+    # A late GCS heartbeat (a loaded GCS host) must not stop the platoon; a silent GCS must.
+    from platoonlab.runtime.lifeline import Lifeline
+
+    line = Lifeline(parent=None, timeout=10.0)
+    assert line.gone(50_000_000_000) is None  # no GCS heard yet: nothing to miss
+    line.gcs_alive(0)
+    assert line.gone(9_000_000_000) is None  # 9 s of silence < 10 s
+    assert line.gone(10_500_000_000) == "no GCS heartbeat for 10 s"
+    assert line.gone(10_600_000_000) == "no GCS heartbeat for 10 s"  # kept, not re-armed

@@ -8,10 +8,12 @@ Two independent signs, whichever comes first:
   took effect and for other systems. Only for vehicles started by ``platoonlab launch``
   (it passes its pid in :data:`LAUNCHER_ENV`);
 * **GCS silence**: once a GCS heartbeat (``gcs/heartbeat``, sent by ``platoonlab launch``
-  every ``[runtime] heartbeat_period``) was received, none for ``heartbeat_timeout``.
+  every ``[runtime] heartbeat_period``) was received, none for ``[runtime] gcs_timeout``
+  (10 s by default: a GCS host that is late by a second under load must not stop the
+  platoon; the launcher's death is noticed at once by the first sign).
 
 Then the vehicle brakes to rest with ``[runtime] brake_decel`` (a GCS STOP) and exits once
-at rest. Bound: it exits at most ``heartbeat_timeout + v / brake_decel / time_scale +``
+at rest. Bound: it exits at most ``gcs_timeout + v / brake_decel / time_scale +``
 :data:`EXIT_MARGIN` seconds (wall clock) after the launcher died, ``v`` its speed then; and
 never later than :data:`SAFE_STOP_LIMIT` after it noticed, whatever the plant does.
 """

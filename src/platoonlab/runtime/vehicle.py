@@ -172,7 +172,7 @@ class Vehicle:
         self.gains_refused = 0
         self.fault: str | None = None
         self.alarm = (ALARM["NONE"], "")
-        self.lifeline = Lifeline.from_env(config.runtime.heartbeat_timeout)
+        self.lifeline = Lifeline.from_env(config.runtime.gcs_timeout)
         self.failure: str | None = None
         self._stop = threading.Event()
         self.tasks: dict[str, Task] = {}
