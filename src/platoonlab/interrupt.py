@@ -3,7 +3,9 @@
 :class:`InterruptGuard` records that SIGINT came, so that whatever exception it turned into
 on its way up (numba's C extensions turn a ``KeyboardInterrupt`` raised during their
 initialisation into ``ImportError: initialization failed``) is reported as the interruption
-it was. This module imports nothing but :mod:`signal`, so ``python -m platoonlab`` installs
+it was. :func:`sigint_deferred` holds an interrupt back over a few steps that must not be cut in
+two (renaming a set of outputs into place, starting a worker). This module imports only the
+standard library's light modules, so ``python -m platoonlab`` installs
 the guard before anything heavy loads.
 """
 
@@ -13,6 +15,9 @@ import atexit
 import os
 import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 INTERRUPTED = 130
 """Exit status after SIGINT: 128 + signal number 2."""
@@ -85,3 +90,25 @@ class InterruptGuard:
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(INTERRUPTED)
+
+
+@contextmanager
+def sigint_deferred() -> Iterator[None]:
+    """Hold this process's SIGINT handler back for the ``with`` block, then run it.
+
+    For short steps that must happen whole or not at all. Blocking the signal in one thread
+    would not do: another thread takes it and Python still runs the handler in the main
+    thread, so the main thread's handler itself is swapped for one that only notes the
+    signal. Outside the main thread, where handlers cannot be set, a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[object] = []
+    old = signal.signal(signal.SIGINT, lambda _sig, frame: came.append(frame))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if came and callable(old):
+            old(signal.SIGINT, came[0])  # type: ignore[arg-type]

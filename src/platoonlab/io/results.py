@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from platoonlab.errors import InputError
+from platoonlab.interrupt import sigint_deferred
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -132,6 +133,11 @@ class AtomicDir:
         return tmp
 
     def commit(self) -> list[Path]:
+        """Rename every file into place; a Ctrl-C meanwhile acts once all are (all or none)."""
+        with sigint_deferred():
+            return self._commit()
+
+    def _commit(self) -> list[Path]:
         out: list[Path] = []
         for tmp, final in self._pending:
             try:

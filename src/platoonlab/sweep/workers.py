@@ -31,6 +31,8 @@ from contextlib import contextmanager
 from multiprocessing.context import SpawnContext, SpawnProcess
 from typing import Any
 
+from platoonlab.interrupt import sigint_deferred
+
 PR_SET_PDEATHSIG = 1
 """prctl(2) option: signal to deliver to this process when its parent dies (linux/prctl.h)."""
 
@@ -52,10 +54,16 @@ def sigint_blocked() -> Iterator[None]:
 
 
 class WorkerProcess(SpawnProcess):
-    """A spawned process that starts with SIGINT blocked."""
+    """A spawned process that starts with SIGINT blocked.
+
+    A Ctrl-C in the parent while it starts a worker is acted on once the worker has its
+    start-up data: an interrupt between the spawn and the write of that data would leave
+    the child reading a closed pipe (``EOFError`` traceback on the terminal) with no pid
+    for :meth:`WorkerContext.terminate_all` to end.
+    """
 
     def start(self) -> None:
-        with sigint_blocked():
+        with sigint_deferred(), sigint_blocked():
             super().start()
 
 

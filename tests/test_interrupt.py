@@ -1,0 +1,76 @@
+"""``sigint_deferred``: a Ctrl-C during a step that must happen whole acts after it."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from platoonlab.interrupt import sigint_deferred
+from platoonlab.io.results import atomic_dir
+
+
+@pytest.fixture
+def raising_handler() -> Iterator[list[float]]:
+    """SIGINT raises KeyboardInterrupt, as the CLI's guard does; the times it ran."""
+    ran: list[float] = []
+
+    def handle(_sig: int, _frame: object) -> None:
+        ran.append(time.monotonic())
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGINT, handle)
+    try:
+        yield ran
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _sigint() -> None:
+    os.kill(os.getpid(), signal.SIGINT)
+    # The C handler only trips a flag; give the interpreter bytecodes to act on it.
+    for _ in range(1000):
+        pass
+
+
+def test_the_handler_runs_after_the_block(raising_handler: list[float]) -> None:
+    done = []
+    with pytest.raises(KeyboardInterrupt), sigint_deferred():
+        _sigint()
+        done.append(1)  # not cut off by the signal
+        assert raising_handler == []
+    assert done == [1]
+    assert len(raising_handler) == 1
+    assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+
+
+def test_no_signal_no_call(raising_handler: list[float]) -> None:
+    with sigint_deferred():
+        pass
+    assert raising_handler == []
+
+
+def test_an_interrupted_commit_renames_every_file(
+    raising_handler: list[float], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out_dir = tmp_path / "out"
+    real_replace = Path.replace
+    renamed: list[str] = []
+
+    def replace(self: Path, target: Path) -> Path:  # Ctrl-C after the first rename
+        result = real_replace(self, target)
+        renamed.append(Path(target).name)
+        if len(renamed) == 1:
+            _sigint()
+        return result
+
+    monkeypatch.setattr(Path, "replace", replace)
+    with pytest.raises(KeyboardInterrupt), atomic_dir(out_dir) as out:
+        for name in ("a.csv", "b.json", "c.png"):
+            out.path(name).write_text(name, encoding="utf-8")
+    assert sorted(p.name for p in out_dir.iterdir()) == ["a.csv", "b.json", "c.png"]
+    assert len(raising_handler) == 1
