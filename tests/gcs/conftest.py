@@ -31,6 +31,40 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+WAIT = 30_000
+"""Longest wait for a page to reach a state [ms]: generous, for a loaded 2-core CI machine."""
+FIRST_START = 120.0
+"""Longest wait for a fresh browser's first page [s] (an empty font cache is built then)."""
+_PAGE_STATE = """() => ({
+  connection: document.getElementById('conn') && document.getElementById('conn').textContent,
+  message: document.getElementById('message') && document.getElementById('message').textContent,
+  visibility: document.visibilityState,
+  received: window.gcs ? window.gcs.received.length : null,
+  connections: window.gcs ? window.gcs.connections : null,
+  t: window.gcs && window.gcs.snapshot ? window.gcs.snapshot.t : null,
+})"""
+
+
+def until(page: Any, expression: str, timeout: float = WAIT) -> None:
+    """Wait until ``expression`` is true in ``page``, polled every 100 ms.
+
+    Interval polling, not Playwright's default of animation frames: a page that is not in
+    front gets none, so it would never be looked at again. On a timeout the assertion says
+    what the page showed (connection, message, pushes received), not only that it waited.
+    """
+    from playwright.sync_api import Error as PlaywrightError
+
+    try:
+        page.wait_for_function(expression, polling=100, timeout=timeout)
+    except PlaywrightError as exc:
+        try:
+            state = page.evaluate(_PAGE_STATE)
+        except PlaywrightError as again:
+            state = f"(not readable: {again.message})"
+        raise AssertionError(
+            f"{expression!r} not true within {timeout / 1000:g} s; the page showed {state}"
+            f" ({exc.message.splitlines()[0]})"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -146,6 +180,18 @@ def synthetic_run(tmp_path_factory: pytest.TempPathFactory) -> SyntheticRun:
     return run
 
 
+def _warm_up(browser: Any) -> None:
+    """Render one page with text before any test: a fresh machine's first page waits for
+    fontconfig to build its cache, which must not eat a test's own wait."""
+    page = browser.new_page()
+    try:
+        page.set_default_timeout(FIRST_START * 1000)
+        page.set_content("<p style='font-family: sans-serif'>platoonlab 0.123</p>")
+        page.screenshot()
+    finally:
+        page.close()
+
+
 @pytest.fixture(scope="package")
 def browser() -> Iterator[Any]:
     """Debian's chromium driven by Playwright; skipped when missing (fails when CI=true).
@@ -163,6 +209,7 @@ def browser() -> Iterator[Any]:
     with sync_playwright() as pw:
         b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
+            _warm_up(b)
             yield b
         finally:
             b.close()

@@ -1,6 +1,6 @@
 """The page in a real browser (Debian's chromium) against a launched platoon.
 
-One platoon (the paper's config, ``[runtime] time_scale = 3``: four vehicle processes over
+One platoon (the paper's config, ``[runtime] time_scale = 1.5``: four vehicle processes over
 Zenoh, recording a bag) serves the whole module; the tests run in order: start from the
 page, numbers change, a second page sees the same data, a bad gain changes nothing, a good
 one is sent, the page reconnects, e-stop stops the vehicles, a SIGKILLed vehicle shows as
@@ -28,11 +28,11 @@ from platoonlab.io import bags, msgs
 from platoonlab.runtime import keys
 from platoonlab.runtime.launch import Platform
 
-from .conftest import ARTIFACTS
+from .conftest import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS, FIRST_START, WAIT, until
 
 PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"
-TIME_SCALE = 3.0  # platform seconds per wall-clock second: the paper's 60 s run in 20 s
-WAIT = 20_000  # longest wait for the page [ms]
+# Platform seconds per wall-clock second: 3 overloaded 2 cores (4 vehicles at 150 Hz each).
+TIME_SCALE = 1.5
 SET_GAINS = msgs.constant("GcsCommand", "SET_GAINS")
 
 
@@ -81,7 +81,7 @@ def live(tmp_path_factory: pytest.TempPathFactory, browser: Any) -> Iterator[Liv
 def page(live: Live, browser: Any) -> Iterator[Any]:
     p = browser.new_page(viewport={"width": 1400, "height": 1050})
     p.goto(live.server.url)
-    p.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+    until(p, "window.gcs.snapshot !== null")
     yield p
     p.close()
 
@@ -107,10 +107,10 @@ def test_the_page_loads_with_every_vehicle(page: Any, live: Live) -> None:
 
 def test_start_from_the_page_and_the_numbers_change(page: Any, live: Live) -> None:
     page.click("#start")
-    page.wait_for_function("window.gcs.snapshot.started", timeout=WAIT)
+    until(page, "window.gcs.snapshot.started")
     p0 = snapshot(page)["vehicles"][0]["p"]
     # the leader accelerates from t = 5 s (examples/paper_tpf.toml, first segment)
-    page.wait_for_function(f"window.gcs.snapshot.vehicles[0].p > {p0} + 0.5", timeout=WAIT)
+    until(page, f"window.gcs.snapshot.vehicles[0].p > {p0} + 0.5")
     snap = snapshot(page)
     assert snap["t"] > 5.0
     assert all(v["v"] > 0.0 for v in snap["vehicles"])
@@ -123,12 +123,16 @@ def test_start_from_the_page_and_the_numbers_change(page: Any, live: Live) -> No
 
 
 def test_a_second_page_sees_the_same_data(page: Any, live: Live, browser: Any) -> None:
-    other = browser.new_page()
+    # A second operator's browser, its own process and window: a second page in the same
+    # browser would be behind the first, and a page behind another gets no animation
+    # frames and, under load, falls behind on its WebSocket too.
+    second = browser.browser_type.launch(
+        executable_path=str(CHROMIUM), args=CHROMIUM_ARGS, timeout=FIRST_START * 1000
+    )
     try:
+        other = second.new_page()
         other.goto(live.server.url)
-        # Interval polling: a page that is not in front gets no animation frames, so
-        # Playwright's default requestAnimationFrame polling would never look again.
-        other.wait_for_function("window.gcs.received.length >= 5", polling=100, timeout=WAIT)
+        until(other, "window.gcs.received.length >= 5")
         # A busy browser is sent only the newest push (the server conflates), so the two
         # pages' seqs are sparse under load: poll until they share some.
         deadline = time.monotonic() + WAIT / 1000
@@ -144,13 +148,9 @@ def test_a_second_page_sees_the_same_data(page: Any, live: Live, browser: Any) -
         )
         diff = [(k, mine[k], theirs[k]) for k in common if mine[k] != theirs[k]]
         assert not diff, diff[:1]
-        other.wait_for_function(
-            "document.getElementById('clients').textContent === '2 browsers'",
-            polling=100,
-            timeout=WAIT,
-        )
+        until(other, "document.getElementById('clients').textContent === '2 browsers'")
     finally:
-        other.close()
+        second.close()
 
 
 def test_a_bad_gain_shows_an_error_and_changes_nothing(page: Any, live: Live) -> None:
@@ -163,9 +163,7 @@ def test_a_bad_gain_shows_an_error_and_changes_nothing(page: Any, live: Live) ->
     assert page.locator("#gain-kp.bad").count() == 1
     page.fill("#gain-kp", "lots")
     page.click("#gains-send")
-    page.wait_for_function(
-        "document.getElementById('message').textContent.includes('lots')", timeout=WAIT
-    )
+    until(page, "document.getElementById('message').textContent.includes('lots')")
     assert page.inner_text("#message") == "gains.kp: not a number, got 'lots'"
     for kp, kv, ka, error in (
         ("1e300", "0.61", "0.41", "controller.kp: must be <= 10 at run time, got 1e+300"),
@@ -183,10 +181,7 @@ def test_a_bad_gain_shows_an_error_and_changes_nothing(page: Any, live: Live) ->
         page.fill("#gain-kv", kv)
         page.fill("#gain-ka", ka)
         page.click("#gains-send")
-        page.wait_for_function(
-            f"document.getElementById('message').textContent === {json.dumps(error)}",
-            timeout=WAIT,
-        )
+        until(page, f"document.getElementById('message').textContent === {json.dumps(error)}")
         assert page.locator("#message.error").count() == 1
     page.fill("#gain-kv", "0.61")
     page.fill("#gain-ka", "0.41")
@@ -226,33 +221,26 @@ def test_a_forged_beacon_is_dropped_and_counted_on_the_page(page: Any, live: Liv
     )
     live.platform.bus.publish_raw(key, forged, seq=2**62, attached=bytes(40))  # no valid MAC
     # vehicles 1 and 2 listen to the leader (MPF, r = 2) and report drops in LinkStats (1 Hz)
-    page.wait_for_function(
-        "[1, 2].every(i => window.gcs.snapshot.vehicles[i].dropped >= 1)",
-        timeout=WAIT,
-    )
+    until(page, "[1, 2].every(i => window.gcs.snapshot.vehicles[i].dropped >= 1)")
     assert page.inner_text('#vehicles tr[data-index="1"] td.dropped') != "0"
     assert snapshot(page)["vehicles"][0]["p"] > -100.0  # the forged position was not used
 
 
 def test_the_page_reconnects_by_itself(page: Any) -> None:
     page.evaluate("window.gcs.ws.close()")
-    page.wait_for_function("window.gcs.connections >= 2", timeout=WAIT)
+    until(page, "window.gcs.connections >= 2")
     t = snapshot(page)["t"]
-    page.wait_for_function(f"window.gcs.snapshot.t > {t}", timeout=WAIT)
+    until(page, f"window.gcs.snapshot.t > {t}")
     assert page.inner_text("#conn") == "connected"
 
 
 def test_estop_from_the_page_stops_every_vehicle(page: Any, live: Live) -> None:
     page.click("#estop")
-    page.wait_for_function(
-        "window.gcs.snapshot.vehicles.every(v => v.mode === 'ESTOP')", timeout=WAIT
-    )
+    until(page, "window.gcs.snapshot.vehicles.every(v => v.mode === 'ESTOP')")
     assert page.inner_text("#message") == "estop sent to every vehicle"
     # the vehicles' own state, as they publish it: stopped (estop_decel 3 m/s^2 from < 2 m/s)
     backend = live.platform.backend
-    page.wait_for_function(
-        "window.gcs.snapshot.vehicles.every(v => Math.abs(v.v) < 0.01)", timeout=WAIT
-    )
+    until(page, "window.gcs.snapshot.vehicles.every(v => Math.abs(v.v) < 0.01)")
     snap = backend.snapshot()
     assert all(v.mode == "estop" for v in snap.vehicles)
     assert all(abs(v.v) < 0.01 for v in snap.vehicles)
@@ -275,12 +263,11 @@ def test_a_killed_vehicle_is_noticed_and_its_links_go_stale(page: Any, live: Liv
         time.sleep(0.2)
     live.platform.procs[victim].send_signal(signal.SIGKILL)
     live.killed = (victim,)
-    page.wait_for_function(f"window.gcs.snapshot.vehicles[{victim}].mode === 'LOST'", timeout=WAIT)
+    until(page, f"window.gcs.snapshot.vehicles[{victim}].mode === 'LOST'")
     # vehicle 3 hears vehicles 1 and 2 (MPF, r = 2): its link from 2 goes stale after
     # comms.timeout; the GCS hears no heartbeat from 2 (runtime.heartbeat_timeout)
-    page.wait_for_function(
-        "window.gcs.snapshot.links.some(l => l.sender === 2 && l.receiver === 3 && l.stale)",
-        timeout=WAIT,
+    until(
+        page, "window.gcs.snapshot.links.some(l => l.sender === 2 && l.receiver === 3 && l.stale)"
     )
     kinds = page.locator("#alarms li.alarm").evaluate_all("els => els.map(e => e.dataset.kind)")
     assert "lost" in kinds
@@ -315,9 +302,7 @@ def test_the_vehicles_own_recordings_confirm_the_estop_and_the_gains(live: Live)
 
 def test_vehicles_whose_processes_ended_show_as_lost(page: Any, live: Live) -> None:
     live.stop()  # every vehicle process exits: no more heartbeats
-    page.wait_for_function(
-        "window.gcs.snapshot.vehicles.every(v => v.mode === 'LOST' && !v.alive)", timeout=WAIT
-    )
+    until(page, "window.gcs.snapshot.vehicles.every(v => v.mode === 'LOST' && !v.alive)")
     assert page.locator('#alarms li[data-kind="lost"]').count() == live.platform.config.n
     assert page.locator("#vehicles tbody tr.lost").count() == live.platform.config.n
 
@@ -330,7 +315,7 @@ def test_replay_shows_the_recorded_run(live: Live, browser: Any) -> None:
         page = browser.new_page(viewport={"width": 1400, "height": 1050})
         try:
             page.goto(server.url)
-            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            until(page, "window.gcs.snapshot !== null")
             assert page.locator("#vehicles tbody tr").count() == config.n
             assert page.locator("#estop").is_hidden()  # no live commands in a replay
             duration = source.recording.duration
@@ -338,11 +323,11 @@ def test_replay_shows_the_recorded_run(live: Live, browser: Any) -> None:
             slider.evaluate(
                 f"(el) => {{ el.value = {duration}; el.dispatchEvent(new Event('change')); }}"
             )
-            page.wait_for_function("window.gcs.snapshot.replay.ended", timeout=WAIT)
+            until(page, "window.gcs.snapshot.replay.ended")
             # at the end of the run: every vehicle e-stopped but the SIGKILLed one, lost
             expected = ["LOST" if i in live.killed else "ESTOP" for i in range(config.n)]
             modes = "window.gcs.snapshot.vehicles.map(v => v.mode).join()"
-            page.wait_for_function(f"{modes} === '{','.join(expected)}'", timeout=WAIT)
+            until(page, f"{modes} === '{','.join(expected)}'")
             shown = snapshot(page)["vehicles"]
             runs = bags.recordings(live.bag)
             for i, v in enumerate(shown):

@@ -15,9 +15,7 @@ from platoonlab.gcs.replay import ReplaySource, load
 from platoonlab.gcs.server import GcsServer
 from platoonlab.gcs.snapshot import Thresholds
 
-from .conftest import ARTIFACTS, SyntheticRun
-
-WAIT = 20_000  # [ms]
+from .conftest import ARTIFACTS, SyntheticRun, until
 
 
 @pytest.fixture
@@ -26,7 +24,7 @@ def replay_page(synthetic_run: SyntheticRun, browser: Any) -> Iterator[Any]:
     with GcsServer(source, port=0) as server:
         page = browser.new_page(viewport={"width": 1400, "height": 1050})
         page.goto(server.url)
-        page.wait_for_function("window.gcs.snapshot && window.gcs.snapshot.t > 0.5", timeout=WAIT)
+        until(page, "window.gcs.snapshot && window.gcs.snapshot.t > 0.5")
         yield page
         page.close()
 
@@ -36,7 +34,7 @@ def test_replay_shows_the_recorded_platoon(replay_page: Any, synthetic_run: Synt
     assert page.inner_text("#source") == "replay"
     assert page.locator("#start").is_hidden()
     page.click("#replay-toggle")  # pause, so that the page and the snapshot agree
-    page.wait_for_function("window.gcs.snapshot.replay.paused", timeout=WAIT)
+    until(page, "window.gcs.snapshot.replay.paused")
     page.wait_for_timeout(300)
     snap = page.evaluate("window.gcs.snapshot")
     t = snap["t"]
@@ -57,14 +55,14 @@ def test_replay_shows_the_recorded_platoon(replay_page: Any, synthetic_run: Synt
 def test_pause_and_speed_from_the_page(replay_page: Any) -> None:
     page = replay_page
     page.click("#replay-toggle")
-    page.wait_for_function("window.gcs.snapshot.replay.paused", timeout=WAIT)
+    until(page, "window.gcs.snapshot.replay.paused")
     t = page.evaluate("window.gcs.snapshot.t")
     page.wait_for_timeout(500)
     assert page.evaluate("window.gcs.snapshot.t") == t
     page.select_option("#replay-speed", "2")
-    page.wait_for_function("window.gcs.snapshot.replay.speed === 2", timeout=WAIT)
+    until(page, "window.gcs.snapshot.replay.speed === 2")
     page.click("#replay-toggle")
-    page.wait_for_function(f"window.gcs.snapshot.t > {t} + 0.5", timeout=WAIT)
+    until(page, f"window.gcs.snapshot.t > {t} + 0.5")
     assert page.inner_text("#replay-toggle") == "Pause"
 
 
@@ -78,10 +76,7 @@ def test_gaps_below_the_threshold_raise_alarms_on_the_page(
         try:
             page.goto(server.url)
             alarms = page.locator('#alarms li[data-kind="gap"]')
-            page.wait_for_function(
-                "document.querySelectorAll('#alarms li[data-kind=gap]').length === 2",
-                timeout=WAIT,
-            )
+            until(page, "document.querySelectorAll('#alarms li[data-kind=gap]').length === 2")
             assert alarms.nth(0).inner_text() == "vehicle 1: gap 2.16 m < 3.00 m"
         finally:
             page.close()
@@ -95,15 +90,15 @@ def test_the_page_reconnects_when_the_server_comes_back(
     page = browser.new_page()
     try:
         page.goto(server.url)
-        page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+        until(page, "window.gcs.snapshot !== null")
         server.stop()  # the connection is lost
-        page.wait_for_function("document.body.dataset.connected === '0'", timeout=WAIT)
+        until(page, "document.body.dataset.connected === '0'")
         assert page.inner_text("#conn") == "reconnecting…"
         # back, same address and token (a page keeps its token until it is closed)
         server = GcsServer(source, port=server.port, token=server.token).start()
-        page.wait_for_function("window.gcs.connections === 2", timeout=WAIT)
+        until(page, "window.gcs.connections === 2")
         t = page.evaluate("window.gcs.snapshot.t")
-        page.wait_for_function(f"window.gcs.snapshot.t > {t}", timeout=WAIT)  # data flows
+        until(page, f"window.gcs.snapshot.t > {t}")  # data flows
         assert page.inner_text("#conn") == "connected"
     finally:
         page.close()
@@ -140,7 +135,7 @@ def test_the_command_line_serves_the_replay(synthetic_run: SyntheticRun, browser
         page = browser.new_page()
         try:
             page.goto(url)
-            page.wait_for_function("window.gcs.snapshot && window.gcs.snapshot.t > 0", timeout=WAIT)
+            until(page, "window.gcs.snapshot && window.gcs.snapshot.t > 0")
             assert page.locator("#vehicles tbody tr").count() == synthetic_run.vehicles
         finally:
             page.close()
@@ -157,10 +152,7 @@ def test_the_page_needs_the_printed_url_and_keeps_the_token_off_the_address_bar(
         bare = browser.new_page()
         try:  # opened without its token: no data, and the page says why
             bare.goto(f"{server.base_url}/")
-            bare.wait_for_function(
-                "document.getElementById('message').textContent.startsWith('credential:')",
-                timeout=WAIT,
-            )
+            until(bare, "document.getElementById('message').textContent.startsWith('credential:')")
             assert bare.evaluate("window.gcs.snapshot") is None
             assert bare.inner_text("#conn") != "connected"
         finally:
@@ -168,12 +160,12 @@ def test_the_page_needs_the_printed_url_and_keeps_the_token_off_the_address_bar(
         page = browser.new_page()
         try:
             page.goto(server.url)
-            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            until(page, "window.gcs.snapshot !== null")
             assert server.token not in page.url  # not left in the address bar nor history
             page.reload()  # the tab kept it
-            page.wait_for_function("window.gcs.snapshot !== null", timeout=WAIT)
+            until(page, "window.gcs.snapshot !== null")
             page.click("#replay-toggle")  # a command, with the token
-            page.wait_for_function("window.gcs.snapshot.replay.paused", timeout=WAIT)
+            until(page, "window.gcs.snapshot.replay.paused")
         finally:
             page.close()
 
