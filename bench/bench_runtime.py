@@ -10,13 +10,20 @@ low-level loop's period deviation. Peers measured in the same run, on the same m
   with a payload of the same size and no signing or CDR (the bus without our stack);
 - jitter: a bare Python loop sleeping to the same 10 Hz grid in this process.
 
-Run: ``.venv/bin/python bench/bench_runtime.py [--duration 10]``.
+CPU cost (``--cpu``): the CPU seconds each vehicle process spends per platform second, for
+this tree and, with ``--baseline REV``, for the tree of commit ``REV`` (``git archive`` into
+a temporary folder, run with the same interpreter and packages), measured alternately in
+the same run (``--repeat`` rounds each), with and without a bag. The peer is the baseline.
+
+Run: ``.venv/bin/python bench/bench_runtime.py [--duration 10]``;
+``.venv/bin/python bench/bench_runtime.py --cpu --baseline d26a305 --sizes 4 16``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import socket
 import statistics
 import subprocess
@@ -137,11 +144,95 @@ def run_platoon(n: int, duration: float, folder: Path) -> dict[str, float]:
     }
 
 
+CPU_PROBE = """
+import json, sys, time
+from pathlib import Path
+import psutil
+from platoonlab.runtime.launch import Platform
+cfg, bag, duration = Path(sys.argv[1]), sys.argv[2], float(sys.argv[3])
+with Platform(cfg, bag=Path(bag) if bag != "-" else None, startup_timeout=300.0) as platform:
+    platform.start()
+    time.sleep(3.0)  # past the start-up and the first compilations
+    procs = psutil.Process().children()
+    t0 = [sum(p.cpu_times()[:2]) for p in procs]
+    w0 = time.monotonic()
+    time.sleep(duration)
+    t1 = [sum(p.cpu_times()[:2]) for p in procs]
+    wall = time.monotonic() - w0
+    result = platform.stop()
+print(json.dumps({"cpu": [(b - a) / wall for a, b in zip(t0, t1)], "clean": result.clean,
+                  "missed": [m.get("controller", (0, 0))[1] for m in result.missed]}))
+"""
+
+
+def cpu_cost(src: Path, cfg: Path, bag: Path | None, duration: float) -> dict[str, object]:
+    """CPU seconds per vehicle per platform second (real time: time_scale 1) of the package
+    in ``src``, and the controller's missed deadlines per vehicle."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    proc = subprocess.run(
+        [sys.executable, "-c", CPU_PROBE, str(cfg), str(bag) if bag else "-", str(duration)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if proc.returncode != 0:
+        raise SystemExit(f"cpu probe of {src} failed: {proc.stderr.strip().splitlines()[-1:]}")
+    out: dict[str, object] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return out
+
+
+def baseline_tree(rev: str, folder: Path) -> Path:
+    """The package sources of commit ``rev``, extracted into ``folder`` (its ``src``)."""
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", rev, "src"], capture_output=True, check=False
+    )
+    if archive.returncode != 0:
+        raise SystemExit(f"--baseline {rev}: {archive.stderr.decode().strip()}")
+    folder.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    return folder / "src"
+
+
+def cpu_main(args: argparse.Namespace, tmp: Path) -> None:
+    trees = {"this tree": ROOT / "src"}
+    if args.baseline:
+        trees[f"baseline {args.baseline}"] = baseline_tree(args.baseline, tmp / "baseline")
+    for n in args.sizes:
+        cfg = write_config(n, tmp)
+        for bagged in (False, True):
+            costs: dict[str, list[float]] = {name: [] for name in trees}
+            missed: dict[str, list[int]] = {name: [] for name in trees}
+            for k in range(args.repeat):
+                for name, src in trees.items():  # alternately: the same machine state
+                    bag = tmp / f"bag-{n}-{k}-{len(costs[name])}-{abs(hash(name))}"
+                    r = cpu_cost(src, cfg, bag if bagged else None, args.duration)
+                    costs[name].append(statistics.median(r["cpu"]))  # type: ignore[arg-type]
+                    missed[name].append(max(r["missed"]))  # type: ignore[type-var, arg-type]
+            line = f"{n:>3} vehicles, {'with' if bagged else 'no':>4} bag:"
+            for name in trees:
+                line += (
+                    f"  {name} {statistics.median(costs[name]):.4f} CPU s per vehicle per s"
+                    f" (max missed controller deadlines {max(missed[name])})"
+                )
+            if args.baseline:
+                new, old = (statistics.median(c) for c in costs.values())
+                line += f"  ratio this/baseline {new / old:.2f}"
+            print(line, flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=10.0, help="seconds per platoon")
     parser.add_argument("--sizes", type=int, nargs="+", default=[4, 16])
+    parser.add_argument("--cpu", action="store_true", help="measure the CPU cost instead")
+    parser.add_argument("--baseline", metavar="REV", help="with --cpu: also measure commit REV")
+    parser.add_argument("--repeat", type=int, default=3, help="with --cpu: rounds per tree")
     args = parser.parse_args()
+    if args.cpu:
+        with tempfile.TemporaryDirectory() as tmp:
+            cpu_main(args, Path(tmp))
+        return
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.sizes:
             r = run_platoon(n, args.duration, Path(tmp))

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -48,6 +49,25 @@ def zoh_coefficients(tau: npt.ArrayLike, dt: float) -> LagCoefficients:
         p_v=np.full_like(t, dt),
         p_a=tail,
         p_u=0.5 * dt * dt - tail,
+    )
+
+
+def zoh_scalar(tau: float, dt: float) -> tuple[float, float, float, float, float, float, float]:
+    """:func:`zoh_coefficients` of one vehicle, in Python floats (``a_a, a_u, v_a, v_u, p_v,
+    p_a, p_u``, the arguments of :func:`lag_step` after the state): the same formulas
+    without numpy's per-call cost, for a vehicle process stepping its plant at 50 Hz."""
+    if not tau > 0 or not dt > 0:
+        raise ValueError("tau and dt must be > 0")
+    one_minus_e = -math.expm1(-dt / tau)
+    tail = tau * dt - tau * tau * one_minus_e
+    return (
+        1.0 - one_minus_e,
+        one_minus_e,
+        tau * one_minus_e,
+        dt - tau * one_minus_e,
+        dt,
+        tail,
+        0.5 * dt * dt - tail,
     )
 
 

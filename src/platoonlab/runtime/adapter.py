@@ -34,7 +34,7 @@ import numpy as np
 
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
-from platoonlab.model.lag import lag_step, zoh_coefficients
+from platoonlab.model.lag import lag_step, zoh_scalar
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
@@ -164,10 +164,8 @@ class SimAdapter:
         """Advance the exact ZOH solution from the previous step to ``t`` and send truth."""
         dt = t - self.t
         if dt > 0:
-            c = zoh_coefficients(np.array([self.tau]), dt)
-            self.p, self.v, self.a = lag_step(
-                self.p, self.v, self.a, self.u, *(float(x[0]) for x in c)
-            )
+            c = zoh_scalar(self.tau, dt)
+            self.p, self.v, self.a = lag_step(self.p, self.v, self.a, self.u, *c)
             self._limits()
             self.t = t
         self.bus.send(

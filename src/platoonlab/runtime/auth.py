@@ -35,6 +35,7 @@ hashed. Replays are refused by :class:`ReplayWindow`. Pure code: no I/O.
 from __future__ import annotations
 
 import enum
+import functools
 import hashlib
 import hmac
 import json
@@ -81,8 +82,10 @@ def sender_key(secret: bytes, principal: str) -> bytes:
     return hmac.digest(secret, b"platoonlab/sender/" + principal.encode(), "sha256")
 
 
+@functools.lru_cache(maxsize=4096)
 def link_key(send_key: bytes, receiver: str) -> bytes:
-    """``K_{s->r} = HMAC-SHA256(S_s, "platoonlab/to/" || r)``."""
+    """``K_{s->r} = HMAC-SHA256(S_s, "platoonlab/to/" || r)`` (cached: a vehicle derives the
+    same few keys for every message it signs or checks)."""
     return hmac.digest(send_key, b"platoonlab/to/" + receiver.encode(), "sha256")
 
 

@@ -6,7 +6,8 @@ density ``q`` [m²/s⁵] (the discrete ``Q`` of Bar-Shalom, Li & Kirubarajan, *E
 with Applications to Tracking and Navigation*, 2001, sec. 6.2.3). Measurements: odometry
 (travelled distance [m] and speed [m/s]) and the IMU (acceleration [m/s²]), each with its
 ``[sensors]`` standard deviation. A second, two-state filter ``[gap, gap_rate]`` smooths
-the range sensor for the ACC fallback. Pure numpy.
+the range sensor for the ACC fallback. The step runs compiled (:func:`kf_step`); the
+numpy :class:`KalmanFilter` methods are its reference.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -42,9 +44,63 @@ def _f(dt: float, n: int) -> FloatArray:
     return np.array([[1.0, dt], [0.0, 1.0]])
 
 
+@njit(cache=True)
+def kf_step(
+    x: FloatArray, P: FloatArray, dt: float, q: float, z: FloatArray, r: FloatArray
+) -> None:
+    """One predict-and-correct step of the chain-of-integrators filter, in place.
+
+    ``x`` (n,), ``P`` (n, n): the state and its covariance; ``dt`` [s] (no prediction when
+    <= 0); ``q``: the white-noise density of the highest derivative; ``z`` (m,), ``r`` (m,):
+    measurements of the first ``m`` states (``H = I[:m]``) and their variances. The same
+    equations as :meth:`KalmanFilter.predict` and :meth:`KalmanFilter.update` (``F``,
+    ``Q`` as in :func:`_f`, :func:`_q`), compiled: the fusion node runs at 50 Hz in every
+    vehicle process, where numpy's per-call cost on 3 x 3 matrices dominated.
+    """
+    n = x.shape[0]
+    m = z.shape[0]
+    if dt > 0.0:
+        # F[i, j] = dt^(j-i) / (j-i)!; Q[i, j] = q dt^k / (a! b! k), a = n-1-i, b = n-1-j,
+        # k = a + b + 1: the discrete white-noise model of any order (n = 3: _f, _q).
+        F = np.eye(n)
+        for i in range(n):
+            term = 1.0
+            for j in range(i + 1, n):
+                term *= dt / (j - i)
+                F[i, j] = term
+        xn = F @ x
+        Pn = F @ P @ F.T
+        for i in range(n):
+            for j in range(n):
+                a = n - 1 - i
+                b = n - 1 - j
+                k = a + b + 1
+                fa = 1.0
+                for c in range(2, a + 1):
+                    fa *= c
+                fb = 1.0
+                for c in range(2, b + 1):
+                    fb *= c
+                Pn[i, j] += q * dt**k / (fa * fb * k)
+        x[:] = xn
+        P[:, :] = Pn
+    # S = H P H^T + R, K = P H^T S^-1, P <- (I - K H) P.
+    S = P[:m, :m].copy()
+    for i in range(m):
+        S[i, i] += r[i]
+    HP = P[:m, :].copy()
+    Kt = np.linalg.solve(S, HP)  # (m, n): K^T
+    innovation = z - x[:m]
+    x += Kt.T @ innovation
+    P[:, :] = P - Kt.T @ HP
+
+
 @dataclass
 class KalmanFilter:
-    """Linear KF of a chain of integrators of order ``n`` (3: p, v, a; 2: gap, rate)."""
+    """Linear KF of a chain of integrators of order ``n`` (3: p, v, a; 2: gap, rate).
+
+    The numpy reference of :func:`kf_step`; :class:`Fusion` uses it for the first fix only.
+    """
 
     n: int
     q: float
@@ -73,6 +129,15 @@ class KalmanFilter:
         K = np.linalg.solve(S, H @ self.P).T
         self.x = self.x + K @ (z - H @ self.x)
         self.P = (np.eye(self.n) - K @ H) @ self.P
+
+
+def _step(kf: KalmanFilter, dt: float, z: FloatArray, std: FloatArray, H: FloatArray) -> None:
+    """Predict over ``dt`` and correct with ``z``: the first fix in Python, then compiled."""
+    if not kf.initialised:
+        kf.predict(dt)
+        kf.update(z, H, std)
+        return
+    kf_step(kf.x, kf.P, dt, kf.q, z, np.maximum(std, MIN_STD) ** 2)
 
 
 @dataclass
@@ -104,17 +169,16 @@ class Fusion:
         self.gap_kf = KalmanFilter(2, 1.0, np.zeros(2), np.eye(2))
         self._H = np.eye(3)
         self._Hg = np.array([[1.0, 0.0]])
+        self._gap_std = np.array([gap_std])
         self.t = 0.0
 
     def step(self, t: float, p: float, v: float, a: float, gap: float) -> Estimate:
         """One fusion tick at platform time ``t`` with odometry ``p, v``, IMU ``a``, ``gap``."""
         dt = t - self.t
         self.t = t
-        self.kf.predict(dt)
-        self.kf.update(np.array([p, v, a]), self._H, self.std)
+        _step(self.kf, dt, np.array([p, v, a]), self.std, self._H)
         if math.isfinite(gap):
-            self.gap_kf.predict(dt)
-            self.gap_kf.update(np.array([gap]), self._Hg, np.array([self.gap_std]))
+            _step(self.gap_kf, dt, np.array([gap]), self._gap_std, self._Hg)
             g, gr = float(self.gap_kf.x[0]), float(self.gap_kf.x[1])
         else:
             self.gap_kf.initialised = False
