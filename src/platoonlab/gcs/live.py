@@ -87,7 +87,9 @@ class LiveSource:
         return Snapshot(
             t=t,
             source="live",
-            started=t > 0.0,  # the platform clock is frozen at 0 until START
+            # The vehicles' own word (heartbeat), as replay reads it: platform time stays 0
+            # from START to time zero (START_LEAD later), where "t > 0" said not started.
+            started=any(v.started for v in snap.vehicles),
             recording=any(v.recording for v in snap.vehicles if v.alive),
             vehicles=vehicles,
             links=links,

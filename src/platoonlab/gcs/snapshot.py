@@ -13,14 +13,22 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-MODES = ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP", "FAULT")
-"""Page names of ``VehicleState.MODE_*`` (index = constant); a dead vehicle shows ``LOST``."""
-LOST = "LOST"
+from platoonlab.modes import LOST, VehicleMode, mode_name
 
+MODES = tuple(m.name for m in VehicleMode)
+"""Page names of the modes (:class:`~platoonlab.modes.VehicleMode` names, the
+``VehicleState.MODE_*`` constants); a vehicle the GCS no longer hears shows ``LOST``."""
 
-def mode_name(mode: int) -> str:
-    """``VehicleState.MODE_*`` constant -> page name (``UNKNOWN(n)`` outside the table)."""
-    return MODES[mode] if 0 <= mode < len(MODES) else f"UNKNOWN({mode})"
+__all__ = [
+    "LOST",
+    "MODES",
+    "Alarm",
+    "LinkView",
+    "Snapshot",
+    "Thresholds",
+    "VehicleView",
+    "mode_name",
+]
 
 
 @dataclass(frozen=True)
@@ -28,7 +36,7 @@ class VehicleView:
     """One vehicle as the GCS sees it; NaN where nothing was received."""
 
     index: int
-    mode: str
+    mode: str  # a VehicleMode name, or LOST
     alive: bool
     p: float  # position of the front bumper [m]
     v: float  # speed [m/s]

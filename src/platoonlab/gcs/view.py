@@ -94,6 +94,7 @@ class PlatoonView:
 
     def _view(self, i: int, rec: _Vehicle, now_ns: int) -> VehicleView:
         kin = rec.state  # the beacon, as the live backend shows it (not the sim's truth)
+        # started (snapshot): any vehicle's newest heartbeat flag, as the live page reads it
         hb_age = (now_ns - rec.heartbeat_ns) * 1e-9 if rec.heartbeat_ns is not None else math.inf
         alive = hb_age <= self.heartbeat_timeout
         newest = max(
@@ -110,7 +111,9 @@ class PlatoonView:
             p=float(kin.p) if kin is not None else NAN,
             v=float(kin.v) if kin is not None else NAN,
             a=float(kin.a) if kin is not None else NAN,
-            u=float(rec.cmd.u_applied) if rec.cmd is not None else NAN,
+            # the applied command, of the same beacon as p, v, a, as the live backend shows
+            # it (runtime.gcs.VehicleView.u); ControlCommand.u_applied lags a control tick
+            u=float(kin.u) if kin is not None else NAN,
             gap=_gap(rec),
             spacing_error=float(rec.cmd.spacing_error) if rec.cmd is not None else NAN,
             length=float(self.lengths[i]),

@@ -33,6 +33,7 @@ from platoonlab.config import ExperimentSection
 from platoonlab.errors import InputError
 from platoonlab.experiment.recording import SIGNALS, LinkTrack, Recording, Series, VehicleTrack
 from platoonlab.experiment.topics import TopicMap, count_vehicles, resolve
+from platoonlab.modes import VehicleMode
 
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 
@@ -544,7 +545,7 @@ def _bag_entries(rec: Recording, namespace: str, ros1: bool) -> Iterator[tuple[s
                     a=0.0,
                     u=0.0,
                     gap=float("nan"),
-                    mode=0,
+                    mode=VehicleMode.IDLE,
                 )
                 yield f"{ns}/v2v", "platoonlab_msgs/msg/VehicleState", _ns(rx), msg
 

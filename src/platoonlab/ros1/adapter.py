@@ -24,6 +24,7 @@ from typing import Any
 
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
+from platoonlab.modes import VehicleMode
 from platoonlab.ros1 import wire
 from platoonlab.runtime.adapter import HardwareAdapter, Readings, register_adapter
 from platoonlab.runtime.bus import Bus, Received
@@ -90,7 +91,7 @@ class RosAdapter:
             a_est=NAN,
             gap=NAN,
             spacing_error=NAN,
-            mode=0,
+            mode=VehicleMode.IDLE,  # the robot's driver: no supervisor
             period=0.0,
         )
 

@@ -35,6 +35,7 @@ import numpy as np
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
 from platoonlab.model.lag import lag_step, zoh_coefficients
+from platoonlab.modes import VehicleMode
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
@@ -180,7 +181,7 @@ class SimAdapter:
             a=self.a,
             u=self.u,
             gap=self._true_gap(self.t),
-            mode=0,
+            mode=VehicleMode.IDLE,  # ground truth: no supervisor
         )
 
     def _limits(self) -> None:

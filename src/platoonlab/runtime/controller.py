@@ -4,13 +4,17 @@
 exactly as the simulator does (see :mod:`platoonlab.control.base`): length ``N``, own
 entries from fusion (delayed by Δ when ``controller.delay_own_state``), neighbours' from
 their newest delivered beacon, ``known[j]`` false for a neighbour whose data is missing or
-older than the timeout. Modes, by precedence:
+older than the timeout. Modes (:class:`~platoonlab.modes.VehicleMode`, the simulator's
+codes too), by precedence:
 
 ``ESTOP``   the GCS e-stop (latched by the caller);
 ``STOP``    the GCS stop, or a follower with stale neighbours *and* no range reading;
 ``IDLE``    before platform time 0;
 ``LEADER``  vehicle 0 follows u_0(t) of ``[[leader.segments]]``;
 ``CACC``    every neighbour fresh: the ``[controller]`` law;
+``STOPPED`` as ``CACC``, at rest (estimated speed below :data:`STOPPED_SPEED`) with the law
+            asking for u <= 0 and ``allow_reverse`` off: the simulator's no-reverse hold,
+            named as the simulator names it;
 ``ACC``     a neighbour stale, the range sensor fine: the ``[fallback]`` law on the own
             speed, ``gap`` and ``gap_rate`` only.
 
@@ -29,15 +33,10 @@ from pydantic import BaseModel
 
 from platoonlab.config import Config
 from platoonlab.control.base import BoolArray, FloatArray
-from platoonlab.io import msgs
+from platoonlab.modes import VehicleMode
 from platoonlab.runtime.fusion import Estimate
 from platoonlab.scenario import leader_profile
 
-MODE = {
-    name: msgs.constant("VehicleState", f"MODE_{name}")
-    for name in ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP")
-}
-MODE_NAME = {v: k.lower() for k, v in MODE.items()}
 DEFAULT_CONTROL_RATE = 10.0
 """Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
 STOPPED_SPEED = 0.01
@@ -91,7 +90,7 @@ class Beacon:
 class Decision:
     """What one control tick decided."""
 
-    mode: int  # MODE[...]
+    mode: VehicleMode
     u: float  # commanded acceleration [m/s^2]
     known: BoolArray  # the view's known[] (own entry and fresh neighbours)
     stale: tuple[int, ...]  # neighbours whose data is missing or older than the timeout
@@ -179,12 +178,14 @@ class ControllerNode:
             known[j] = True
         mode = self._mode(est, stale, running, stopping, estop)
         cmd = 0.0
-        if self.leader is not None and mode == MODE["LEADER"]:
+        if self.leader is not None and mode == VehicleMode.LEADER:
             cmd = self.leader(t, est.v)
-        elif mode == MODE["CACC"]:
+        elif mode == VehicleMode.CACC:
             cmd = self._law(self.cls, self.params, self.mem,
                             (p, v, a, u, known, est.gap, est.gap_rate, dt))  # fmt: skip
-        elif mode == MODE["ACC"]:
+            if cmd <= 0.0 and est.v <= STOPPED_SPEED and not self.veh.allow_reverse:
+                mode = VehicleMode.STOPPED
+        elif mode == VehicleMode.ACC:
             only = np.zeros(n, dtype=np.bool_)
             only[i] = True
             v_acc = np.zeros(n)
@@ -195,17 +196,17 @@ class ControllerNode:
 
     def _mode(  # noqa: PLR0911 (a precedence list reads best as early returns)
         self, est: Estimate, stale: list[int], running: bool, stopping: bool, estop: bool
-    ) -> int:
+    ) -> VehicleMode:
         if estop:
-            return MODE["ESTOP"]
+            return VehicleMode.ESTOP
         if stopping:
-            return MODE["STOP"]
+            return VehicleMode.STOP
         if not running:
-            return MODE["IDLE"]
+            return VehicleMode.IDLE
         if self.leader is not None:
-            return MODE["LEADER"]
+            return VehicleMode.LEADER
         if not stale:
-            return MODE["CACC"]
+            return VehicleMode.CACC  # STOPPED when the law holds it at rest (decide)
         if math.isfinite(est.gap):
-            return MODE["ACC"]
-        return MODE["STOP"]
+            return VehicleMode.ACC
+        return VehicleMode.STOP

@@ -42,15 +42,12 @@ from platoonlab.analysis.platoon_stability import stability
 from platoonlab.config import Config, _validation
 from platoonlab.errors import AnalysisError, ConfigError
 from platoonlab.io import msgs
+from platoonlab.modes import mode_label
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import wall_ns
 from platoonlab.runtime.recorder import Recorder
 
-MODES = {
-    msgs.constant("VehicleState", f"MODE_{name}"): name.lower()
-    for name in ("IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP", "FAULT")
-}
 COMMANDS = {
     name.lower(): msgs.constant("GcsCommand", name)
     for name in ("START", "STOP", "ESTOP", "RECORD_START", "RECORD_STOP", "SET_GAINS")
@@ -82,19 +79,29 @@ class LinkView:
 
 @dataclass(frozen=True)
 class VehicleView:
-    """The newest known state of one vehicle."""
+    """The newest known state of one vehicle.
+
+    ``t, p, v, a, u`` come from the newest beacon (``VehicleState``), ``mode`` from the
+    newest beacon, command or heartbeat (as replay reads it): ``u`` is
+    the command the low-level stage applied (after limits, stop and e-stop braking), what
+    the plant receives and the simulator's ``SimulationResult.u``; ``ControlCommand.u`` is
+    the controller's output, 0 while braking. ``started`` is the newest heartbeat's flag
+    (the vehicle's scenario clock runs), ``recording`` its recorder. Replay shows the
+    same quantities (:class:`platoonlab.gcs.view.PlatoonView`).
+    """
 
     index: int
     t: float = math.nan  # platform time of the newest state [s]
     p: float = math.nan  # [m]
     v: float = math.nan  # [m/s]
     a: float = math.nan  # [m/s^2]
-    u: float = math.nan  # commanded acceleration [m/s^2]
+    u: float = math.nan  # applied command (the beacon's u) [m/s^2]
     gap: float = math.nan  # measured gap [m]
     spacing_error: float = math.nan  # gap - (h v + d) [m]
-    mode: str = "lost"  # idle, leader, cacc, acc, stop, estop, lost
+    mode: str = "lost"  # VehicleMode.label (idle, leader, cacc, ...), or lost
     alive: bool = False
     heartbeat_age: float = math.inf  # [s, wall clock]
+    started: bool = False  # the heartbeat's started: the scenario clock runs
     recording: bool = False
     dropped: int = 0  # forged + replayed + malformed messages this vehicle dropped
     alarm: str = ""  # the vehicle's own alarm now (VehicleStatus.alarm_text), "" when none
@@ -168,11 +175,19 @@ class GcsBackend:
             view = st.vehicles[i]
             if rec.topic == "heartbeat":
                 st.heartbeat_ns[i] = rec.rx_ns
-                view = replace(view, recording=bool(m.recording), mode=MODES.get(m.mode, "?"))
+                view = replace(
+                    view,
+                    recording=bool(m.recording),
+                    started=bool(m.started),
+                    mode=mode_label(m.mode),
+                )
             elif rec.topic == "state":
-                view = replace(view, t=m.t, p=m.p, v=m.v, a=m.a, u=m.u, mode=MODES.get(m.mode, "?"))
+                # u: the beacon's applied command (see VehicleView.u)
+                view = replace(view, t=m.t, p=m.p, v=m.v, a=m.a, u=m.u, mode=mode_label(m.mode))
             elif rec.topic == "cmd":
-                view = replace(view, gap=m.gap, spacing_error=m.spacing_error)
+                view = replace(
+                    view, gap=m.gap, spacing_error=m.spacing_error, mode=mode_label(m.mode)
+                )
             elif rec.topic == "status":
                 view = replace(
                     view,

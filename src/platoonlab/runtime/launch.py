@@ -46,6 +46,7 @@ from typing import Any
 
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
+from platoonlab.modes import VehicleMode
 from platoonlab.runtime import keys
 from platoonlab.runtime.auth import KEYRING_ENV, Keyring, new_key, resolve_key
 from platoonlab.runtime.bus import Bus, Received
@@ -191,7 +192,7 @@ class Platform:
                 "Heartbeat",
                 vehicle=0,
                 t=0.0,
-                mode=0,
+                mode=VehicleMode.IDLE,  # the launcher is no vehicle
                 started=bool(self.procs),
                 recording=self.recorder.recording,
             )

@@ -64,6 +64,7 @@ from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.io import msgs
 from platoonlab.model.limits import limit_command
+from platoonlab.modes import VehicleMode
 from platoonlab.redact import redact_text
 from platoonlab.runtime import keys
 from platoonlab.runtime.adapter import HardwareAdapter, open_adapter
@@ -71,8 +72,6 @@ from platoonlab.runtime.auth import resolve_keyring
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
 from platoonlab.runtime.controller import (
-    MODE,
-    MODE_NAME,
     STOPPED_SPEED,
     Beacon,
     ControllerNode,
@@ -94,7 +93,6 @@ CMD = {
 }
 LINKS_PERIOD = 1.0
 """Period of the link statistics and of the status [s, platform time]."""
-MODE_FAULT = msgs.constant("VehicleState", "MODE_FAULT")
 ALARM = {
     name: msgs.constant("VehicleStatus", f"ALARM_{name}")
     for name in ("NONE", "FAULT", "DEADLINE", "GAINS_REFUSED", "INVALID")
@@ -179,7 +177,7 @@ class Vehicle:
         self._dropped_before = 0
         self._missed_before = 0
         # Mode and commands.
-        self.mode = MODE["IDLE"]
+        self.mode = VehicleMode.IDLE
         self.stopping = False
         self.estop = False
         self.u_ctrl = 0.0
@@ -330,7 +328,7 @@ class Vehicle:
     def _target(self, v: float) -> float:
         if self.estop:
             return -self.config.runtime.estop_decel if v > STOPPED_SPEED else 0.0
-        if self.fault is not None or self.mode == MODE["STOP"] or self.stopping:
+        if self.fault is not None or self.mode == VehicleMode.STOP or self.stopping:
             return -self.config.runtime.brake_decel if v > STOPPED_SPEED else 0.0
         if not self.clock.running():
             return 0.0
@@ -368,12 +366,12 @@ class Vehicle:
         )
         mode = decision.mode
         if self.fault is not None and not self.estop:
-            mode = MODE_FAULT
+            mode = VehicleMode.FAULT
         self.u_ctrl = decision.u
         if not math.isfinite(self.u_ctrl):  # the law failed: the low-level stage brakes
             self._fail(t, f"the controller returned u={self.u_ctrl}")
         if mode != self.mode:
-            self.events.append({"mode": MODE_NAME[mode], "t": t})
+            self.events.append({"mode": mode.label, "t": t})
         self.mode = mode
         gap = est.gap
         desired = self.veh.headway * est.v + self.veh.standstill

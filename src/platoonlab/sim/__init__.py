@@ -2,6 +2,7 @@
 
 ``simulate(config) -> SimulationResult`` runs one config; ``engine.run_batch(configs)``
 steps many runs of one platoon structure at once and accumulates their metrics on the fly.
+A result's ``mode`` holds :class:`~platoonlab.modes.VehicleMode` codes, the bags' codes.
 """
 
 from __future__ import annotations
@@ -9,12 +10,20 @@ from __future__ import annotations
 import numpy as np
 
 from platoonlab.config import Config
+from platoonlab.modes import VehicleMode
 from platoonlab.sim import metrics
 from platoonlab.sim.engine import BatchResult, run_batch, run_plan
 from platoonlab.sim.plan import build
 from platoonlab.sim.result import MODE_NAMES, SimulationResult
 
-__all__ = ["MODE_NAMES", "BatchResult", "SimulationResult", "run_batch", "simulate"]
+__all__ = [
+    "MODE_NAMES",
+    "BatchResult",
+    "SimulationResult",
+    "VehicleMode",
+    "run_batch",
+    "simulate",
+]
 
 
 def simulate(config: Config) -> SimulationResult:

@@ -31,6 +31,7 @@ from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.control.linear import linear_law
 from platoonlab.model.limits import advance_c, limit_command
+from platoonlab.modes import VehicleMode
 from platoonlab.sim.jitcache import ensure_compiled
 from platoonlab.sim.views import part
 
@@ -38,8 +39,12 @@ F = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
 B = npt.NDArray[np.bool_]
 
-# Mode codes of SimulationResult.mode.
-CACC, FALLBACK, STOPPED, LEADER = 0, 1, 2, 3
+# Mode codes of SimulationResult.mode (platoonlab.modes.VehicleMode), as plain ints so
+# that Numba folds them into the kernels as compile-time constants.
+CACC = int(VehicleMode.CACC)
+FALLBACK = int(VehicleMode.ACC)  # the [fallback] law
+STOPPED = int(VehicleMode.STOPPED)
+LEADER = int(VehicleMode.LEADER)
 
 # Metric columns accumulated per run and vehicle.
 METRICS = (

@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.config import Config
+from platoonlab.modes import VehicleMode
 from platoonlab.redact import redact
 from platoonlab.sim import metrics as mx
 
@@ -18,8 +19,10 @@ if TYPE_CHECKING:
 
 F = npt.NDArray[np.float64]
 
-MODE_NAMES = {0: "cacc", 1: "fallback", 2: "stopped", 3: "leader"}
-"""Codes of :attr:`SimulationResult.mode`."""
+MODE_NAMES = {int(m): m.label for m in VehicleMode}
+"""Codes of :attr:`SimulationResult.mode` -> names: :class:`~platoonlab.modes.VehicleMode`,
+the codes bags and the runtime use. A simulated run holds ``leader`` (vehicle 0), ``cacc``,
+``acc`` (the ``[fallback]`` law) and ``stopped`` (a follower held at rest)."""
 
 
 @dataclass(frozen=True)
@@ -29,7 +32,8 @@ class SimulationResult:
     ``t`` (T,) [s]; ``p, v, a, u`` (T, N) position of the front bumper [m], speed [m/s],
     acceleration [m/s^2] and the command the plant received over ``[t_k, t_{k+1})``
     [m/s^2]; ``gap`` and ``spacing_error`` (T, N) [m], NaN for the leader; ``mode`` (T, N)
-    codes of :data:`MODE_NAMES`; ``collisions`` every onset of gap <= 0 as
+    :class:`~platoonlab.modes.VehicleMode` codes (:data:`MODE_NAMES`; the same codes as a
+    bag's for the same situation); ``collisions`` every onset of gap <= 0 as
     ``{t, vehicle, predecessor, gap}``; ``fallback`` the episodes ``{vehicle, start, end}``
     in the fallback controller; ``stopped_early`` true when a collision ended the run before
     ``sim.duration`` (then T is shorter); ``vehicle_metrics`` per vehicle (see

@@ -7,7 +7,7 @@
 
 const MODE_COLORS = {
   LEADER: "#2f6fde", CACC: "#1f9d55", ACC: "#d98b00", STOP: "#6b7585",
-  ESTOP: "#d64541", FAULT: "#8b0000", LOST: "#111111", IDLE: "#9aa3b1",
+  ESTOP: "#d64541", FAULT: "#8b0000", LOST: "#111111", IDLE: "#9aa3b1", STOPPED: "#4a8f68",
 };
 const LINE_COLORS = ["#2f6fde", "#d64541", "#1f9d55", "#d98b00", "#8e44ad", "#16a2b8",
   "#c0398b", "#7f8c3a", "#34495e", "#e67e22"];

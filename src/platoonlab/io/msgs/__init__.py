@@ -82,3 +82,19 @@ def constant(name: str, const: str) -> int:
     """The value of a constant of a message type (``constant("GcsCommand", "ESTOP")``)."""
     value: int = getattr(typestore().types[msgtype(name)], const)
     return value
+
+
+def constants(name: str, prefix: str = "") -> dict[str, int]:
+    """Every integer constant of message type ``name`` whose name starts with ``prefix``, in
+    the order of the ``.msg`` file (``constants("VehicleState", "MODE_")``: the mode codes,
+    which are :class:`platoonlab.modes.VehicleMode`)."""
+    out: dict[str, int] = {}
+    for line in definition(name).splitlines():
+        text = line.split("#", 1)[0].strip()
+        if "=" not in text:
+            continue
+        _type, _, assign = text.partition(" ")
+        key = assign.split("=", 1)[0].strip()
+        if key.startswith(prefix):
+            out[key] = constant(name, key)
+    return out
