@@ -9,7 +9,8 @@ import pytest
 
 from platoonlab.config import Config, load_config
 from platoonlab.control.params import LinearGains
-from platoonlab.runtime.controller import MODE, Beacon, ControllerNode
+from platoonlab.modes import VehicleMode
+from platoonlab.runtime.controller import Beacon, ControllerNode
 from platoonlab.runtime.fusion import Estimate
 
 # Paper, table two_pf_parameters (examples/paper_tpf.toml): MPF r = 2, zero lengths.
@@ -42,7 +43,7 @@ def _paper_u(own: Estimate, b1: Beacon, b0: Beacon, kp: float = KP) -> float:
 def test_cacc_is_the_papers_law(config: Config) -> None:
     node = ControllerNode(config, 2)
     d = node.decide(10.0, OWN, OWN, 0.0, {1: B1, 0: B0}, running=True, dt=0.1)
-    assert d.mode == MODE["CACC"]
+    assert d.mode == VehicleMode.CACC
     assert d.u == pytest.approx(_paper_u(OWN, B1, B0), abs=1e-12)
     assert d.stale == ()
     assert list(d.known) == [True, True, True, False]
@@ -59,7 +60,7 @@ def test_stale_neighbour_falls_back_to_acc_on_the_radar(config: Config) -> None:
     node = ControllerNode(config, 2)
     old = Beacon(9.0, -0.6, 1.2, 0.1, 0.0)  # 1 s old > 5 beacons at 10 Hz
     d = node.decide(10.0, OWN, OWN, 0.0, {1: old, 0: B0}, running=True)
-    assert (d.mode, d.stale) == (MODE["ACC"], (1,))
+    assert (d.mode, d.stale) == (VehicleMode.ACC, (1,))
     # AccGains defaults (kp 0.2, kv 0.7, h = spacing.headway): Rajamani 2012, §5.3.
     assert d.u == pytest.approx(0.2 * (0.9 - H * 1.0 - D) + 0.7 * 0.1, abs=1e-12)
 
@@ -68,16 +69,17 @@ def test_stale_neighbour_and_no_range_brakes_to_a_stop(config: Config) -> None:
     node = ControllerNode(config, 2)
     blind = _est(-1.5, 1.0, 0.0, gap=math.nan, gap_rate=math.nan)
     d = node.decide(10.0, blind, blind, 0.0, {0: B0}, running=True)
-    assert (d.mode, d.u, d.stale) == (MODE["STOP"], 0.0, (1,))
+    assert (d.mode, d.u, d.stale) == (VehicleMode.STOP, 0.0, (1,))
 
 
 def test_mode_precedence(config: Config) -> None:
     node = ControllerNode(config, 2)
     nb = {1: B1, 0: B0}
-    assert node.decide(10.0, OWN, OWN, 0.0, nb, running=False).mode == MODE["IDLE"]
-    assert node.decide(10.0, OWN, OWN, 0.0, nb, running=True, stopping=True).mode == MODE["STOP"]
+    assert node.decide(10.0, OWN, OWN, 0.0, nb, running=False).mode == VehicleMode.IDLE
+    got = node.decide(10.0, OWN, OWN, 0.0, nb, running=True, stopping=True)
+    assert got.mode == VehicleMode.STOP
     got = node.decide(10.0, OWN, OWN, 0.0, nb, running=False, stopping=True, estop=True)
-    assert got.mode == MODE["ESTOP"]
+    assert got.mode == VehicleMode.ESTOP
 
 
 def test_leader_follows_the_papers_profile(config: Config) -> None:
@@ -86,7 +88,7 @@ def test_leader_follows_the_papers_profile(config: Config) -> None:
 
     def u(t: float, est: Estimate = rest) -> float:
         d = node.decide(t, est, est, 0.0, {}, running=True)
-        assert d.mode == MODE["LEADER"]
+        assert d.mode == VehicleMode.LEADER
         return d.u
 
     # Step 0.1 from 5 s; half-sine -0.25 sin(t - 15) on [15, 15 + π]; brake -0.2 from 40 s.
@@ -111,3 +113,15 @@ def test_predict_extrapolates_neighbours_to_t_minus_delay(config: Config) -> Non
     got = node.decide(t, OWN, OWN, 0.0, {1: B1, 0: B0}, running=True).u
     want = plain.decide(t, OWN, OWN, 0.0, {1: ahead(B1), 0: ahead(B0)}, running=True).u
     assert got == pytest.approx(want, abs=1e-12)
+
+
+def test_a_follower_held_at_rest_is_stopped_and_moves_off_in_cacc(config: Config) -> None:
+    node = ControllerNode(config, 1)
+    rest = _est(-0.6, 0.0, 0.0, gap=0.6, gap_rate=0.0)  # desired gap h 0 + d: u = 0
+    still = Beacon(9.95, 0.0, 0.0, 0.0, 0.0)
+    d = node.decide(10.0, rest, rest, 0.0, {0: still}, running=True)
+    assert (d.mode, d.u) == (VehicleMode.STOPPED, 0.0)
+    moving = Beacon(9.95, 0.0, 0.5, 0.1, 0.0)  # the leader moves off: the law asks u > 0
+    d = node.decide(10.0, rest, rest, 0.0, {0: moving}, running=True)
+    assert d.mode == VehicleMode.CACC
+    assert d.u > 0.0

@@ -11,6 +11,8 @@ import pytest
 
 from platoonlab.config import load_config
 from platoonlab.errors import ConfigError
+from platoonlab.gcs.live import LiveSource
+from platoonlab.gcs.view import PlatoonView
 from platoonlab.io import msgs
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
@@ -208,3 +210,29 @@ def test_vehicle_status_alarm_and_missed_deadlines_reach_the_page(backend: GcsBa
     assert ("vehicle", "vehicle 2: controller missed 4 deadlines") in [
         (a.kind, a.text) for a in page.alarms
     ]
+
+
+def test_live_and_replay_show_the_same_u_started_and_mode(backend: GcsBackend) -> None:
+    # Between START and platform time zero (START_LEAD), platform time is 0 while the
+    # vehicles' clocks are started; then a braking vehicle: the beacon carries the applied
+    # command, the controller's own output (ControlCommand.u) is 0 under a stop.
+    stop = msgs.constant("VehicleState", "MODE_STOP")
+    now = wall_ns()
+    beat = _rx(1, "heartbeat", now, t=0.0, mode=stop, started=True, recording=False)
+    state = _rx(1, "state", now, t=0.0, p=-0.6, v=0.8, a=-0.4, u=-0.5, gap=0.9, mode=stop)
+    cmd = _rx(
+        1, "cmd", now, t=0.0, u=0.0, u_applied=-0.45, v_ref=0.8, p_est=-0.6, v_est=0.8,
+        a_est=-0.4, gap=0.9, spacing_error=-0.1, mode=stop, period=0.1,
+    )  # fmt: skip
+    view = PlatoonView(lengths=[v.length for v in backend.config.vehicles])
+    for rec in (beat, state, cmd):
+        backend._rx(rec)
+        view.feed(rec.topic, rec.vehicle, rec.msg, rec.rx_ns)
+    live = LiveSource(backend).snapshot()
+    replay = view.snapshot(wall_ns(), source="replay")
+    assert live.started
+    assert replay.started
+    a, b = live.vehicle(1), replay.vehicle(1)
+    assert (a.mode, a.u, a.p, a.gap, a.spacing_error) == ("STOP", -0.5, -0.6, 0.9, -0.1)
+    assert (b.mode, b.u, b.p, b.gap, b.spacing_error) == (a.mode, a.u, a.p, a.gap, a.spacing_error)
+    assert [v.mode for v in live.vehicles] == [v.mode for v in replay.vehicles]
