@@ -38,12 +38,16 @@ def _sigint() -> None:
 
 
 def test_the_handler_runs_after_the_block(raising_handler: list[float]) -> None:
-    done = []
-    with pytest.raises(KeyboardInterrupt), sigint_deferred():
-        _sigint()
-        done.append(1)  # not cut off by the signal
-        assert raising_handler == []
-    assert done == [1]
+    done: list[int] = []
+
+    def step() -> None:
+        with sigint_deferred():
+            _sigint()
+            done.append(len(raising_handler))  # not cut off by the signal, handler not run
+
+    with pytest.raises(KeyboardInterrupt):
+        step()
+    assert done == [0]
     assert len(raising_handler) == 1
     assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
 
@@ -69,8 +73,13 @@ def test_an_interrupted_commit_renames_every_file(
         return result
 
     monkeypatch.setattr(Path, "replace", replace)
-    with pytest.raises(KeyboardInterrupt), atomic_dir(out_dir) as out:
-        for name in ("a.csv", "b.json", "c.png"):
-            out.path(name).write_text(name, encoding="utf-8")
+
+    def write() -> None:
+        with atomic_dir(out_dir) as out:
+            for name in ("a.csv", "b.json", "c.png"):
+                out.path(name).write_text(name, encoding="utf-8")
+
+    with pytest.raises(KeyboardInterrupt):
+        write()
     assert sorted(p.name for p in out_dir.iterdir()) == ["a.csv", "b.json", "c.png"]
     assert len(raising_handler) == 1
