@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from platoonlab.config import load_config
 from platoonlab.errors import ConfigError
 from platoonlab.ros1 import settings
 from platoonlab.ros1.settings import Ros1Section
@@ -74,12 +75,13 @@ def test_bad_indices_and_namespaces() -> None:
         settings.robot(bad, 0, 4)
 
 
-def test_load_reads_the_table_next_to_the_platoon_config(tmp_path: Path) -> None:
+def test_the_table_is_read_with_the_platoon_config(tmp_path: Path) -> None:
     path = tmp_path / "robots.toml"
     text = PAPER.read_text(encoding="utf-8") + '\n[ros1]\nnamespace = "/magni{k}"\n'
     path.write_text(text, encoding="utf-8")
-    config, sec = settings.load(path)
+    config = load_config(path)
     assert config.n == 4
-    assert settings.robot(sec, 0, config.n).namespace == "/magni1"
-    with pytest.raises(ConfigError, match="no such config file"):
-        settings.load(tmp_path / "missing.toml")
+    assert settings.robot(config.ros1, 0, config.n).namespace == "/magni1"
+    path.write_text(text + "watchdog_timeout = 0.19\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"^ros1\.watchdog_timeout: timeout \+ 1/rate"):
+        load_config(path)

@@ -38,7 +38,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from platoonlab.config import Config
+from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.io import msgs
 from platoonlab.ros1 import convert, rosenv, settings, wire
@@ -261,9 +261,9 @@ def main(
     stop: threading.Event | None = None,
 ) -> int:
     """Run the bridge of vehicle ``index`` until SIGINT/SIGTERM (or ``stop``)."""
-    config, section = settings.load(config_path)
+    config = load_config(config_path)
     check_time_scale(config)
-    robot = settings.robot(section, index, config.n)
+    robot = settings.robot(config.ros1, index, config.n)
     rt = config.runtime
     key = resolve_key(rt.key, rt.key_env)
     peers = endpoints(config, index, connect)

@@ -39,7 +39,7 @@ from pydantic import BaseModel, ValidationError
 
 from platoonlab.analysis.interconnection import build
 from platoonlab.analysis.platoon_stability import stability
-from platoonlab.config import Config, _validation
+from platoonlab.config import Config, format_validation
 from platoonlab.errors import AnalysisError, ConfigError
 from platoonlab.io import msgs
 from platoonlab.runtime import keys
@@ -318,7 +318,7 @@ def check_gains(
         try:
             checked[i] = cls.Params.model_validate({**current[i].model_dump(), **gains})
         except ValidationError as exc:
-            raise _validation(exc, "controller") from None
+            raise format_validation(exc, "controller") from None
     sample = next(iter(checked.values()))
     for name in gains:
         top = GAIN_MAX.get(name)

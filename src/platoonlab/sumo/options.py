@@ -33,7 +33,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from platoonlab.config import SumoCutIn, SumoHumans, SumoSection, _validation
+from platoonlab.config import SumoCutIn, SumoHumans, SumoSection, format_validation
 from platoonlab.errors import ConfigError
 from platoonlab.sumo.drivers import DRIVERS
 from platoonlab.sumo.engine import SumoOptions
@@ -57,7 +57,7 @@ def sumo_options(
         try:
             table = SumoSection.model_validate(dict(data))
         except ValidationError as exc:
-            raise _validation(exc, "sumo") from None
+            raise format_validation(exc, "sumo") from None
     if table.driver not in DRIVERS:
         raise ConfigError(f"sumo.driver: must be one of {', '.join(DRIVERS)}, got {table.driver!r}")
     net = None

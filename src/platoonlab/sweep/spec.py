@@ -40,7 +40,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, ValidationError, model_validator
 
-from platoonlab.config import Config, _validation, load_config
+from platoonlab.config import Config, format_validation, load_config
 from platoonlab.errors import ConfigError
 from platoonlab.sweep.evaluate import ANALYSIS_METRICS, metric_columns
 from platoonlab.sweep.plan import Run, RunPlan, duplicates
@@ -109,7 +109,7 @@ def _parse_axis(path: str, raw: Any) -> Axis:
     try:
         return model.model_validate(raw)
     except ValidationError as exc:
-        raise _validation(exc, where) from None
+        raise format_validation(exc, where) from None
 
 
 class PlotSection(_Section):
@@ -241,7 +241,7 @@ def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
     try:
         doc = SweepFile.model_validate(data)
     except ValidationError as exc:
-        raise _validation(exc) from None
+        raise format_validation(exc) from None
     if not doc.axes:
         raise ConfigError("axes: a sweep needs at least one axis")
     parsed = {path: _parse_axis(path, raw) for path, raw in doc.axes.items()}
