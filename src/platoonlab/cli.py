@@ -32,6 +32,7 @@ COMMANDS: dict[str, str] = {
     "identify": "platoonlab.commands.identify",
     "gcs": "platoonlab.commands.gcs",
     "design": "platoonlab.commands.design",
+    "check": "platoonlab.commands.check",
 }
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""
 

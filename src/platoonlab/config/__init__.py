@@ -17,7 +17,8 @@ Modules:
   :mod:`~.comms`, :mod:`~.leader`, :mod:`~.sim`, and the subsystems' tables
   :mod:`~.experiment`, :mod:`~.runtime`, :mod:`~.sumo`, :mod:`~.ros1`;
 - :mod:`~.model` -- :class:`RawConfig` (the document) and :class:`Config` (resolved);
-- :mod:`~.loading` -- :func:`parse`, :func:`loads`, :func:`load_config`.
+- :mod:`~.loading` -- :func:`parse`, :func:`loads`, :func:`load_config`, :func:`read_document`;
+- :mod:`~.summary` -- what a config describes, in one paragraph (``platoonlab check``).
 
 The dependency rule (tested in ``tests/config/test_imports.py``): this package is at the
 bottom of the stack. Its modules import the standard library, pydantic and the core modules
@@ -82,7 +83,7 @@ from platoonlab.config.leader import (
     StepSegment,
     TrajectorySegment,
 )
-from platoonlab.config.loading import load_config, loads, parse
+from platoonlab.config.loading import load_config, loads, parse, read_document
 from platoonlab.config.model import OPTIONAL_TABLES, Config, RawConfig, VehicleParams, set_path
 from platoonlab.config.numbers import check_finite, check_gain_magnitudes, numbers_in
 from platoonlab.config.platoon import PlatoonSection, SpacingSection
@@ -172,5 +173,6 @@ __all__ = [
     "loads",
     "numbers_in",
     "parse",
+    "read_document",
     "set_path",
 ]

@@ -159,33 +159,47 @@ def _check_initial(raw: RawConfig) -> None:
                 )
 
 
-def loads(text: str, source: Path | None = None) -> Config:
-    """Parse TOML text into a :class:`Config`."""
+def decode(text: str, source: Path | None = None) -> dict[str, Any]:
+    """TOML text as the document dict; :class:`ConfigError` if empty or not TOML."""
     where = f"{source}: " if source is not None else ""
     if not text.strip():
         raise ConfigError(f"{where}the config is empty")
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{where}not valid TOML: {exc}") from None
-    return parse(data, source=source)
+
+
+def read_text(path: Path) -> str:
+    """The text of a config file; :class:`ConfigError` saying why it cannot be read."""
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a directory, not a config file (give a .toml file)")
+    if not path.exists():
+        raise ConfigError(f"{path}: no such config file")
+    if not path.is_file():
+        raise ConfigError(f"{path}: not a regular file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def read_document(path: str | Path) -> dict[str, Any]:
+    """A TOML file as its document dict, not yet validated (read as :func:`load_config`)."""
+    p = Path(path)
+    return decode(read_text(p), source=p.resolve())
+
+
+def loads(text: str, source: Path | None = None) -> Config:
+    """Parse TOML text into a :class:`Config`."""
+    return parse(decode(text, source), source=source)
 
 
 def load_config(path: str | Path) -> Config:
     """Read and validate a TOML config file."""
     p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"{p}: is a directory, not a config file (give a .toml file)")
-    if not p.exists():
-        raise ConfigError(f"{p}: no such config file")
-    if not p.is_file():
-        raise ConfigError(f"{p}: not a regular file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(
-            f"{p}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
-        ) from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    return loads(text, source=p.resolve())
+    return loads(read_text(p), source=p.resolve())
