@@ -1,4 +1,6 @@
-"""Leader profiles: the leader's commanded acceleration u_0(t) from ``[[leader.segments]]``.
+"""The scenario of a run: the leader's commanded acceleration u_0(t) from
+``[[leader.segments]]``, and the platoon's initial state (:func:`initial_state`). Every
+engine and the runtime take both from here.
 
 u_0 is the sum of its segments, each drawn by the function registered for its ``kind`` in
 :data:`SEGMENTS` (add one with :func:`segment`):
@@ -171,3 +173,18 @@ def time_grid(duration: float, dt: float) -> FloatArray:
     """Sample times ``0, dt, ..., duration`` [s] (``round(duration / dt)`` steps)."""
     steps = round(duration / dt)
     return np.arange(steps + 1, dtype=np.float64) * dt
+
+
+def initial_state(config: Config) -> tuple[FloatArray, FloatArray]:
+    """Initial positions and speeds: ``[sim.initial]``, else at rest with zero spacing error
+    (gap = h v + d behind a vehicle of the given length), the leader's front at 0 m."""
+    n = config.n
+    init = config.sim.initial
+    v = np.zeros(n) if init is None or init.speeds is None else np.array(init.speeds, float)
+    if init is not None and init.positions is not None:
+        return np.array(init.positions, dtype=float), v
+    p = np.zeros(n)
+    for i in range(1, n):
+        veh = config.vehicles[i]
+        p[i] = p[i - 1] - config.vehicles[i - 1].length - (veh.headway * v[i] + veh.standstill)
+    return p, v

@@ -27,7 +27,7 @@ import platoonlab
 from platoonlab.config import Config, load_config
 from platoonlab.io import bags
 from platoonlab.runtime.launch import Platform
-from platoonlab.sim.plan import initial_state
+from platoonlab.scenario import initial_state
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "examples" / "paper_tpf.toml"

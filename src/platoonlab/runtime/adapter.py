@@ -40,7 +40,7 @@ from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
 from platoonlab.runtime.validate import Bounds, State, StateCheck
-from platoonlab.sim.plan import initial_state
+from platoonlab.scenario import initial_state
 
 
 @dataclass(frozen=True)

@@ -85,7 +85,7 @@ from platoonlab.runtime.netem import LinkModel, LinkMonitor, Netem
 from platoonlab.runtime.recorder import Recorder
 from platoonlab.runtime.scheduler import LoopStats, Scheduler, Task, loop_stats
 from platoonlab.runtime.validate import MAX_ACCEL, Bounds, State, StateCheck
-from platoonlab.sim.plan import initial_state
+from platoonlab.scenario import initial_state
 
 CMD = {
     name: msgs.constant("GcsCommand", name)

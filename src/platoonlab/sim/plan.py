@@ -23,7 +23,7 @@ from platoonlab.config import Config
 from platoonlab.control.base import pack_vehicles
 from platoonlab.errors import SimulationError
 from platoonlab.model.lag import coefficient_vector
-from platoonlab.scenario import LeaderProfile, leader_profile
+from platoonlab.scenario import LeaderProfile, initial_state, leader_profile
 from platoonlab.sim.kernel import KernelPlan
 
 F = npt.NDArray[np.float64]
@@ -68,21 +68,6 @@ def structure(config: Config) -> Structure:
         mem_c=max(1, int(getattr(config.controller_cls, "memory", 0))),
         mem_f=max(1, int(getattr(config.fallback_cls, "memory", 0))),
     )
-
-
-def initial_state(config: Config) -> tuple[F, F]:
-    """Initial positions and speeds: ``[sim.initial]``, else at rest with zero spacing error
-    (gap = h v + d behind a vehicle of the given length), the leader's front at 0 m."""
-    n = config.n
-    init = config.sim.initial
-    v = np.zeros(n) if init is None or init.speeds is None else np.array(init.speeds, float)
-    if init is not None and init.positions is not None:
-        return np.array(init.positions, dtype=float), v
-    p = np.zeros(n)
-    for i in range(1, n):
-        veh = config.vehicles[i]
-        p[i] = p[i - 1] - config.vehicles[i - 1].length - (veh.headway * v[i] + veh.standstill)
-    return p, v
 
 
 def _split_delay(delay: F, dt: float) -> tuple[npt.NDArray[np.int64], F]:
