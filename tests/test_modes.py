@@ -15,8 +15,8 @@ from platoonlab.config import load_config
 from platoonlab.gcs.snapshot import MODES
 from platoonlab.io import msgs
 from platoonlab.modes import VehicleMode, mode_label, mode_name
-from platoonlab.runtime.controller import Beacon, ControllerNode
 from platoonlab.runtime.fusion import Estimate
+from platoonlab.runtime.supervisor import Beacon, Supervisor
 from platoonlab.sim import MODE_NAMES
 from platoonlab.sim import kernel as k
 
@@ -60,7 +60,7 @@ def test_no_mode_code_is_written_as_a_number_in_the_package() -> None:
     assert found == []
 
 
-def _decide(node: ControllerNode, res: platoonlab.SimulationResult, s: int) -> VehicleMode:
+def _decide(node: Supervisor, res: platoonlab.SimulationResult, s: int) -> VehicleMode:
     """The runtime supervisor's mode for vehicle ``node.i`` in the simulated state at sample
     ``s``: own estimate and range sensor from the trajectory, every neighbour's beacon fresh."""
     i, t = node.i, float(res.t[s])
@@ -84,7 +84,7 @@ def test_simulated_and_runtime_runs_name_the_same_mode_for_the_same_situation(
     assert set(np.unique(res.mode[:, 0])) == {VehicleMode.LEADER}
     assert res.mode[0, 1] == VehicleMode.STOPPED  # followers held at rest
     assert res.mode[int(10.0 / config.sim.dt), 1:].tolist() == [VehicleMode.CACC] * 3
-    nodes = [ControllerNode(config, i) for i in range(config.n)]
+    nodes = [Supervisor(config, i) for i in range(config.n)]
     window = 20  # samples: skip the switches, where Δ and the speed threshold differ
     compared = dict.fromkeys(VehicleMode, 0)
     for s in range(window, res.t.size - window, 25):
@@ -107,7 +107,7 @@ def test_stale_neighbours_are_acc_in_the_simulator_and_the_runtime(paper_path: P
     res = platoonlab.simulate(config)
     assert np.any(res.mode[:, 1:] == VehicleMode.ACC)
     assert res.fallback  # the episodes are read from the same code
-    node = ControllerNode(config, 2)
+    node = Supervisor(config, 2)
     est = Estimate(10.0, -1.5, 1.0, 0.0, 0.9, 0.1)
     old = Beacon(9.0, -0.6, 1.2, 0.1, 0.0)  # older than comms.timeout
     got = node.decide(10.0, est, est, 0.0, {1: old, 0: old}, running=True, dt=0.1)

@@ -4,7 +4,7 @@ A vehicle's mode says who or what commands it at a sample (the supervisor's deci
 the same situation has the same code in a :class:`~platoonlab.sim.SimulationResult`
 (``mode``), in every ``platoonlab_msgs`` message (``VehicleState.MODE_*``, the ``mode``
 field of ``VehicleState``, ``ControlCommand``, ``Heartbeat`` and ``VehicleStatus``), in
-the runtime's supervisor (:class:`~platoonlab.runtime.controller.ControllerNode`) and on
+the runtime's supervisor (:class:`~platoonlab.runtime.supervisor.Supervisor`) and on
 the GCS page (the member's name). The ``.msg`` constants are checked against this enum,
 name by name and value by value (``tests/test_modes.py``); the numba kernels take the
 values as module-level ints (compile-time constants).

@@ -10,7 +10,7 @@ Nodes (fig. ``system_achitecture_diagram``), run by one :class:`~.scheduler.Sche
     builds the view arrays exactly as the simulator does (own entries from fusion, delayed
     by Δ when ``controller.delay_own_state``; neighbours' from their newest delivered
     beacon) and calls the controller's Numba ``law``; the leader follows ``u_0(t)``
-    (:class:`~.controller.ControllerNode`, pure).
+    (:class:`~.controller.Supervisor`, pure).
 ``v2v`` (``comms.rate``, the controller rate when unset)
     sends the beacon; arriving beacons pass the link's emulated loss and delay
     (:mod:`~.netem`) and are measured per link; ``links`` sends the statistics at 1 Hz.
@@ -71,19 +71,19 @@ from platoonlab.runtime.adapter import HardwareAdapter, open_adapter
 from platoonlab.runtime.auth import resolve_keyring
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
-from platoonlab.runtime.controller import (
-    STOPPED_SPEED,
-    Beacon,
-    ControllerNode,
-    beacon_rate,
-    control_rate,
-)
 from platoonlab.runtime.fusion import Estimate, Fusion
 from platoonlab.runtime.gains import GainsRefusedError, PlatoonGains, Verdict, parse_update
 from platoonlab.runtime.lifeline import LAUNCHER_ENV, Lifeline
 from platoonlab.runtime.netem import LinkModel, LinkMonitor, Netem
 from platoonlab.runtime.recorder import Recorder
 from platoonlab.runtime.scheduler import LoopStats, Scheduler, Task, loop_stats
+from platoonlab.runtime.supervisor import (
+    STOPPED_SPEED,
+    Beacon,
+    Supervisor,
+    beacon_rate,
+    control_rate,
+)
 from platoonlab.runtime.validate import MAX_ACCEL, Bounds, State, StateCheck
 from platoonlab.scenario import initial_state
 
@@ -142,7 +142,7 @@ class Vehicle:
         self.fusion = Fusion(s.speed_noise, s.accel_noise, s.gap_noise)
         self.estimate = Estimate(0.0, self.p0, 0.0, 0.0, math.nan, math.nan)
         self.history: collections.deque[Estimate] = collections.deque(maxlen=4096)
-        self.ctrl = ControllerNode(config, index)
+        self.ctrl = Supervisor(config, index)
         self.nbrs = self.ctrl.nbrs
         self.timeout = self.ctrl.timeout
         # V2V.

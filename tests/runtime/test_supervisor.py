@@ -1,4 +1,4 @@
-"""The controller node: the paper's law in closed form, ACC fallback, safe stop, modes."""
+"""The mode supervisor: the paper's law in closed form, ACC fallback, safe stop, modes."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from platoonlab.config import Config, load_config
 from platoonlab.control.params import LinearGains
 from platoonlab.modes import VehicleMode
-from platoonlab.runtime.controller import Beacon, ControllerNode
 from platoonlab.runtime.fusion import Estimate
+from platoonlab.runtime.supervisor import Beacon, Supervisor
 
 # Paper, table two_pf_parameters (examples/paper_tpf.toml): MPF r = 2, zero lengths.
 KP, KV, KA, H, D = 0.1, 0.61, 0.41, 0.78, 0.6
@@ -41,7 +41,7 @@ def _paper_u(own: Estimate, b1: Beacon, b0: Beacon, kp: float = KP) -> float:
 
 
 def test_cacc_is_the_papers_law(config: Config) -> None:
-    node = ControllerNode(config, 2)
+    node = Supervisor(config, 2)
     d = node.decide(10.0, OWN, OWN, 0.0, {1: B1, 0: B0}, running=True, dt=0.1)
     assert d.mode == VehicleMode.CACC
     assert d.u == pytest.approx(_paper_u(OWN, B1, B0), abs=1e-12)
@@ -50,14 +50,14 @@ def test_cacc_is_the_papers_law(config: Config) -> None:
 
 
 def test_new_gains_apply_from_the_next_tick(config: Config) -> None:
-    node = ControllerNode(config, 2)
+    node = Supervisor(config, 2)
     node.set_gains(LinearGains(kp=0.2, kv=KV, ka=KA))
     d = node.decide(10.0, OWN, OWN, 0.0, {1: B1, 0: B0}, running=True)
     assert d.u == pytest.approx(_paper_u(OWN, B1, B0, kp=0.2), abs=1e-12)
 
 
 def test_stale_neighbour_falls_back_to_acc_on_the_radar(config: Config) -> None:
-    node = ControllerNode(config, 2)
+    node = Supervisor(config, 2)
     old = Beacon(9.0, -0.6, 1.2, 0.1, 0.0)  # 1 s old > 5 beacons at 10 Hz
     d = node.decide(10.0, OWN, OWN, 0.0, {1: old, 0: B0}, running=True)
     assert (d.mode, d.stale) == (VehicleMode.ACC, (1,))
@@ -66,14 +66,14 @@ def test_stale_neighbour_falls_back_to_acc_on_the_radar(config: Config) -> None:
 
 
 def test_stale_neighbour_and_no_range_brakes_to_a_stop(config: Config) -> None:
-    node = ControllerNode(config, 2)
+    node = Supervisor(config, 2)
     blind = _est(-1.5, 1.0, 0.0, gap=math.nan, gap_rate=math.nan)
     d = node.decide(10.0, blind, blind, 0.0, {0: B0}, running=True)
     assert (d.mode, d.u, d.stale) == (VehicleMode.STOP, 0.0, (1,))
 
 
 def test_mode_precedence(config: Config) -> None:
-    node = ControllerNode(config, 2)
+    node = Supervisor(config, 2)
     nb = {1: B1, 0: B0}
     assert node.decide(10.0, OWN, OWN, 0.0, nb, running=False).mode == VehicleMode.IDLE
     got = node.decide(10.0, OWN, OWN, 0.0, nb, running=True, stopping=True)
@@ -83,7 +83,7 @@ def test_mode_precedence(config: Config) -> None:
 
 
 def test_leader_follows_the_papers_profile(config: Config) -> None:
-    node = ControllerNode(config, 0)
+    node = Supervisor(config, 0)
     rest = _est(0.0, 1.0, 0.0, math.nan, math.nan)
 
     def u(t: float, est: Estimate = rest) -> float:
@@ -102,8 +102,8 @@ def test_leader_follows_the_papers_profile(config: Config) -> None:
 
 
 def test_predict_extrapolates_neighbours_to_t_minus_delay(config: Config) -> None:
-    node = ControllerNode(config.replace({"comms.stale": "predict"}), 2)
-    plain = ControllerNode(config, 2)
+    node = Supervisor(config.replace({"comms.stale": "predict"}), 2)
+    plain = Supervisor(config, 2)
     t = 10.2  # beacons from 9.95, Δ = 0.05: extrapolate by h = 0.2 s
     h = t - 0.05 - 9.95
 
@@ -116,7 +116,7 @@ def test_predict_extrapolates_neighbours_to_t_minus_delay(config: Config) -> Non
 
 
 def test_a_follower_held_at_rest_is_stopped_and_moves_off_in_cacc(config: Config) -> None:
-    node = ControllerNode(config, 1)
+    node = Supervisor(config, 1)
     rest = _est(-0.6, 0.0, 0.0, gap=0.6, gap_rate=0.0)  # desired gap h 0 + d: u = 0
     still = Beacon(9.95, 0.0, 0.0, 0.0, 0.0)
     d = node.decide(10.0, rest, rest, 0.0, {0: still}, running=True)

@@ -1,6 +1,8 @@
-"""The controller node's decision: view arrays, mode and command (pure, no I/O).
+"""The supervisor of a vehicle's modes: each control tick's view arrays, mode and command
+(pure, no I/O). It decides who commands the vehicle (the law, the fallback, a stop); the
+control law itself is the registered controller's.
 
-:meth:`ControllerNode.decide` builds the arrays the controller's Numba ``law`` reads
+:meth:`Supervisor.decide` builds the arrays the controller's Numba ``law`` reads
 exactly as the simulator does (see :mod:`platoonlab.control.base`): length ``N``, own
 entries from fusion (delayed by Δ when ``controller.delay_own_state``), neighbours' from
 their newest delivered beacon, ``known[j]`` false for a neighbour whose data is missing or
@@ -96,8 +98,9 @@ class Decision:
     stale: tuple[int, ...]  # neighbours whose data is missing or older than the timeout
 
 
-class ControllerNode:
-    """The controller and fallback of vehicle ``index``, packed as the simulator packs them."""
+class Supervisor:
+    """The mode supervisor of vehicle ``index``, with its controller and fallback packed as
+    the simulator packs them."""
 
     def __init__(self, config: Config, index: int) -> None:
         self.config = config
