@@ -79,14 +79,12 @@ def _byte_code() -> None:
 
 
 def _matplotlib() -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure()
     fig.add_subplot().set_title("warm-up")
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # renders text: fonts found, no global backend switched
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from platoonlab.analysis.frequency import hinf_h_l
 from platoonlab.analysis.maps import parse_axis, stability_map
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.errors import ConfigError
+from platoonlab.plot import save
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +82,7 @@ def test_headway_delay_map_and_h_min(paper: platoonlab.Config, tmp_path: Path) -
     hh, dd = np.meshgrid(smap.y.values, smap.x.values, indexing="ij")
     assert not np.any(smap.sufficient & (hh < 2 * (0.9 + dd) / 2.64))
     out = tmp_path / "map.png"
-    smap.plot(out)
+    assert save(smap.plot(), out) == [out]
     assert out.stat().st_size > 10_000
 
 

@@ -14,6 +14,7 @@ from platoonlab.analysis.interconnection import frequency_response
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
+from platoonlab.plot import save
 
 PAPER = {"tau": 0.9, "kp": 0.1, "kv": 0.61, "ka": 0.41, "h": 0.78, "delay": 0.05}
 
@@ -107,7 +108,8 @@ def test_text_report_says_which_verdict_is_which(report: AnalysisReport) -> None
 
 def test_figure_draws_curves_and_bounds(report: AnalysisReport, tmp_path: Path) -> None:
     out = tmp_path / "deep" / "dir" / "fig.png"
-    fig = report.plot(out)
+    fig = report.plot()
+    assert save(fig, out) == [out]
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert list(out.parent.iterdir()) == [out]  # no temp file left behind
     ax_h, ax_r = fig.axes[:2]

@@ -37,7 +37,8 @@ def test_same_result_type_and_outputs(paper_runs: tuple[SimulationResult, Simula
     # Initial state of SimulationResult: at rest, gaps = standstill (spacing error 0).
     np.testing.assert_allclose(cosim.p[0], native.p[0], atol=1e-12)
     np.testing.assert_allclose(cosim.spacing_error[0, 1:], 0.0, atol=1e-12)
-    assert [p.suffix for p in cosim.plot(tmp_path)] == [".png"] * len(native.plot(tmp_path))
+    assert list(cosim.plot()) == list(native.plot())  # the same figures
+    assert list(tmp_path.iterdir()) == []  # drawn, nothing written
 
 
 def test_paper_config_agrees_with_the_native_engine(

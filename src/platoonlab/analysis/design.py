@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -58,6 +58,9 @@ from platoonlab.analysis.mpf_batch import Batch, BatchVerdicts, FloatArray, eval
 from platoonlab.analysis.params import loop_params, require_linear
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 Progress = Callable[[str], None]
 """Called with a short description after each step of the search."""
@@ -512,6 +515,14 @@ class DesignResult:
         """The designed config (only meaningful when :attr:`feasible`)."""
         return designed_config(self.problem.config, self.design.point)
 
+    def plot(self) -> Figure:
+        """The feasible kp-kv region at the design's ka and h with both points marked
+        (computes :func:`region_slice`, exact verdicts on a 41 × 41 grid); nothing is
+        written: ``platoonlab.plot.save(result.plot(), path)`` does. Shared gains only."""
+        if self.design.point.vehicles:
+            raise AnalysisError("design: the feasible-region figure is for shared gains")
+        return region_slice(self).plot()
+
 
 def _round_up(x: float, step: float) -> float:
     return math.ceil(x / step - 1e-9) * step
@@ -716,6 +727,12 @@ class RegionSlice:
     design: Point
     original: Point
     criterion: StringCriterion
+
+    def plot(self) -> Figure:
+        """The region on a new figure (:mod:`platoonlab.plot.design`); nothing is written."""
+        from platoonlab.plot.design import plot_region
+
+        return plot_region(self)
 
 
 def region_slice(res: DesignResult, num: int = 41) -> RegionSlice:

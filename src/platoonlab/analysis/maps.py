@@ -22,7 +22,7 @@ import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -35,6 +35,9 @@ from platoonlab.analysis.params import LoopParams, loop_params, require_linear
 from platoonlab.analysis.peaks import log_grid
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -142,10 +145,12 @@ class StabilityMap:
             "fraction_sufficient": float(self.sufficient.mean()),
         }
 
-    def plot(self, path: Any = None) -> Any:
+    def plot(self) -> Figure:
+        """The map's figure (:mod:`platoonlab.plot.maps`); nothing is written:
+        ``platoonlab.plot.save(smap.plot(), path)`` does."""
         from platoonlab.plot.maps import plot_map
 
-        return plot_map(self, path)
+        return plot_map(self)
 
 
 def _json_floats(values: FloatArray) -> list[Any]:

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -334,14 +333,12 @@ class AnalysisReport:
             spacing_ratio=np.abs(resp.spacing_ratio).T,
         )
 
-    def plot(self, path: str | Path | None = None) -> Figure:
-        """The figure (|H_l| with 1/r, and the per-vehicle ratios with 1); saved if ``path``."""
-        from platoonlab.plot.frequency import plot_report, save_figure
+    def plot(self) -> Figure:
+        """The magnitude-frequency figure (|H_l| with 1/r_i, and the per-vehicle ratios with
+        1); nothing is written: ``platoonlab.plot.save(report.plot(), path)`` does."""
+        from platoonlab.plot.frequency import plot_report
 
-        fig = plot_report(self)
-        if path is not None:
-            save_figure(fig, Path(path))
-        return fig
+        return plot_report(self)
 
 
 VERDICT_KINDS: dict[str, str] = {

@@ -50,7 +50,9 @@ def run(args: argparse.Namespace) -> int:
     with progress.shown():
         report = analyze(config, criterion, progress=progress.update)
     if args.plot is not None:
-        report.plot(args.plot)
+        from platoonlab.plot import save
+
+        save(report.plot(), args.plot)
     if args.json:
         json.dump(report.to_dict(), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")

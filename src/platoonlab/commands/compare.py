@@ -49,15 +49,11 @@ def run(args: argparse.Namespace) -> int:
     print(result)
     if args.output is not None:
         from platoonlab.io.results import atomic_dir, write_json
+        from platoonlab.plot import save
 
-        figures = {}
-        if not args.no_plots:
-            from platoonlab.plot.experiment import draw_all
-
-            figures = draw_all(result)
+        figures = {} if args.no_plots else result.plot()
         with atomic_dir(args.output) as out:
             write_json(result.to_dict(), out.path("comparison.json"))
-            for name, fig in figures.items():
-                fig.savefig(out.path(f"{name}.png"), dpi=120, format="png")
+            save(figures, out)
         print(f"wrote {args.output}/comparison.json and {len(figures)} figures", file=sys.stderr)
     return 0

@@ -8,8 +8,6 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 from platoonlab.errors import ConfigError, InputError
@@ -127,30 +125,9 @@ def _write_atomically(path: Path, text: str) -> None:
         raise InputError(f"{path}: cannot write the designed config: {exc.strerror}") from None
 
 
-@contextmanager
-def _progress(enabled: bool) -> Iterator[Callable[[str], None]]:
-    """A rich status bar on stderr (elapsed time and the last step); silent when disabled."""
-    if not enabled:
-        yield lambda _msg: None
-        return
-    from rich.console import Console
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-    bar = Progress(
-        SpinnerColumn(),
-        TextColumn("design: {task.description}"),
-        TimeElapsedColumn(),
-        console=Console(file=sys.stderr),
-        transient=True,
-    )
-    task = bar.add_task("searching", total=None)
-    with bar:
-        yield lambda msg: bar.update(task, description=msg)
-
-
 def run(args: argparse.Namespace) -> int:
     from platoonlab.analysis.criteria import parse_criterion
-    from platoonlab.analysis.design import design, region_slice
+    from platoonlab.analysis.design import design
     from platoonlab.analysis.design_problem import (
         DEFAULT_BOUNDS,
         DesignProblem,
@@ -162,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from platoonlab.analysis.design_report import render, to_dict, toml_text
     from platoonlab.commands.design_sim import check as check_simulation
+    from platoonlab.commands.progress import DelayedProgress
     from platoonlab.config import load_config
 
     config = load_config(args.config)
@@ -194,8 +172,12 @@ def run(args: argparse.Namespace) -> int:
     _check_writable(out, "-o")
     if args.plot is not None:
         _check_writable(args.plot, "--plot")
-    show = not args.no_progress and not args.json and sys.stderr.isatty()
-    with _progress(show) as say:
+    bar = DelayedProgress(None, "design: searching", enabled=not (args.no_progress or args.json))
+
+    def say(msg: str) -> None:
+        bar.say(f"design: {msg}")
+
+    with bar.shown():
         result = design(problem, progress=say)
         simulated = None
         if result.feasible:
@@ -205,15 +187,13 @@ def run(args: argparse.Namespace) -> int:
         figure = None
         if args.plot is not None and not result.design.point.vehicles:
             say("mapping the feasible region")
-            from platoonlab.plot.design import plot_region
-
-            figure = plot_region(region_slice(result))
+            figure = result.plot()
     if feasible:
         _write_atomically(out, toml_text(result))
     if figure is not None:
-        from platoonlab.plot.frequency import save_figure
+        from platoonlab.plot import save
 
-        save_figure(figure, args.plot)
+        save(figure, args.plot)
     if args.json:
         doc = to_dict(result)
         doc["simulation"] = None if simulated is None else simulated.to_dict()

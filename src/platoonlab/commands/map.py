@@ -32,6 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.commands.progress import DelayedProgress
     from platoonlab.config import load_config
     from platoonlab.io.results import atomic_dir, check_output_file
+    from platoonlab.plot import save
 
     config = load_config(args.config)
     x = parse_axis(args.x, "--x")
@@ -55,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         fig = smap.plot()
         data = smap.to_dict()
         with atomic_dir(args.out.parent) as out:
-            fig.savefig(out.path(args.out.name), format="png", dpi=120)
+            save({args.out.name: fig}, out)
             out.path(json_path.name).write_text(json.dumps(data) + "\n", encoding="utf-8")
     print(
         f"{points} points ({smap.method}): "

@@ -1,8 +1,10 @@
-"""The commands' progress bar: rich, on stderr, shown only once the work takes > ``after`` s.
+"""The commands' one progress bar: rich, on stderr, shown only once the work takes > ``after`` s.
 
 Quick runs print nothing; a long one shows what it is doing and for how long. The bar is
 transient (erased when done), so stdout and the final stderr stay clean; it is drawn on a
-terminal only.
+terminal only. ``simulate``, ``analyze`` and ``map`` count steps or points, ``sweep`` counts
+runs with the time remaining, and ``design`` (whose search has no known length) shows a
+spinner and its last step.
 """
 
 from __future__ import annotations
@@ -10,33 +12,37 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
+
+AFTER = 1.0
+"""Delay before the bar appears [s]: work done sooner prints nothing."""
 
 
 class DelayedProgress:
-    """``with DelayedProgress(total, "simulating").shown() as bar: bar.step("writing")``."""
+    """``with DelayedProgress(3, "simulating").shown() as bar: bar.step("writing")``.
 
-    def __init__(self, total: int, description: str = "working", after: float = 1.0) -> None:
+    ``total`` is the number of units of work, or ``None`` when unknown (a spinner instead of
+    a bar); ``eta`` adds the estimated time remaining; ``enabled=False`` (``--no-progress``,
+    ``--json``) never shows anything.
+    """
+
+    def __init__(
+        self,
+        total: int | None,
+        description: str = "working",
+        *,
+        after: float = AFTER,
+        eta: bool = False,
+        enabled: bool = True,
+    ) -> None:
         from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-        )
+        from rich.progress import Progress
 
         console = Console(stderr=True)
         # Off a terminal (a log file, a pipe) the bar cannot redraw; rich would leave an
         # empty line behind, so nothing is shown there.
-        self._interactive = console.is_terminal
-        self._bar = Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-        )
+        self._interactive = enabled and console.is_terminal
+        self._bar = Progress(*_columns(total, eta), console=console, transient=True)
         self._task = self._bar.add_task(description, total=total)
         self._lock = threading.Lock()
         self._started = False
@@ -58,6 +64,14 @@ class DelayedProgress:
         """``done`` of ``total`` units done; ``description`` names the current one."""
         self._bar.update(self._task, completed=done, total=total, description=description)
 
+    def count(self, done: int, total: int) -> None:
+        """``done`` of ``total`` units done, the description kept (a sweep's callback)."""
+        self._bar.update(self._task, completed=done, total=total)
+
+    def say(self, description: str) -> None:
+        """What is being done now, for work of unknown length (``design``'s search)."""
+        self._bar.update(self._task, description=description)
+
     @contextmanager
     def shown(self) -> Iterator[DelayedProgress]:
         self._timer.start()
@@ -69,3 +83,27 @@ class DelayedProgress:
                 if self._started:  # a bar never shown must not print its final newline
                     self._bar.stop()
                     self._started = False
+
+
+def _columns(total: int | None, eta: bool) -> list[Any]:
+    """A spinner and the message for unknown work; else the message, bar, count and time."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    if total is None:
+        return [SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn()]
+    columns: list[Any] = [
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+    ]
+    if eta:
+        columns.append(TimeRemainingColumn())
+    return columns

@@ -66,11 +66,9 @@ def run(args: argparse.Namespace) -> int:
             progress.step("drawing figures")
             figures: list[Path] = []
             if not args.no_plots:
-                from platoonlab.plot.sim import FIGURES
+                from platoonlab.plot import save
 
-                for name, draw in FIGURES.items():
-                    draw(result).savefig(out.path(f"{name}.png"), dpi=120, format="png")
-                    figures.append(args.output / f"{name}.png")
+                figures = save(result.plot(), out)
             progress.step("done")
     _report(result, args.output, suffix, figures, time.perf_counter() - started)
     return 0

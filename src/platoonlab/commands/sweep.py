@@ -38,8 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from platoonlab.commands.progress import DelayedProgress
     from platoonlab.errors import ConfigError, Interrupted
-    from platoonlab.sweep import load_sweep, make_executor, rich_progress, run_sweep
+    from platoonlab.sweep import load_sweep, make_executor, run_sweep
 
     if args.chunk < 1:
         raise ConfigError(f"--chunk: must be >= 1, got {args.chunk}")
@@ -53,38 +54,38 @@ def run(args: argparse.Namespace) -> int:
     executor = make_executor(name, workers=workers, scheduler=args.scheduler)
     out = args.out or Path("out") / args.sweep.stem
     counts = [0, len(spec.runs)]
+    bar = DelayedProgress(len(spec.runs), "sweep", eta=True, enabled=not args.no_progress)
 
     def record(done: int, total: int) -> None:
         counts[:] = [done, total]
-        if update is not None:
-            update(done, total)
+        bar.count(done, total)
 
-    update, close = (None, None) if args.no_progress else rich_progress()
     try:
-        result = run_sweep(
-            spec,
-            out,
-            executor,
-            chunk_size=args.chunk,
-            keep_trajectories=args.keep == "trajectories",
-            progress=record,
-        )
+        with bar.shown():
+            result = run_sweep(
+                spec,
+                out,
+                executor,
+                chunk_size=args.chunk,
+                keep_trajectories=args.keep == "trajectories",
+                progress=record,
+            )
     except KeyboardInterrupt:
         done, total = counts
         raise Interrupted(
             f"interrupted: {done} of {total} runs are stored in {out}; the same command"
             " resumes the sweep"
         ) from None
-    finally:
-        if close is not None:
-            close()
     print(
         f"{len(result.frame)} runs in {result.path} ({result.computed} computed,"
         f" {result.skipped} already there)"
     )
     if spec.plot is not None:
+        from platoonlab.plot import save
+
         fig = result.plot(spec.plot.metric, spec.plot.x, spec.plot.y)
-        print(f"figure: {fig}")
+        (path,) = save(fig, result.figure_path(spec.plot.metric))
+        print(f"figure: {path}")
     failed = int(result.frame["error"].notna().sum()) if "error" in result.frame else 0
     if failed:
         print(f"{failed} runs failed; see the 'error' column", file=sys.stderr)

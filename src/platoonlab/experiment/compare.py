@@ -18,7 +18,7 @@ import math
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +28,9 @@ from platoonlab.experiment.align import Aligned, smooth_derivative
 from platoonlab.experiment.recording import FloatArray
 from platoonlab.experiment.stability import EmpiricalRatios, spacing_ratios
 from platoonlab.model.lag import zoh_coefficients
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 QUANTITIES = {
     "position": "m",
@@ -123,6 +126,15 @@ class Comparison:
             "string_stability": string,
             "notes": list(self.notes),
         }
+
+    def plot(self) -> dict[str, Figure]:
+        """The comparison's figures by file stem (side by side and overlaid states and
+        spacing errors, and the empirical string stability when it could be estimated;
+        :mod:`platoonlab.plot.experiment`). Nothing is written:
+        ``platoonlab.plot.save(comparison.plot(), folder)`` writes the PNG files."""
+        from platoonlab.plot.experiment import draw_all
+
+        return draw_all(self)
 
     def __str__(self) -> str:
         heads = {

@@ -13,10 +13,13 @@ from matplotlib.patches import Patch
 if TYPE_CHECKING:
     from platoonlab.analysis.design import RegionSlice
 
+DPI = 150
+"""Resolution of the figure when saved [dots per inch]."""
+
 
 def plot_region(region: RegionSlice) -> Figure:
     """Draw ``region`` on a new :class:`~matplotlib.figure.Figure` (no pyplot state)."""
-    fig = Figure(figsize=(7.0, 5.2), layout="constrained")
+    fig = Figure(figsize=(7.0, 5.2), dpi=DPI, layout="constrained")
     ax = fig.add_subplot()
     code = np.where(region.feasible, 2, np.where(region.stable, 1, 0))
     cmap = ListedColormap(["0.55", "#fde0c5", "#9ecae1"])

@@ -29,6 +29,9 @@ from platoonlab.plot.colors import Palette, palette
 if TYPE_CHECKING:
     from platoonlab.experiment.compare import Comparison, Trajectories
 
+DPI = 120
+"""Resolution of the figures when saved [dots per inch]."""
+
 Draw = Callable[["Comparison"], Figure | None]
 FIGURES: dict[str, Draw] = {}
 """Registry: file stem -> function drawing that figure (None: nothing to draw)."""
@@ -63,7 +66,7 @@ def _name(pal: Palette, i: int) -> str | None:
 
 
 def _new(rows: int, cols: int, width: float = 8.0) -> tuple[Figure, Any]:
-    fig = Figure(figsize=(width, 1.0 + 2.3 * rows), layout="constrained")
+    fig = Figure(figsize=(width, 1.0 + 2.3 * rows), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, cols, sharex=True, sharey="row", squeeze=False)
     return fig, axes
@@ -233,7 +236,8 @@ def string_stability(c: Comparison) -> Figure | None:
 
 
 def draw_all(c: Comparison) -> dict[str, Figure]:
-    """Every registered figure that has something to show, by file stem."""
+    """Every registered figure that has something to show, by file stem (nothing is
+    written)."""
     out = {}
     for name, draw in FIGURES.items():
         fig = draw(c)

@@ -11,12 +11,8 @@ the Agg canvas renders them); the functions return the Figure and never show it.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -24,7 +20,6 @@ import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from platoonlab.errors import InputError
 from platoonlab.plot.colors import MANY, palette, ramp, rgba
 
 if TYPE_CHECKING:
@@ -32,6 +27,9 @@ if TYPE_CHECKING:
     from platoonlab.analysis.report import AnalysisReport, Curves
 
 FloatArray = npt.NDArray[np.float64]
+
+DPI = 150
+"""Resolution of the figure when saved [dots per inch]."""
 
 
 @dataclass(frozen=True)
@@ -169,7 +167,7 @@ def plot_report(report: AnalysisReport) -> Figure:
     """Both panels for ``report``; the title names the config."""
     curves = report.curves()
     groups = h_l_groups(report, curves.omega)
-    fig = Figure(figsize=(12.0, 4.8), layout="constrained")
+    fig = Figure(figsize=(12.0, 4.8), dpi=DPI, layout="constrained")
     ax_h, ax_r = fig.subplots(1, 2)
     if groups:
         plot_h_l(groups, curves.omega, ax_h)
@@ -188,23 +186,3 @@ def plot_report(report: AnalysisReport) -> Figure:
         f" (exact verdict: {verdict})"
     )
     return fig
-
-
-def save_figure(fig: Figure, path: Path) -> Path:
-    """Write ``fig`` to ``path`` atomically (temp file, then rename); parents are created."""
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".{fmt}", dir=path.parent)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write the figure: {exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=fmt, dpi=150)
-        Path(tmp).chmod(0o644)
-        Path(tmp).replace(path)
-    except (OSError, ValueError) as exc:
-        with contextlib.suppress(OSError):
-            Path(tmp).unlink()
-        raise InputError(f"{path}: cannot write the figure: {exc}") from None
-    return path

@@ -10,7 +10,6 @@ and the legend says so. Legend entries appear only for the classes present on th
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -22,6 +21,9 @@ from matplotlib.patches import Patch
 
 if TYPE_CHECKING:
     from platoonlab.analysis.maps import Axis, StabilityMap
+
+DPI = 120
+"""Resolution of the figure when saved [dots per inch]."""
 
 SPEC_MET = "#9ecae1"  # the specification holds
 UNSTABLE = "0.55"  # internally unstable (masked points show the axes' face colour)
@@ -43,10 +45,10 @@ def _spec_label(smap: StabilityMap) -> str:
     return f"paper's spec. met: ‖H_l‖∞ ≤ 1/r_i, r_i = {rs} (exact norms)"
 
 
-def plot_map(smap: StabilityMap, path: str | Path | None = None) -> Figure:
-    """Draw ``smap``; save it to ``path`` (atomically) when given."""
+def plot_map(smap: StabilityMap) -> Figure:
+    """Draw ``smap`` on a new figure (nothing is written; :func:`platoonlab.plot.save`)."""
     x, y = smap.x.values, smap.y.values
-    fig = Figure(figsize=(7.5, 5.8), layout="constrained")
+    fig = Figure(figsize=(7.5, 5.8), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     # |H_l(0)| = 1/r, so the margin 1/r - max||H_l||∞ is <= 0: 0 means the specification
@@ -133,10 +135,4 @@ def plot_map(smap: StabilityMap, path: str | Path | None = None) -> Figure:
         fontsize=9.5,
     )
     ax.legend(handles=handles, loc="upper right", fontsize=7.5, framealpha=0.9)
-    if path is not None:
-        target = Path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
-        fig.savefig(tmp, dpi=120)
-        tmp.replace(target)
     return fig

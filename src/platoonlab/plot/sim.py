@@ -17,7 +17,6 @@ entries (:mod:`platoonlab.plot.colors`). Uses matplotlib's Agg backend through a
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -27,6 +26,9 @@ from platoonlab.plot.colors import Palette, palette
 
 if TYPE_CHECKING:
     from platoonlab.sim.result import SimulationResult
+
+DPI = 120
+"""Resolution of the figures when saved [dots per inch]."""
 
 FIGURES: dict[str, Callable[[SimulationResult], Figure]] = {}
 """Registry: file stem -> function drawing that figure."""
@@ -55,7 +57,7 @@ def _style(pal: Palette, i: int) -> dict[str, Any]:
 
 
 def _new(rows: int = 1) -> tuple[Figure, Any]:
-    fig = Figure(figsize=(8.0, 2.6 + 2.2 * rows), layout="constrained")
+    fig = Figure(figsize=(8.0, 2.6 + 2.2 * rows), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     return fig, axes
@@ -141,12 +143,6 @@ def leader_input_command(res: SimulationResult) -> Figure:
     return fig
 
 
-def plot_all(res: SimulationResult, directory: Path) -> list[Path]:
-    """Draw every registered figure into ``directory/<name>.png``."""
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, draw in FIGURES.items():
-        path = directory / f"{name}.png"
-        draw(res).savefig(path, dpi=120)
-        paths.append(path)
-    return paths
+def draw_all(res: SimulationResult) -> dict[str, Figure]:
+    """Every registered figure of ``res``, by file stem (nothing is written)."""
+    return {name: draw(res) for name, draw in FIGURES.items()}

@@ -1,30 +1,33 @@
-"""Figures of a sweep table: a metric over one axis (curves) or two axes (heatmap)."""
+"""Figures of a sweep table: a metric over one axis (curves) or two axes (heatmap).
+
+Built on a :class:`~matplotlib.figure.Figure` of its own with the Agg canvas; never pyplot.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from platoonlab.errors import InputError
 from platoonlab.sweep.evaluate import label
 
+DPI = 120
+"""Resolution of the figure when saved [dots per inch]."""
 
-def plot_sweep(
-    frame: pd.DataFrame, *, metric: str, x: str, y: str | None = None, path: Path
-) -> Path:
-    """Mean of ``metric`` over the Monte-Carlo repetitions against ``x`` (and ``y``)."""
+
+def plot_sweep(frame: pd.DataFrame, *, metric: str, x: str, y: str | None = None) -> Figure:
+    """Mean of ``metric`` over the Monte-Carlo repetitions against ``x`` (curve with ± 1
+    standard deviation), or over ``x`` and ``y`` (heatmap); nothing is written."""
     for col in (metric, x, *([y] if y else [])):
         if col not in frame.columns:
             known = ", ".join(c for c in frame.columns if not c.startswith("run_"))
             raise InputError(f"plot: no column {col!r} in the sweep results (have: {known})")
     data = frame[frame[metric].notna()]
-    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    fig = Figure(figsize=(7.0, 4.5), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
     if y is None:
         grouped = data.groupby(x)[metric]
         mean, std = grouped.mean(), grouped.std().fillna(0.0)
@@ -48,9 +51,4 @@ def plot_sweep(
             ax.set_facecolor("0.85")
     reps = int(data.groupby([x] + ([y] if y else [])).size().max()) if len(data) else 0
     ax.set_title(f"{metric}: {len(data)} runs, {reps} per point")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return fig

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -15,6 +14,7 @@ from platoonlab.sim import metrics as mx
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
 
 F = npt.NDArray[np.float64]
 
@@ -104,8 +104,9 @@ class SimulationResult:
             "config": redact(self.config.to_dict()),
         }
 
-    def plot(self, directory: str | Path) -> list[Path]:
-        """Write the paper's figures as PNG files into ``directory``; returns their paths."""
-        from platoonlab.plot.sim import plot_all
+    def plot(self) -> dict[str, Figure]:
+        """The paper's figures by file stem (``states``, ``spacing_error``, ...); nothing is
+        written: ``platoonlab.plot.save(result.plot(), folder)`` writes the PNG files."""
+        from platoonlab.plot.sim import draw_all
 
-        return plot_all(self, Path(directory))
+        return draw_all(self)

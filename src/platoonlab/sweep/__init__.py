@@ -3,7 +3,7 @@ run on local processes or a Dask cluster, stored resumably in Parquet."""
 
 from platoonlab.sweep.executors import EXECUTORS, make_executor
 from platoonlab.sweep.plan import Run, RunPlan
-from platoonlab.sweep.run import SweepResult, rich_progress, run_sweep
+from platoonlab.sweep.run import SweepResult, run_sweep
 from platoonlab.sweep.spec import MAX_RUNS, SweepSpec, load_sweep, parse_sweep
 
 __all__ = [
@@ -16,6 +16,5 @@ __all__ = [
     "load_sweep",
     "make_executor",
     "parse_sweep",
-    "rich_progress",
     "run_sweep",
 ]

@@ -1,11 +1,11 @@
-"""Run a planned sweep on an executor, resumably, with a progress bar."""
+"""Run a planned sweep on an executor, resumably, reporting progress to a callback."""
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
@@ -14,6 +14,9 @@ from platoonlab.sweep.executors import Executor
 from platoonlab.sweep.plan import Run
 from platoonlab.sweep.spec import SweepSpec
 from platoonlab.sweep.store import ResultStore
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 @dataclass(frozen=True)
@@ -25,11 +28,16 @@ class SweepResult:
     computed: int
     skipped: int
 
-    def plot(self, metric: str, x: str, y: str | None = None, path: Path | None = None) -> Path:
+    def plot(self, metric: str, x: str, y: str | None = None) -> Figure:
+        """The mean of ``metric`` against the axis ``x`` (and ``y``: a heatmap), over the
+        repetitions; nothing is written (:func:`platoonlab.plot.save`)."""
         from platoonlab.plot.sweep import plot_sweep
 
-        target = path or self.path.parent / f"{metric}.png"
-        return plot_sweep(self.frame, metric=metric, x=x, y=y, path=target)
+        return plot_sweep(self.frame, metric=metric, x=x, y=y)
+
+    def figure_path(self, metric: str) -> Path:
+        """Where ``platoonlab sweep`` saves the figure of ``metric``: beside the table."""
+        return self.path.parent / f"{metric}.png"
 
 
 def _chunks(runs: Iterable[Run], size: int) -> Iterator[list[Run]]:
@@ -102,25 +110,3 @@ def run_sweep(
         computed=total - skipped,
         skipped=skipped,
     )
-
-
-def rich_progress() -> tuple[Callable[[int, int], None], Callable[[], None]]:
-    """A progress callback drawing a bar on stderr, and the function that closes it."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-
-    bar = Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        console=Console(file=sys.stderr),
-        transient=False,
-    )
-    task = bar.add_task("sweep", total=None)
-    bar.start()
-
-    def update(done: int, total: int) -> None:
-        bar.update(task, completed=done, total=total)
-
-    return update, bar.stop
