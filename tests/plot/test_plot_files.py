@@ -66,11 +66,16 @@ def test_staged_in_an_atomic_dir_until_it_commits(tmp_path: Path) -> None:
     assert sorted(p.name for p in folder.iterdir()) == ["spacing_error.png", "states.png"]
 
 
-def test_nothing_is_left_when_the_atomic_dir_fails(tmp_path: Path) -> None:
-    folder = tmp_path / "out"
-    with pytest.raises(RuntimeError), atomic_dir(folder) as out:
+def _fail_after_saving(folder: Path) -> None:
+    with atomic_dir(folder) as out:
         save({"states": _figure()}, out)
         raise RuntimeError("the command failed after drawing")
+
+
+def test_nothing_is_left_when_the_atomic_dir_fails(tmp_path: Path) -> None:
+    folder = tmp_path / "out"
+    with pytest.raises(RuntimeError, match="failed after drawing"):
+        _fail_after_saving(folder)
     assert not folder.exists()
 
 
@@ -92,5 +97,9 @@ def test_a_figure_name_is_a_plain_file_name() -> None:
 
 
 def test_one_figure_needs_a_file_not_an_atomic_dir(tmp_path: Path) -> None:
-    with pytest.raises(TypeError), atomic_dir(tmp_path / "out") as out:
-        save(_figure(), out)  # type: ignore[arg-type]
+    with (
+        atomic_dir(tmp_path / "out") as out,
+        pytest.raises(TypeError, match="one figure needs a file path"),
+    ):
+        save(_figure(), out)
+    assert list((tmp_path / "out").iterdir()) == []
