@@ -117,6 +117,24 @@ def test_cli_writes_json_and_figures(
     assert doc["clock_offset_methods"] == ["reference", "range", "range", "range"]
 
 
+def test_plot_returns_the_commands_figures_and_writes_nothing(
+    paper: Config, bag: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from matplotlib.figure import Figure
+
+    monkeypatch.chdir(tmp_path)
+    figures = _run(_own(paper), bag).plot()
+    assert sorted(figures) == [
+        "spacing_error_overlay",
+        "spacing_error_side_by_side",
+        "states_overlay",
+        "states_side_by_side",
+        "string_stability",
+    ]  # the stems compare -o writes
+    assert all(isinstance(f, Figure) for f in figures.values())
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_cli_missing_topic_is_one_line_and_writes_nothing(
     paper: Config, bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

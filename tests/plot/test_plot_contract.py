@@ -92,7 +92,8 @@ def test_sweep_plot_returns_a_figure_and_writes_nothing(
     result = _sweep(tmp_path)
     fig = result.plot("max_abs_spacing_error", "comms.loss", y)
     assert isinstance(fig, Figure)
-    assert fig.axes[0].get_title() == "max_abs_spacing_error: 12 runs, 2 per point"
+    per_point = 2 if y else 4  # 2 repetitions per (loss, delay); 2 delays per loss
+    assert fig.axes[0].get_title() == f"max_abs_spacing_error: 12 runs, {per_point} per point"
     assert _files(result.path.parent) == []  # not beside the table either
     assert _files(empty_cwd) == []
     assert result.figure_path("max_abs_spacing_error") == (
