@@ -27,6 +27,7 @@ matplotlib once, which builds its font cache on a fresh install.
 from __future__ import annotations
 
 import argparse
+import io
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -79,12 +80,11 @@ def _byte_code() -> None:
 
 
 def _matplotlib() -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure()
     fig.add_subplot().set_title("warm-up")
-    FigureCanvasAgg(fig).draw()  # renders text: fonts found, no global backend switched
+    fig.savefig(io.BytesIO(), format="png")  # renders the text; no global backend switched
 
 
 @dataclass(frozen=True)

@@ -41,13 +41,23 @@ def test_dpi_overrides_the_figures_own(tmp_path: Path) -> None:
     assert _png_size(out) == (100, 75)
 
 
-def test_the_suffix_names_the_format_else_png(tmp_path: Path) -> None:
-    svg, other = tmp_path / "fig.svg", tmp_path / "fig.dat"
+def test_the_suffix_names_the_format(tmp_path: Path) -> None:
+    svg, bare = tmp_path / "fig.svg", tmp_path / "fig"
     save(_figure(), svg)
-    save(_figure(), other)
+    save(_figure(), bare)
     assert b"<svg" in svg.read_bytes()[:400]
-    assert other.read_bytes()[:8] == PNG
+    assert bare.read_bytes()[:8] == PNG  # no suffix: PNG
     assert image_format(Path("x.PDF")) == "pdf"
+
+
+def test_an_unknown_suffix_is_refused_before_anything_is_written(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r"unknown image format '\.dat' \(matplotlib writes .*png"):
+        save(_figure(), tmp_path / "fig.dat")
+    with pytest.raises(InputError, match="unknown image format"):
+        save({"states": _figure(), "map.dat": _figure()}, tmp_path / "figs")
+    assert list(tmp_path.iterdir()) == []
+    save({"map.dat": _figure()}, tmp_path, format="png")  # an explicit format wins
+    assert (tmp_path / "map.dat").read_bytes()[:8] == PNG
 
 
 def test_named_figures_into_a_folder(tmp_path: Path) -> None:

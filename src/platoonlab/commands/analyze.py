@@ -44,7 +44,10 @@ def run(args: argparse.Namespace) -> int:
     criterion = parse_criterion(args.criterion)
     config = load_config(args.config)
     if args.plot is not None:
+        from platoonlab.plot.files import image_format
+
         check_output_file(args.plot, "--plot")
+        image_format(args.plot)  # an unknown suffix fails now, not after the analysis
     check_size(config)
     progress = DelayedProgress(total=3, description="analysing")
     with progress.shown():

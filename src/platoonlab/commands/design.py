@@ -171,7 +171,10 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or Path("out") / f"{args.config.stem}.designed.toml"
     _check_writable(out, "-o")
     if args.plot is not None:
+        from platoonlab.plot.files import image_format
+
         _check_writable(args.plot, "--plot")
+        image_format(args.plot)  # an unknown suffix fails now, not after the search
     bar = DelayedProgress(None, "design: searching", enabled=not (args.no_progress or args.json))
 
     def say(msg: str) -> None:

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         fig = smap.plot()
         data = smap.to_dict()
         with atomic_dir(args.out.parent) as out:
-            save({args.out.name: fig}, out)
+            save({args.out.name: fig}, out, format="png")  # PNG whatever -o's suffix
             out.path(json_path.name).write_text(json.dumps(data) + "\n", encoding="utf-8")
     print(
         f"{points} points ({smap.method}): "

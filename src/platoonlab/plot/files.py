@@ -36,10 +36,19 @@ DEFAULT_FORMAT = "png"
 
 
 def image_format(path: Path) -> str:
-    """The format matplotlib writes for ``path``: its suffix when matplotlib knows it
-    (``png``, ``pdf``, ``svg``, ...), else PNG."""
+    """The format of the image file ``path``: its suffix (``png``, ``pdf``, ``svg``, ...),
+    PNG without one. A suffix matplotlib cannot write raises :class:`InputError`, so a
+    command can check its output name before the work."""
     fmt = path.suffix.lstrip(".").lower()
-    return fmt if fmt in FigureCanvasBase.get_supported_filetypes() else DEFAULT_FORMAT
+    if not fmt:
+        return DEFAULT_FORMAT
+    known = FigureCanvasBase.get_supported_filetypes()
+    if fmt not in known:
+        raise InputError(
+            f"{path}: unknown image format {path.suffix!r} (matplotlib writes"
+            f" {', '.join(sorted(known))})"
+        )
+    return fmt
 
 
 def file_name(name: str) -> str:
@@ -54,6 +63,7 @@ def save(
     target: str | Path | AtomicDir,
     *,
     dpi: float | None = None,
+    format: str | None = None,  # savefig's own name for it
 ) -> list[Path]:
     """Write ``figures`` and return the paths of the files, in order.
 
@@ -64,9 +74,9 @@ def save(
     * a mapping and an :class:`~platoonlab.io.results.AtomicDir`: staged in it; the files
       appear when the ``atomic_dir`` block ends without error, and never otherwise.
 
-    ``dpi`` [dots per inch] overrides the figures' own resolution. A file that cannot be
-    written raises :class:`~platoonlab.errors.InputError` naming it; nothing half-written
-    is left behind.
+    ``dpi`` [dots per inch] overrides the figures' own resolution and ``format`` the one of
+    the suffix. A file that cannot be written raises :class:`~platoonlab.errors.InputError`
+    naming it; nothing half-written is left behind.
     """
     from platoonlab.io.results import AtomicDir
 
@@ -74,19 +84,18 @@ def save(
         if isinstance(target, AtomicDir):
             raise TypeError("save: one figure needs a file path; give {name: figure} here")
         path = Path(target)
-        _write_atomically(figures, path, dpi)
+        _write_atomically(figures, path, format or image_format(path), dpi)
         return [path]
     named = [(file_name(name), fig) for name, fig in figures.items()]
+    formats = [format or image_format(Path(name)) for name, _ in named]  # all checked first
     if isinstance(target, AtomicDir):
-        for name, fig in named:
-            _write(fig, target.path(name), image_format(Path(name)), dpi)
+        for (name, fig), fmt in zip(named, formats, strict=True):
+            _write(fig, target.path(name), fmt, dpi)
         return [target.directory / name for name, _ in named]
     folder = Path(target)
-    paths = []
-    for name, fig in named:
-        _write_atomically(fig, folder / name, dpi)
-        paths.append(folder / name)
-    return paths
+    for (name, fig), fmt in zip(named, formats, strict=True):
+        _write_atomically(fig, folder / name, fmt, dpi)
+    return [folder / name for name, _ in named]
 
 
 def _write(fig: Figure, path: Path, fmt: str, dpi: float | None) -> None:
@@ -96,9 +105,8 @@ def _write(fig: Figure, path: Path, fmt: str, dpi: float | None) -> None:
         raise InputError(f"{path}: cannot write the figure: {exc.strerror or exc}") from None
 
 
-def _write_atomically(fig: Figure, path: Path, dpi: float | None) -> None:
+def _write_atomically(fig: Figure, path: Path, fmt: str, dpi: float | None) -> None:
     """``fig`` into ``path``: a temporary file beside it, renamed once complete."""
-    fmt = image_format(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
