@@ -62,17 +62,18 @@ def test_work_done_before_the_delay_prints_nothing(terminal: _Terminal) -> None:
 
 def test_disabled_prints_nothing(terminal: _Terminal) -> None:
     bar = DelayedProgress(None, "design: searching", after=0.0, enabled=False)
+    assert bar._bar is None  # no rich bar and no timer thread at all
     with bar.shown():
-        bar._timer.join(DEADLINE)  # the timer fired and decided not to draw
         bar.say("design: mapping")
+        bar.step("design: done")
     assert not bar._started
     assert terminal.getvalue() == ""
 
 
 def test_off_a_terminal_prints_nothing(capsys: pytest.CaptureFixture[str]) -> None:
     bar = DelayedProgress(5, "sweep", after=0.0, eta=True)
+    assert bar._bar is None
     with bar.shown():
-        bar._timer.join(DEADLINE)
         bar.count(5, 5)
     assert capsys.readouterr().err == ""
 

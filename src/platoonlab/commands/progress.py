@@ -40,48 +40,58 @@ class DelayedProgress:
 
         console = Console(stderr=True)
         # Off a terminal (a log file, a pipe) the bar cannot redraw; rich would leave an
-        # empty line behind, so nothing is shown there.
-        self._interactive = enabled and console.is_terminal
-        self._bar = Progress(*_columns(total, eta), console=console, transient=True)
-        self._task = self._bar.add_task(description, total=total)
+        # empty line behind, so nothing is shown there (and, disabled, nothing is made).
+        self._bar: Progress | None = None
+        if enabled and console.is_terminal:
+            self._bar = Progress(*_columns(total, eta), console=console, transient=True)
+            self._task = self._bar.add_task(description, total=total)
+        self._after = after
         self._lock = threading.Lock()
         self._started = False
-        self._timer = threading.Timer(after, self._start)
-        self._timer.daemon = True
 
     def _start(self) -> None:
-        if not self._interactive:
-            return
         with self._lock:
-            self._bar.start()
-            self._started = True
+            if self._bar is not None:
+                self._bar.start()
+                self._started = True
+
+    def _update(self, **fields: Any) -> None:
+        if self._bar is not None:
+            self._bar.update(self._task, **fields)
 
     def step(self, description: str) -> None:
         """One unit of work done; ``description`` names the next."""
-        self._bar.update(self._task, advance=1, description=description)
+        self._update(advance=1, description=description)
 
     def update(self, description: str, done: int, total: int) -> None:
         """``done`` of ``total`` units done; ``description`` names the current one."""
-        self._bar.update(self._task, completed=done, total=total, description=description)
+        self._update(completed=done, total=total, description=description)
 
     def count(self, done: int, total: int) -> None:
         """``done`` of ``total`` units done, the description kept (a sweep's callback)."""
-        self._bar.update(self._task, completed=done, total=total)
+        self._update(completed=done, total=total)
 
     def say(self, description: str) -> None:
         """What is being done now, for work of unknown length (``design``'s search)."""
-        self._bar.update(self._task, description=description)
+        self._update(description=description)
 
     @contextmanager
     def shown(self) -> Iterator[DelayedProgress]:
-        self._timer.start()
+        """The bar appears after the delay (a timer thread, only when it can be drawn) and
+        is erased when the block ends, on an exception too."""
+        timer = None
+        if self._bar is not None:
+            timer = threading.Timer(self._after, self._start)
+            timer.daemon = True
+            timer.start()
         try:
             yield self
         finally:
-            self._timer.cancel()
+            if timer is not None:
+                timer.cancel()
             with self._lock:
-                if self._started:  # a bar never shown must not print its final newline
-                    self._bar.stop()
+                if self._bar is not None and self._started:
+                    self._bar.stop()  # a bar never shown must not print its final newline
                     self._started = False
 
 
