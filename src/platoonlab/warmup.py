@@ -27,6 +27,7 @@ matplotlib once, which builds its font cache on a fresh install.
 from __future__ import annotations
 
 import argparse
+import io
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -79,14 +80,11 @@ def _byte_code() -> None:
 
 
 def _matplotlib() -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
     fig = Figure()
     fig.add_subplot().set_title("warm-up")
-    fig.canvas.draw()
+    fig.savefig(io.BytesIO(), format="png")  # renders the text; no global backend switched
 
 
 @dataclass(frozen=True)

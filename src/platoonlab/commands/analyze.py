@@ -44,13 +44,18 @@ def run(args: argparse.Namespace) -> int:
     criterion = parse_criterion(args.criterion)
     config = load_config(args.config)
     if args.plot is not None:
+        from platoonlab.plot.files import image_format
+
         check_output_file(args.plot, "--plot")
+        image_format(args.plot)  # an unknown suffix fails now, not after the analysis
     check_size(config)
     progress = DelayedProgress(total=3, description="analysing")
     with progress.shown():
         report = analyze(config, criterion, progress=progress.update)
     if args.plot is not None:
-        report.plot(args.plot)
+        from platoonlab.plot import save
+
+        save(report.plot(), args.plot)
     if args.json:
         json.dump(report.to_dict(), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
