@@ -69,9 +69,10 @@ class LocalExecutor(AbstractContextManager["LocalExecutor"]):
         if self._pool is None or self._context is None:
             return
         if exc and exc[0] is not None:
-            # Stopped by an error or Ctrl-C: drop the queued chunks and end the running
-            # ones now instead of waiting for them (finished chunks are already stored).
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            # Stopped by an error or Ctrl-C: end the workers now instead of waiting for
+            # their chunks (finished chunks are already stored), and before the pool lets go
+            # of its queues: their named semaphores are unlinked then, and a worker still
+            # starting would print a FileNotFoundError traceback while it unpickles them.
             self._context.terminate_all()
         self._pool.shutdown(wait=True, cancel_futures=True)
         self._pool = None
