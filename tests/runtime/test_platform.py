@@ -17,6 +17,7 @@ import itertools
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,19 @@ def _config(tmp: Path, extra: str = "") -> Path:
     path = tmp / "platoon.toml"
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def _until(
+    platform: Platform, ready: Callable[[PlatoonSnapshot], bool], timeout: float = 60.0
+) -> PlatoonSnapshot:
+    """The GCS snapshot once ``ready`` holds, polled every 0.1 s; after ``timeout`` [s] the
+    last one, so that the tests that read it say what was wrong."""
+    end = time.monotonic() + timeout
+    snap = platform.backend.snapshot()
+    while not ready(snap) and time.monotonic() < end:
+        time.sleep(0.1)
+        snap = platform.backend.snapshot()
+    return snap
 
 
 def _series(root: Path, i: int, topic: str, field: str) -> tuple[np.ndarray, np.ndarray]:
@@ -221,8 +235,17 @@ def fault_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
         platform.wait(duration=10.0)
         snaps["before"] = platform.backend.snapshot()
         platform.procs[1].kill()  # SIGKILL vehicle 1
-        time.sleep(2.0)
-        snaps["killed"] = platform.backend.snapshot()
+        # Until the GCS and the followers have noticed (the tests below check the details).
+        snaps["killed"] = _until(
+            platform,
+            lambda s: (
+                not s.vehicles[1].alive
+                and s.vehicles[2].mode == "stop"
+                and abs(s.vehicles[2].v) < 0.02
+                and s.vehicles[3].mode == "acc"
+            ),
+        )
+        dropped_before = sum(v.dropped for v in snaps["killed"].vehicles)
         # Attacks on the surviving vehicles.
         key_cmd = keys.gcs_command(PID)
         forged = msgs.encode(
@@ -252,15 +275,21 @@ def fault_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
         seq = int(captured[-1].msg.seq) + 10**6
         att = platform.keyring("vehicle/2").sign(state2, junk, boot=1, seq=seq, stamp_ns=wall_ns())
         platform.bus.publish_raw(state2, junk, seq=seq, attached=att)
-        time.sleep(1.0)
-        snaps["attacked"] = platform.backend.snapshot()
+        # Until the drops are counted (LinkStats, 1 Hz): the attacks have been handled.
+        snaps["attacked"] = _until(
+            platform, lambda s: sum(v.dropped for v in s.vehicles) > dropped_before
+        )
         seq_before = platform.bus.next_seq(key_cmd)
         with pytest.raises(ConfigError, match="kp"):
             platform.backend.set_gains({"kp": -1.0})
         notes["bad_gain_sent"] = platform.bus.next_seq(key_cmd) != seq_before
         platform.backend.command("estop")
-        time.sleep(2.0)
-        snaps["estop"] = platform.backend.snapshot()
+        snaps["estop"] = _until(
+            platform,
+            lambda s: all(
+                v.mode == "estop" and abs(v.v) < 0.02 for k, v in enumerate(s.vehicles) if k != 1
+            ),
+        )
         result = platform.stop()
     return Run(load_config(path), bag, result, snaps, notes)
 
