@@ -1,21 +1,9 @@
 """The ``[ros1]`` table resolved: how each vehicle's ROS 1 robot is wired to the bridge.
 
-The table's schema is :mod:`platoonlab.config.ros1` (:class:`Ros1Section`, validated with
-the rest of the config, importable without rospy); :func:`robot` resolves it for one
-vehicle into :class:`RobotSettings`, with ``[[ros1.robots]]`` entries overriding per
-vehicle::
-
-    [ros1]
-    namespace = "/robot{k}"     # {k} = index + 1, {i} = index: /robot1 is the leader
-    lidar_offset = 0.2          # m, LIDAR behind the front bumper (the paper's Magni)
-    scan_center = 0.0           # rad, the front in the LIDAR frame (pi if mounted backwards)
-    scan_width = 0.35           # rad, full width of the front sector
-    watchdog_timeout = 0.15     # s (wall clock), silence after which cmd_vel is zero
-
-    [[ros1.robots]]
-    index = 2
-    namespace = "/magni_c"
-    scan_center = 3.14159
+The table's schema, with an example, is :mod:`platoonlab.config.ros1` (:class:`Ros1Section`,
+validated with the rest of the config, importable without rospy); :func:`robot` resolves it
+for one vehicle into :class:`RobotSettings`, ``[[ros1.robots]]`` entries overriding the
+table's defaults per vehicle.
 """
 
 from __future__ import annotations
