@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from platoonlab import load_config
+from platoonlab.runtime.fusion import Fusion, kf_step
 from platoonlab.sim import simulate
 from platoonlab.sim.kernel import run_kernel, run_kernel_linear
 from platoonlab.warmup import DEFAULT, main, warm
@@ -19,7 +20,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 def test_after_the_warm_up_the_examples_compile_nothing() -> None:
     lines: list[str] = []
     took = warm(DEFAULT, report=lines.append)
-    assert set(took) == {"byte code", "matplotlib", *DEFAULT}
+    assert set(took) == {"byte code", "matplotlib", "fusion", *DEFAULT}
     assert len(lines) == len(took)
     compiled = {
         k: set(d.overloads) for k, d in (("linear", run_kernel_linear), ("any", run_kernel))
@@ -29,6 +30,13 @@ def test_after_the_warm_up_the_examples_compile_nothing() -> None:
         simulate(load_config(EXAMPLES / name).replace({"sim.duration": 2.0}))
     assert set(run_kernel_linear.overloads) == compiled["linear"]
     assert set(run_kernel.overloads) == compiled["any"]
+    # A vehicle process's fusion steps use the one specialisation the warm-up compiled.
+    fused = set(kf_step.overloads)
+    assert len(fused) == 1
+    fusion = Fusion(speed_std=0.02, accel_std=0.05, gap_std=0.02)
+    for k in range(3):
+        fusion.step(0.02 * k, 0.0, 0.0, 0.0, 5.0)
+    assert set(kf_step.overloads) == fused
 
 
 def test_unknown_kernel_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -20,8 +20,9 @@ Kernels (``--kernels``; by default those of a single run, :data:`DEFAULT`):
     the slowest to compile (1-3 min), so only on request
     (``make install WARMUP="linear any lockstep"``).
 
-It also writes the package's byte code (an editable install does not) and loads
-matplotlib once, which builds its font cache on a fresh install.
+It also writes the package's byte code (an editable install does not), loads matplotlib
+once, which builds its font cache on a fresh install, and compiles a vehicle process's
+fusion step (:func:`platoonlab.runtime.fusion.kf_step`).
 """
 
 from __future__ import annotations
@@ -87,6 +88,12 @@ def _matplotlib() -> None:
     fig.savefig(io.BytesIO(), format="png")  # renders the text; no global backend switched
 
 
+def _fusion() -> None:
+    from platoonlab.runtime.fusion import warm_up
+
+    warm_up()
+
+
 @dataclass(frozen=True)
 class Step:
     """One thing the warm-up prepares."""
@@ -115,6 +122,7 @@ def warm(names: Sequence[str], report: Callable[[str], None] = print) -> dict[st
     steps = [
         Step("byte code", "byte code of the package", _byte_code),
         Step("matplotlib", "figures (matplotlib font cache)", _matplotlib),
+        Step("fusion", "a vehicle process's fusion step (launch)", _fusion),
     ]
     steps += [STEPS[name] for name in names]
     for step in steps:

@@ -2,7 +2,7 @@
 
 The paper's platoon (examples/paper_tpf.toml, table two_pf_parameters) as real processes
 (runtime/launch.py Platform, Zenoh on loopback, sim adapters, 10 Hz controller and
-beacons), time-scaled 4x for 28 s of platform time (the leader's step at 5 s and its dip
+beacons), time-scaled 2x for 28 s of platform time (the leader's step at 5 s and its dip
 at 15 s), recorded into per-process MCAP segments. The simulator replays the recorded
 leader with the same controller; the processes differ from it only by beacon phase and
 loop jitter (tests/runtime/test_platform.py explains the 0.05 m gap RMS it allows), so
@@ -25,7 +25,7 @@ from platoonlab.io.recording import read_recording
 from platoonlab.runtime.launch import Platform
 
 PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"
-SCALE = 4.0
+SCALE = 2.0  # 4 overloaded 2 cores (4 vehicles with 200 Hz low-level loops)
 DURATION = 28.0  # [s] platform time
 
 

@@ -131,6 +131,12 @@ class KalmanFilter:
         self.P = (np.eye(self.n) - K @ H) @ self.P
 
 
+def warm_up() -> None:
+    """Compile (or load from Numba's cache) :func:`kf_step` now: a vehicle process does it
+    before its loops start, so that no 50 Hz tick waits for the compiler."""
+    kf_step(np.zeros(2), np.eye(2), 0.02, 1.0, np.zeros(1), np.ones(1))
+
+
 def _step(kf: KalmanFilter, dt: float, z: FloatArray, std: FloatArray, H: FloatArray) -> None:
     """Predict over ``dt`` and correct with ``z``: the first fix in Python, then compiled."""
     if not kf.initialised:
@@ -171,6 +177,7 @@ class Fusion:
         self._Hg = np.array([[1.0, 0.0]])
         self._gap_std = np.array([gap_std])
         self.t = 0.0
+        warm_up()
 
     def step(self, t: float, p: float, v: float, a: float, gap: float) -> Estimate:
         """One fusion tick at platform time ``t`` with odometry ``p, v``, IMU ``a``, ``gap``."""
