@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -83,3 +85,20 @@ def test_an_interrupted_commit_renames_every_file(
         write()
     assert sorted(p.name for p in out_dir.iterdir()) == ["a.csv", "b.json", "c.png"]
     assert len(raising_handler) == 1
+
+
+def test_the_default_action_comes_after_the_block() -> None:
+    code = (
+        "import os, signal, sys\n"
+        "from platoonlab.interrupt import sigint_deferred\n"
+        "signal.signal(signal.SIGINT, signal.SIG_DFL)\n"
+        "with sigint_deferred():\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    print('whole', flush=True)\n"
+        "print('not reached', flush=True)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == -signal.SIGINT
+    assert proc.stdout.split() == ["whole"]

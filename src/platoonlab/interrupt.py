@@ -112,3 +112,5 @@ def sigint_deferred() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
         if came and callable(old):
             old(signal.SIGINT, came[0])  # type: ignore[arg-type]
+        elif came and old == signal.SIG_DFL:
+            signal.raise_signal(signal.SIGINT)  # the default action, now that it is back
