@@ -96,11 +96,14 @@ def attacked(tmp_path_factory: pytest.TempPathFactory) -> Attacked:
         assert poll(lambda: modes() == ["leader", "cacc", "cacc", "cacc"], 60.0), modes()
         # 1. a forged 1 MB flood from a session without the key.
         size, count, gap = FLOOD
-        t_flood = [platform.backend.snapshot().vehicles[3].t]
         with Bus(
             [], list(platform.endpoints.vehicles), b"not the platoon key!!", vehicles=4
         ) as evil:
             time.sleep(0.5)
+            # The flood's start in platform time, read once it begins: the snapshot's mode can
+            # come from a follower's newest command while its t is still the beacon before it,
+            # so a reading taken as soon as the modes say CACC can precede the switch itself.
+            t_flood = [platform.backend.snapshot().vehicles[3].t]
             for k in range(count):
                 evil.publish_raw(state2, b"\0" * size, seq=k + 1, attached=b"\0" * 40)
                 if k % 5 == 0:
