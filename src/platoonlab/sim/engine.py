@@ -33,8 +33,9 @@ from platoonlab.config import Config
 from platoonlab.errors import SimulationError
 from platoonlab.sim import lockstep as ls
 from platoonlab.sim.jitcache import ensure_compiled
-from platoonlab.sim.kernel import LAW_SIGNATURE, METRICS, KernelOut, KernelPlan, compiled
+from platoonlab.sim.kernel import METRICS, KernelOut, KernelPlan, compiled
 from platoonlab.sim.plan import Structure, build
+from platoonlab.step.laws import LAW_SIGNATURE
 
 F = npt.NDArray[np.float64]
 

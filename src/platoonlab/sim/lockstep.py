@@ -501,10 +501,12 @@ def _time_loop(
             for lk in range(first, last):
                 j = link_src[lk]
                 if predict:
+                    # to the own entries' time t - horizon, never backwards
+                    # (platoonlab.step.stages.neighbour_view)
                     for b in range(w):
-                        age = t - rx_ts[lk, b]
-                        vp[j, b] = rx_p[lk, b] + rx_v[lk, b] * age + 0.5 * rx_a[lk, b] * age * age
-                        vv[j, b] = rx_v[lk, b] + rx_a[lk, b] * age
+                        h = max(t - rx_ts[lk, b] - (own_delay[b] if delay_own else 0.0), 0.0)
+                        vp[j, b] = rx_p[lk, b] + rx_v[lk, b] * h + 0.5 * rx_a[lk, b] * h * h
+                        vv[j, b] = rx_v[lk, b] + rx_a[lk, b] * h
                         va[j, b] = rx_a[lk, b]
                 else:
                     for b in range(w):

@@ -1,6 +1,6 @@
 """Who computes the followers' commands in a co-simulation (registry :data:`DRIVERS`).
 
-``platoonlab``: our laws (via :func:`platoonlab.sumo.control.control_step`); every vehicle
+``platoonlab``: our laws (via :func:`platoonlab.step.pipeline.control_step`); every vehicle
 gets its command as a CC fixed acceleration. ``plexe``: Plexe's own PLOEG or ACC inside
 SUMO's CC model, with our controller's gains, for the cross-validation of
 :mod:`platoonlab.sumo.crossval`. The leader always follows its profile.

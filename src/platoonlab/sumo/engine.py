@@ -5,7 +5,7 @@ Per step ``k`` (``t_k = k dt``, SUMO's step length ``dt``):
 1. read every platoon vehicle's state from SUMO: position of the front bumper
    ``p = p_0 + odometer`` [m], speed [m/s], acceleration [m/s^2], and its range sensor
    (SUMO's nearest vehicle ahead on the lane, gap bumper to bumper and its rate);
-2. :func:`platoonlab.sumo.control.control_step` computes the commands (leader profile,
+2. :func:`platoonlab.step.pipeline.control_step` computes the commands (leader profile,
    channels, sensors, laws, low-level loop) exactly as the native engine does;
 3. record ``t_k``; hand every command to SUMO's ``CC`` model as a fixed acceleration
    (:mod:`platoonlab.sumo.cc`) and advance SUMO by one step.
@@ -42,9 +42,11 @@ from platoonlab.scenario import LeaderProfile
 from platoonlab.sim.kernel import KernelPlan
 from platoonlab.sim.plan import build
 from platoonlab.sim.result import SimulationResult
+from platoonlab.step.laws import LawAddress
+from platoonlab.step.pipeline import StepState
 from platoonlab.sumo import cc
 from platoonlab.sumo.backend import session
-from platoonlab.sumo.control import ControlState, LawAddress, compiled_step, new_state
+from platoonlab.sumo.control import compiled_step, new_state
 from platoonlab.sumo.drivers import DRIVERS, Driver
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
@@ -192,7 +194,7 @@ def _loop(
     law: Any,
     fb_law: Any,
     plan: KernelPlan,
-    st: ControlState,
+    st: StepState,
     driver: Driver,
     ids: list[str],
     p0: F,
@@ -243,7 +245,7 @@ def _loop(
             else:  # nothing within range: the platoon predecessor by geometry
                 gap[i] = p[i - 1] - p[i] - length[i - 1]
                 gap_rate[i] = v[i - 1] - v[i]
-        step(law, fb_law, plan, 0, k, p, v, a, stopped, gap, gap_rate, st)
+        step(law, fb_law, plan, 0, k, k % plan.ring, p, v, a, stopped, gap, gap_rate, st)
         u = driver.commands(ls, ids, st.u_ll, t0 + k * dt)
         collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation)
         if collided and config.sim.stop_on_collision:

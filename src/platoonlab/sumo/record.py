@@ -10,9 +10,10 @@ import numpy.typing as npt
 
 from platoonlab.config import Config
 from platoonlab.sim import metrics as mx
-from platoonlab.sim.kernel import CACC, FALLBACK, LEADER, METRICS, STOPPED
+from platoonlab.sim.kernel import FALLBACK, METRICS
 from platoonlab.sim.result import SimulationResult
-from platoonlab.sumo.control import ControlState
+from platoonlab.step.pipeline import StepState
+from platoonlab.step.stages import mode_code
 
 F = npt.NDArray[np.float64]
 
@@ -36,7 +37,7 @@ class Recorder:
         v: F,
         a: F,
         u: F,
-        st: ControlState,
+        st: StepState,
         stopped: Any,
         length: F,
         simulation: Any,
@@ -45,9 +46,8 @@ class Recorder:
         a platoon vehicle hitting or hit by another vehicle: an intruder, a human)."""
         self.p[k], self.v[k], self.a[k], self.u[k] = p, v, a, u
         mode = self.mode[k]
-        for i in range(1, mode.shape[0]):
-            mode[i] = FALLBACK if st.fallback[i] else STOPPED if stopped[i] else CACC
-        mode[0] = LEADER
+        for i in range(mode.shape[0]):
+            mode[i] = mode_code(i, bool(st.fallback[i]), bool(stopped[i]))
         hit = False
         for c in simulation.getCollisions():
             pair = (c.collider, c.victim)
