@@ -8,9 +8,11 @@ from pathlib import Path
 import pytest
 
 from platoonlab import load_config
-from platoonlab.runtime.fusion import Fusion, kf_step
+from platoonlab.runtime.fusion import Estimate, Fusion, kf_step
+from platoonlab.runtime.supervisor import Beacon, Supervisor
 from platoonlab.sim import simulate
 from platoonlab.sim.kernel import run_kernel, run_kernel_linear
+from platoonlab.step.pipeline import tick_command, tick_view
 from platoonlab.warmup import DEFAULT, main, warm
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -20,7 +22,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 def test_after_the_warm_up_the_examples_compile_nothing() -> None:
     lines: list[str] = []
     took = warm(DEFAULT, report=lines.append)
-    assert set(took) == {"byte code", "matplotlib", "fusion", *DEFAULT}
+    assert set(took) == {"byte code", "matplotlib", "vehicle", *DEFAULT}
     assert len(lines) == len(took)
     compiled = {
         k: set(d.overloads) for k, d in (("linear", run_kernel_linear), ("any", run_kernel))
@@ -37,6 +39,19 @@ def test_after_the_warm_up_the_examples_compile_nothing() -> None:
     for k in range(3):
         fusion.step(0.02 * k, 0.0, 0.0, 0.0, 5.0)
     assert set(kf_step.overloads) == fused
+    # ... and its control ticks the stages the warm-up compiled.
+    views, commands = set(tick_view.overloads), set(tick_command.overloads)
+    assert len(views) == 1
+    assert len(commands) == 1
+    config = load_config(EXAMPLES / "paper_tpf.toml")
+    own = Estimate(1.0, -1.0, 0.5, 0.0, 1.2, 0.1)
+    beacon = Beacon(0.9, 0.0, 0.6, 0.1, 0.0)
+    for i in (1, 2):
+        node = Supervisor(config, i)
+        node.decide(1.0, own, own, 0.0, {0: beacon, 1: beacon}, running=True, dt=0.1)
+        node.decide(5.0, own, own, 0.0, {0: beacon, 1: beacon}, running=True, dt=0.1)
+    assert set(tick_view.overloads) == views
+    assert set(tick_command.overloads) == commands
 
 
 def test_unknown_kernel_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -22,7 +22,8 @@ Kernels (``--kernels``; by default those of a single run, :data:`DEFAULT`):
 
 It also writes the package's byte code (an editable install does not), loads matplotlib
 once, which builds its font cache on a fresh install, and compiles a vehicle process's
-fusion step (:func:`platoonlab.runtime.fusion.kf_step`).
+fusion step (:func:`platoonlab.runtime.fusion.kf_step`) and its control tick's stages
+(:mod:`platoonlab.runtime.supervisor` over :mod:`platoonlab.step.pipeline`).
 """
 
 from __future__ import annotations
@@ -88,10 +89,15 @@ def _matplotlib() -> None:
     fig.savefig(io.BytesIO(), format="png")  # renders the text; no global backend switched
 
 
-def _fusion() -> None:
-    from platoonlab.runtime.fusion import warm_up
+def _vehicle() -> None:
+    from platoonlab.runtime.fusion import Estimate, warm_up
+    from platoonlab.runtime.supervisor import Supervisor
 
     warm_up()
+    config = _config({"kind": "linear", "kp": 0.1, "kv": 0.61, "ka": 0.41})
+    rest = Estimate(0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    for index in (0, 1):  # the leader's stage, a follower's view and law stages
+        Supervisor(config, index).decide(0.0, rest, rest, 0.0, {}, running=True, dt=0.1)
 
 
 @dataclass(frozen=True)
@@ -122,7 +128,7 @@ def warm(names: Sequence[str], report: Callable[[str], None] = print) -> dict[st
     steps = [
         Step("byte code", "byte code of the package", _byte_code),
         Step("matplotlib", "figures (matplotlib font cache)", _matplotlib),
-        Step("fusion", "a vehicle process's fusion step (launch)", _fusion),
+        Step("vehicle", "a vehicle process's fusion and control stages (launch)", _vehicle),
     ]
     steps += [STEPS[name] for name in names]
     for step in steps:

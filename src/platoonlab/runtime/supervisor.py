@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from pydantic import BaseModel
@@ -38,6 +37,9 @@ from platoonlab.control.base import BoolArray, FloatArray
 from platoonlab.modes import VehicleMode
 from platoonlab.runtime.fusion import Estimate
 from platoonlab.scenario import leader_profile
+from platoonlab.step import stages
+from platoonlab.step.laws import LawAddress
+from platoonlab.step.pipeline import compiled_command, tick_view
 
 DEFAULT_CONTROL_RATE = 10.0
 """Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
@@ -61,7 +63,8 @@ def neighbor_timeout(config: Config) -> float:
 
 
 class LeaderCommand:
-    """u_0(t) of ``[[leader.segments]]`` (held per ``sim.dt``), brake-to-stop applied."""
+    """u_0(t) of ``[[leader.segments]]`` (held per ``sim.dt``), brake-to-stop applied
+    (:func:`platoonlab.step.stages.leader_command`, the simulator's stage)."""
 
     def __init__(self, config: Config) -> None:
         self.profile = leader_profile(config)
@@ -70,11 +73,12 @@ class LeaderCommand:
 
     def __call__(self, t: float, v: float) -> float:
         prof = self.profile
-        if t >= prof.brake_start:
-            self.at_rest = self.at_rest or v <= STOPPED_SPEED
-            return 0.0 if self.at_rest else prof.brake_value
         k = int(t / self.dt + 1e-9)
-        return float(prof.u[k]) if k < prof.u.size else 0.0
+        u_t = float(prof.u[k]) if 0 <= k < prof.u.size else 0.0
+        u, self.at_rest = stages.leader_command(
+            t, self.dt, prof.brake_start, prof.brake_value, v <= STOPPED_SPEED, self.at_rest, u_t
+        )
+        return float(u)
 
 
 @dataclass(frozen=True)
@@ -100,47 +104,95 @@ class Decision:
 
 class Supervisor:
     """The mode supervisor of vehicle ``index``, with its controller and fallback packed as
-    the simulator packs them."""
+    the simulator packs them, and the simulator's view and law stages
+    (:func:`platoonlab.step.pipeline.tick_view`, :func:`~platoonlab.step.pipeline.tick_command`).
+    """
 
     def __init__(self, config: Config, index: int) -> None:
         self.config = config
         self.i = index
-        self.n = config.n
+        n = self.n = config.n
         self.veh = config.vehicles[index]
         self.nbrs = np.array(config.topology.neighbors[index], dtype=np.int64)
+        self.fb_nbr = np.maximum(np.arange(n, dtype=np.int64) - 1, 0)
         self.timeout = neighbor_timeout(config)
         self.leader = LeaderCommand(config) if index == 0 else None
         self.predict = config.comms.stale == "predict"
+        # neighbours are extrapolated to the time of the own entries the law gets
+        self.horizon = config.delay if config.controller.delay_own_state else 0.0
         self.cls = config.controller_cls
         self.gains: BaseModel = self.veh.gains
-        self.params: FloatArray = self.cls.pack(self.veh.gains, self.veh, config)
-        self.mem = np.zeros(max(1, int(getattr(self.cls, "memory", 0))))
+        own = self.cls.pack(self.veh.gains, self.veh, config)
+        self.params: FloatArray = np.zeros(n * own.size)
+        self.params[index * own.size : (index + 1) * own.size] = own
+        self.pbuf = np.zeros(own.size)
+        self.mem = np.zeros((n, max(1, int(getattr(self.cls, "memory", 0)))))
+        self.mbuf = np.zeros(self.mem.shape[1])
         self.fb_cls = config.fallback_cls
-        self.fb_params: FloatArray = self.fb_cls.pack(config.fallback_gains, self.veh, config)
-        self.fb_mem = np.zeros(max(1, int(getattr(self.fb_cls, "memory", 0))))
+        fb = self.fb_cls.pack(config.fallback_gains, self.veh, config)
+        self.fb_params = np.zeros((n, fb.size))
+        self.fb_params[index] = fb
+        self.fpbuf = np.zeros(fb.size)
+        self.fb_mem = np.zeros((n, max(1, int(getattr(self.fb_cls, "memory", 0)))))
+        self.fmbuf = np.zeros(self.fb_mem.shape[1])
         self.headway = np.array([v.headway for v in config.vehicles])
         self.standstill = np.array([v.standstill for v in config.vehicles])
         self.length = np.array([v.length for v in config.vehicles])
+        # the held data of this receiver's links, one per neighbour: p, v, a, u at rx_ts
+        self.rx = np.zeros((self.nbrs.size, 4))
+        self.rx_ts = np.full(self.nbrs.size, -math.inf)
+        self._command = compiled_command()
+        self._law = LawAddress(self.cls.law)
+        self._fb_law = LawAddress(self.fb_cls.law)
         self._warm_up()
 
-    def _law(self, cls: Any, params: FloatArray, mem: FloatArray, view: tuple[Any, ...]) -> float:
-        p, v, a, u, known, gap, gap_rate, dt = view
-        return float(
-            cls.law(self.i, self.nbrs, p, v, a, u, known, gap, gap_rate,
-                    self.headway, self.standstill, self.length, params, mem, dt)
-        )  # fmt: skip
-
     def _warm_up(self) -> None:
-        # Load the compiled laws now, not at the first control tick.
-        z, known = np.zeros(self.n), np.zeros(self.n, dtype=np.bool_)
-        view = (z, z, z, z, known, 1.0, 0.0, 0.1)
-        self._law(self.cls, self.params, self.mem.copy(), view)
-        self._law(self.fb_cls, self.fb_params, self.fb_mem.copy(), view)
+        # Load the compiled stages and laws now, not at the first control tick.
+        own = Estimate(0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+        for stale in (False, True):
+            self._tick(0.0, own, own, 0.0, stale, 0.1, commit=False)
 
     def set_gains(self, gains: BaseModel) -> None:
         """Use validated ``gains`` (the controller's ``Params``) from the next tick on."""
+        own = self.cls.pack(gains, self.veh, self.config)
         self.gains = gains
-        self.params = self.cls.pack(gains, self.veh, self.config)
+        self.params[self.i * own.size : (self.i + 1) * own.size] = own
+
+    def _view(self, t: float, own: Estimate, u_own: float, newest: Mapping[int, Beacon]) -> bool:
+        n, i = self.n, self.i
+        self.vp, self.vv, self.va, self.vu = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        self.known = np.zeros(n, dtype=np.bool_)
+        for lk, j in enumerate(int(x) for x in self.nbrs):
+            b = newest.get(j)
+            if b is not None:
+                self.rx[lk] = (b.p, b.v, b.a, b.u)
+                self.rx_ts[lk] = b.t
+        stale = bool(
+            tick_view(
+                t, self.nbrs, self.rx, self.rx_ts, self.timeout, self.predict, self.horizon,
+                self.vp, self.vv, self.va, self.vu, self.known,
+            )
+        )  # fmt: skip
+        self.vp[i], self.vv[i], self.va[i], self.vu[i] = own.p, own.v, own.a, u_own
+        self.known[i] = True
+        return stale
+
+    def _tick(
+        self, t: float, est: Estimate, own: Estimate, u_own: float, stale: bool, dt: float,
+        *, commit: bool = True,
+    ) -> float:  # fmt: skip
+        if not commit:  # a throw-away view (the warm-up)
+            self._view(t, own, u_own, {})
+        now = np.array([est.p, est.v, est.a])
+        mem, fmem = (self.mem, self.fb_mem) if commit else (self.mem.copy(), self.fb_mem.copy())
+        return float(
+            self._command(
+                self._law, self._fb_law, self.i, stale, self.nbrs, self.fb_nbr,
+                self.vp, self.vv, self.va, self.vu, self.known, now, est.gap, est.gap_rate,
+                self.headway, self.standstill, self.length, self.params, self.pbuf,
+                mem, self.mbuf, self.fb_params, self.fpbuf, fmem, self.fmbuf, dt,
+            )
+        )  # fmt: skip
 
     def decide(
         self,
@@ -162,43 +214,21 @@ class Supervisor:
         delayed by Δ), ``u_own`` the previous command, ``newest`` the newest delivered
         beacon per neighbour.
         """
-        n, i = self.n, self.i
-        p, v, a, u = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-        known = np.zeros(n, dtype=np.bool_)
-        p[i], v[i], a[i], u[i] = own.p, own.v, own.a, u_own
-        known[i] = True
-        stale = []
-        for j in (int(x) for x in self.nbrs):
-            b = newest.get(j)
-            if b is None or t - b.t > self.timeout:
-                stale.append(j)
-                continue
-            # comms.stale = "predict": extrapolate to t - Δ, the age the law expects.
-            h = max(0.0, (t - self.config.delay) - b.t) if self.predict else 0.0
-            p[j] = b.p + b.v * h + 0.5 * b.a * h * h
-            v[j] = b.v + b.a * h
-            a[j], u[j] = b.a, b.u
-            known[j] = True
-        mode = self._mode(est, stale, running, stopping, estop)
+        stale_any = self._view(t, own, u_own, newest)
+        known = self.known.copy()
+        stale = tuple(int(j) for j in self.nbrs if not known[j])
+        mode = self._mode(est, stale_any, running, stopping, estop)
         cmd = 0.0
         if self.leader is not None and mode == VehicleMode.LEADER:
             cmd = self.leader(t, est.v)
-        elif mode == VehicleMode.CACC:
-            cmd = self._law(self.cls, self.params, self.mem,
-                            (p, v, a, u, known, est.gap, est.gap_rate, dt))  # fmt: skip
-            if cmd <= 0.0 and est.v <= STOPPED_SPEED and not self.veh.allow_reverse:
-                mode = VehicleMode.STOPPED
-        elif mode == VehicleMode.ACC:
-            only = np.zeros(n, dtype=np.bool_)
-            only[i] = True
-            v_acc = np.zeros(n)
-            v_acc[i] = est.v
-            cmd = self._law(self.fb_cls, self.fb_params, self.fb_mem,
-                            (p, v_acc, a, u, only, est.gap, est.gap_rate, dt))  # fmt: skip
-        return Decision(mode, cmd, known, tuple(stale))
+        elif mode in (VehicleMode.CACC, VehicleMode.ACC):
+            cmd = self._tick(t, est, own, u_own, stale_any, dt)
+            at_rest = cmd <= 0.0 and est.v <= STOPPED_SPEED and not self.veh.allow_reverse
+            mode = VehicleMode(stages.mode_code(self.i, stale_any, at_rest))
+        return Decision(mode, cmd, known, stale)
 
     def _mode(  # noqa: PLR0911 (a precedence list reads best as early returns)
-        self, est: Estimate, stale: list[int], running: bool, stopping: bool, estop: bool
+        self, est: Estimate, stale: bool, running: bool, stopping: bool, estop: bool
     ) -> VehicleMode:
         if estop:
             return VehicleMode.ESTOP

@@ -12,7 +12,7 @@ At step ``k`` (``t_k = k dt``), from the true state ``p, v, a`` (N,):
    :func:`~platoonlab.step.stages.command`): own state (delayed by Δ when
    ``delay_own_state``), the held neighbour states (extrapolated when ``stale =
    predict``) and its range sensor; if any neighbour's data is older than ``timeout`` the
-   fallback law runs on own sensors only;
+   fallback law runs on the newest own sensors and the range sensor only;
 4. the low-level loop at its ticks: jerk and acceleration limits on the held command.
 
 The output to the plants is left in ``StepState.u_ll``; step 5 (advance the plants) is the
@@ -29,11 +29,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+from numba import njit, types
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.step import stages
+from platoonlab.step.laws import LAW_TYPE
 
 F = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -93,6 +94,7 @@ class StepState(NamedTuple):
     vu: F
     known: B
     own: F  # (1, 4) the own delayed state
+    now: F  # (3,) the own newest p, v, a (the fallback's)
 
 
 @njit(cache=True)
@@ -167,6 +169,7 @@ def fresh_state(kp: Any, r: int) -> StepState:
         vu=np.zeros(n),
         known=np.zeros(n, dtype=np.bool_),
         own=np.zeros((1, 4)),
+        now=np.zeros(3),
     )
 
 
@@ -307,9 +310,12 @@ def control_step(
             )  # fmt: skip
             st.known[i] = True
             gap_m = sensors.noisy(gap[i], gap_bias, gap_std, sensors.GAP, seed, i, k)
+            st.now[0] = p[i]
+            st.now[1] = st.mv[i]
+            st.now[2] = st.ma[i]
             st.u_hl[i] = stages.command(
                 law, fb_law, i, stale, kp.nbr_idx, first, last, kp.fb_nbr,
-                st.vp, st.vv, st.va, st.vu, st.known, gap_m, gap_rate[i],
+                st.vp, st.vv, st.va, st.vu, st.known, st.now, gap_m, gap_rate[i],
                 st.headway, st.standstill, st.length, st.params, st.pbuf, st.mem, st.mbuf,
                 st.fb_params, st.fpbuf, st.fmem, st.fmbuf, law_dt,
             )  # fmt: skip
@@ -321,3 +327,86 @@ def control_step(
     st.clock[NEXT_LL] = next_ll
     if tick:
         stages.low_level(st.u_hl, st.u_ll, st.acc_lo, st.acc_hi, kp.du_max[r])
+
+
+# ---------------------------------------------------------------------------- the runtime
+# A vehicle process runs one follower's control tick from Python at the controller rate,
+# on its own I/O (fused estimates, delivered beacons): the same view and law stages, called
+# through these compiled entries (platoonlab.runtime.supervisor).
+
+
+@njit(cache=True)
+def tick_view(
+    t: float,
+    nbrs: Any,
+    rx: Any,
+    rx_ts: Any,
+    timeout: float,
+    predict: bool,
+    horizon: float,
+    vp: Any,
+    vv: Any,
+    va: Any,
+    vu: Any,
+    known: Any,
+) -> bool:
+    """:func:`~platoonlab.step.stages.neighbour_view` over the links of one receiver, whose
+    neighbours are ``nbrs`` (L,) and held data ``rx`` (L, 4), ``rx_ts`` (L,) [s]."""
+    return stages.neighbour_view(
+        t, 0, nbrs.shape[0], nbrs, rx, rx_ts, timeout, predict, horizon, vp, vv, va, vu, known
+    )
+
+
+@njit(cache=True)
+def tick_command(
+    law: Any,
+    fb_law: Any,
+    i: int,
+    stale: bool,
+    nbrs: Any,
+    fb_nbr: Any,
+    vp: Any,
+    vv: Any,
+    va: Any,
+    vu: Any,
+    known: Any,
+    now: Any,
+    gap: float,
+    gap_rate: float,
+    headway: Any,
+    standstill: Any,
+    length: Any,
+    params: Any,
+    pbuf: Any,
+    mem: Any,
+    mbuf: Any,
+    fb_params: Any,
+    fpbuf: Any,
+    fmem: Any,
+    fmbuf: Any,
+    dt: float,
+) -> float:
+    """:func:`~platoonlab.step.stages.command` for one receiver with neighbours ``nbrs``."""
+    return stages.command(
+        law, fb_law, i, stale, nbrs, 0, nbrs.shape[0], fb_nbr, vp, vv, va, vu, known, now,
+        gap, gap_rate, headway, standstill, length, params, pbuf, mem, mbuf,
+        fb_params, fpbuf, fmem, fmbuf, dt,
+    )  # fmt: skip
+
+
+def compiled_command() -> Any:
+    """:func:`tick_command` compiled for laws of the law *type* (one machine code for every
+    controller, cached on disk), to be called with :class:`~platoonlab.step.laws.LawAddress`
+    laws."""
+    vec = types.float64[::1]
+    mat = types.float64[:, ::1]
+    ints = types.int64[::1]
+    flags = types.boolean[::1]
+    f, i64, b = types.float64, types.int64, types.boolean
+    sig = (
+        LAW_TYPE, LAW_TYPE, i64, b, ints, ints, vec, vec, vec, vec, flags, vec, f, f,
+        vec, vec, vec, vec, vec, mat, vec, mat, vec, mat, vec, f,
+    )  # fmt: skip
+    if sig not in tick_command.overloads:
+        tick_command.compile(sig)
+    return getattr(tick_command.overloads[sig], "entry_point")  # noqa: B009

@@ -151,6 +151,7 @@ def command(
     va: Any,
     vu: Any,
     known: Any,
+    own_now: Any,
     gap: float,
     gap_rate: float,
     headway: Any,
@@ -167,7 +168,10 @@ def command(
     dt: float,
 ) -> float:
     """Follower ``i``'s command from its view: the ``[controller]`` law when no neighbour is
-    stale, else the ``[fallback]`` law on the own entries and the range sensor only.
+    stale, else the ``[fallback]`` law on the own sensors and the range sensor only. The
+    fallback's own entries are the newest ``own_now`` (p, v, a), not the entries delayed by
+    Δ for the law (``delay_own_state``): with no V2V data there is nothing to synchronise
+    with, and the range sensor's gap is the newest too.
 
     ``law`` is ``None`` for the built-in linear law, called directly (this branch is pruned
     at compile time). ``params`` (N P,) holds every follower's parameter vector, ``mem``
@@ -179,6 +183,9 @@ def command(
         for lk in range(first, last):
             known[nbrs[lk]] = False
         known[i] = True
+        vp[i] = own_now[0]
+        vv[i] = own_now[1]
+        va[i] = own_now[2]
         for m in range(fpbuf.shape[0]):
             fpbuf[m] = fb_params[i, m]
         for m in range(fmbuf.shape[0]):
