@@ -263,7 +263,7 @@ def test_a_killed_vehicle_is_noticed_and_its_links_go_stale(page: Any, live: Liv
         time.sleep(0.2)
     live.platform.procs[victim].send_signal(signal.SIGKILL)
     live.killed = (victim,)
-    until(page, f"window.gcs.snapshot.vehicles[{victim}].mode === 'LOST'")
+    until(page, f"window.gcs.snapshot.vehicles[{victim}].mode === 'lost'")
     # vehicle 3 hears vehicles 1 and 2 (MPF, r = 2): its link from 2 goes stale after
     # comms.timeout; the GCS hears no heartbeat from 2 (runtime.heartbeat_timeout)
     until(
@@ -275,7 +275,7 @@ def test_a_killed_vehicle_is_noticed_and_its_links_go_stale(page: Any, live: Liv
     assert page.locator('#links tr[data-link="2-3"]').inner_text().endswith("STALE")
     assert page.locator('#vehicles tr[data-index="2"].lost').count() == 1
     modes = [v["mode"] for v in snapshot(page)["vehicles"]]
-    assert modes == ["ESTOP", "ESTOP", "LOST", "ESTOP"]
+    assert modes == ["estop", "estop", "lost", "estop"]
     page.screenshot(path=str(ARTIFACTS / "gcs-lost.png"), full_page=True)
 
 
@@ -302,7 +302,7 @@ def test_the_vehicles_own_recordings_confirm_the_estop_and_the_gains(live: Live)
 
 def test_vehicles_whose_processes_ended_show_as_lost(page: Any, live: Live) -> None:
     live.stop()  # every vehicle process exits: no more heartbeats
-    until(page, "window.gcs.snapshot.vehicles.every(v => v.mode === 'LOST' && !v.alive)")
+    until(page, "window.gcs.snapshot.vehicles.every(v => v.mode === 'lost' && !v.alive)")
     assert page.locator('#alarms li[data-kind="lost"]').count() == live.platform.config.n
     assert page.locator("#vehicles tbody tr.lost").count() == live.platform.config.n
 
@@ -325,7 +325,7 @@ def test_replay_shows_the_recorded_run(live: Live, browser: Any) -> None:
             )
             until(page, "window.gcs.snapshot.replay.ended")
             # at the end of the run: every vehicle e-stopped but the SIGKILLed one, lost
-            expected = ["LOST" if i in live.killed else "ESTOP" for i in range(config.n)]
+            expected = ["lost" if i in live.killed else "estop" for i in range(config.n)]
             modes = "window.gcs.snapshot.vehicles.map(v => v.mode).join()"
             until(page, f"{modes} === '{','.join(expected)}'")
             shown = snapshot(page)["vehicles"]

@@ -51,7 +51,7 @@ def test_replay_shows_the_recorded_positions_at_the_replayed_time(
     for i in range(synthetic_run.vehicles):
         v = snap.vehicle(i)
         assert v.p == pytest.approx(synthetic_run.position(i, 2.0))  # p_i = V t - i (hV+d+L)
-        assert v.mode == ("LEADER" if i == 0 else "CACC")
+        assert v.mode == ("leader" if i == 0 else "cacc")
     assert snap.vehicle(1).gap == pytest.approx(synthetic_run.gap)
     assert snap.vehicle(1).spacing_error == 0.0
     assert [(ln.sender, ln.receiver) for ln in snap.links] == [(0, 1), (1, 2)]

@@ -6,25 +6,41 @@ import json
 import math
 from dataclasses import replace
 
-from platoonlab.gcs.snapshot import LOST, LinkView, Snapshot, Thresholds, VehicleView, mode_name
+from platoonlab.gcs.snapshot import (
+    LOST,
+    MODES,
+    LinkView,
+    Snapshot,
+    Thresholds,
+    VehicleView,
+    mode_label,
+)
 from platoonlab.io import msgs
 
 NAN = math.nan
 
 
-def vehicle(i: int, gap: float = NAN, mode: str = "CACC", alive: bool = True) -> VehicleView:
-    return VehicleView(i, mode, alive, 0.0, 1.0, 0.0, 0.0, gap, NAN, 0.0, 0.1)
+def vehicle(i: int, gap: float = NAN, mode: str = "cacc", alive: bool = True) -> VehicleView:
+    return VehicleView(
+        index=i, mode=mode, alive=alive, t=1.0, p=0.0, v=1.0, a=0.0, u=0.0, gap=gap,
+        spacing_error=NAN, length=0.0, heartbeat_age=0.1,
+    )  # fmt: skip
 
 
 def snap(vehicles: tuple[VehicleView, ...], links: tuple[LinkView, ...] = ()) -> Snapshot:
-    return Snapshot(1.0, "live", True, False, vehicles, links, thresholds=Thresholds(gap_min=1.0))
+    return Snapshot(
+        0, 1.0, "live", True, False, vehicles, links, thresholds=Thresholds(gap_min=1.0)
+    )
 
 
-def test_mode_names_follow_the_vehicle_state_constants() -> None:
-    # platoonlab_msgs/msg/VehicleState.msg: MODE_IDLE=0 ... MODE_FAULT=6
-    names = ["IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP", "FAULT"]
-    assert [mode_name(msgs.constant("VehicleState", f"MODE_{n}")) for n in names] == names
-    assert mode_name(9) == "UNKNOWN(9)"
+def test_mode_labels_follow_the_vehicle_state_constants() -> None:
+    # platoonlab_msgs/msg/VehicleState.msg: MODE_IDLE=0 ... MODE_STOPPED=7
+    names = ["IDLE", "LEADER", "CACC", "ACC", "STOP", "ESTOP", "FAULT", "STOPPED"]
+    codes = [msgs.constant("VehicleState", f"MODE_{n}") for n in names]
+    assert [mode_label(c) for c in codes] == [n.lower() for n in names]
+    assert mode_label(9) == "unknown(9)"
+    assert (*(n.lower() for n in names), LOST) == MODES
+    assert LOST == "lost"
 
 
 def test_a_vehicle_alarm_is_raised_naming_the_vehicle() -> None:
@@ -56,7 +72,7 @@ def test_stale_link_and_lost_vehicle_raise_alarms() -> None:
 
 
 def test_json_has_no_nan_and_round_trips() -> None:
-    data = snap((vehicle(0), vehicle(1, gap=2.0))).to_json()
+    data = snap((vehicle(0), vehicle(1, gap=2.0))).to_dict()
     text = json.dumps(data, allow_nan=False)  # raises on NaN / inf
     back = json.loads(text)
     assert back["vehicles"][0]["gap"] is None

@@ -22,7 +22,7 @@ def test_gains_from_the_form_arrive_as_text_and_become_numbers() -> None:
 
 
 def test_non_finite_gains_are_numbers_for_the_source_to_refuse() -> None:
-    # the live source refuses them with the reason (422): runtime.gcs.check_gains
+    # the live source refuses them with the reason (422): gcs.gains.check_gains
     cmd = parse({"command": "set_gains", "gains": {"kp": "nan", "ka": math.inf}})
     assert math.isnan(cmd.gains["kp"])
     assert cmd.gains["ka"] == math.inf

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import platoonlab
-from platoonlab.gcs.live import default_thresholds
+from platoonlab.gcs.platoon import default_thresholds
 
 PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"
 

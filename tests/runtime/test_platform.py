@@ -28,12 +28,12 @@ import pytest
 import platoonlab
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError
+from platoonlab.gcs.snapshot import Snapshot as PlatoonSnapshot
 from platoonlab.io import bags, msgs
 from platoonlab.runtime import keys
 from platoonlab.runtime.auth import attachment
 from platoonlab.runtime.bus import Received
 from platoonlab.runtime.clock import wall_ns
-from platoonlab.runtime.gcs import PlatoonSnapshot
 from platoonlab.runtime.launch import LaunchResult, Platform
 
 PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"

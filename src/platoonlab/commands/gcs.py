@@ -90,7 +90,7 @@ def _serve(server: GcsServer, duration: float | None) -> None:
 
 
 def _replay(args: argparse.Namespace, config: Config | None, host: str, port: int) -> int:
-    from platoonlab.gcs.live import default_thresholds
+    from platoonlab.gcs.platoon import default_thresholds
     from platoonlab.gcs.replay import ReplaySource, load
     from platoonlab.gcs.server import GcsServer
 
@@ -136,10 +136,10 @@ def _launch(args: argparse.Namespace, host: str, port: int) -> int:
 def _attach(args: argparse.Namespace, host: str, port: int) -> int:
     from platoonlab.config import load_config
     from platoonlab.errors import ConfigError
+    from platoonlab.gcs.backend import GcsBackend
     from platoonlab.gcs.live import serve_backend
     from platoonlab.runtime.auth import resolve_key
     from platoonlab.runtime.bus import Bus
-    from platoonlab.runtime.gcs import GcsBackend
 
     config = load_config(args.config)
     rt = config.runtime

@@ -46,7 +46,7 @@ WS_MAX_MESSAGE = 4096
 
 
 def history_entry(data: dict[str, Any]) -> dict[str, Any]:
-    """The compact sample the rolling plots keep (from :meth:`Snapshot.to_json`): ``t`` and
+    """The compact sample the rolling plots keep (from :meth:`Snapshot.to_dict`): ``t`` and
     per-vehicle speed v [m/s], acceleration a [m/s^2] and spacing error e [m]."""
     return {
         "t": data["t"],
@@ -97,7 +97,7 @@ class Hub:
         """Push a snapshot to every browser each period, until cancelled."""
         while True:
             snap = await run_in_threadpool(self.source.snapshot)
-            data = snap.to_json()
+            data = snap.to_dict()
             entry = history_entry(data)
             if self.history and entry["t"] is not None and entry["t"] < self.history[-1]["t"]:
                 self.history.clear()  # replay went backwards
@@ -162,7 +162,7 @@ def create_app(
     @app.get("/api/snapshot")
     async def snapshot() -> JSONResponse:
         snap = await run_in_threadpool(source.snapshot)
-        return JSONResponse(snap.to_json())
+        return JSONResponse(snap.to_dict())
 
     @app.post("/api/command")
     async def command(request: Request) -> JSONResponse:

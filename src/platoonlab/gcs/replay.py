@@ -3,9 +3,11 @@
 :func:`load` reads a recording (``platoonlab launch --bag DIR``: ``DIR/vehicle0/``, ...,
 ``DIR/gcs/``, or one recording folder) into time-ordered messages; a message recorded by
 several processes (sent by one, received by others) is kept once, by its topic and
-sequence number. :class:`ReplaySource` plays them into a
-:class:`~platoonlab.gcs.view.PlatoonView` by a clock that runs ``speed`` times faster than
-the wall clock, so the page shows the run as it was seen live.
+sequence number, and the GCS's own copy wins: it carries the GCS's receive stamp, the
+time and order in which the live page took it. :class:`ReplaySource` plays them into the
+reducer the live backend uses (:class:`~platoonlab.gcs.platoon.PlatoonModel`) by a clock
+that runs ``speed`` times faster than the wall clock, so the page shows the run as it was
+seen live (``tests/gcs/test_live_replay.py`` holds the two to the same numbers).
 """
 
 from __future__ import annotations
@@ -19,14 +21,16 @@ from pathlib import Path
 from typing import Any
 
 from platoonlab.errors import InputError
+from platoonlab.gcs.platoon import HANDLERS, PlatoonModel
 from platoonlab.gcs.snapshot import Snapshot, Thresholds
 from platoonlab.gcs.source import Command, refuse
-from platoonlab.gcs.view import HANDLERS, PlatoonView
 from platoonlab.io import bags
 from platoonlab.runtime import keys
 
 SPEED_MIN = 0.05  # slowest replay [-]
 SPEED_MAX = 50.0  # fastest replay [-]
+GCS_RECORDING = "gcs"
+"""The GCS's recording in a platform run folder (``platoonlab launch --bag DIR``)."""
 
 
 @dataclass(frozen=True)
@@ -58,11 +62,14 @@ class Recording:
 
 
 def load(root: str | Path) -> Recording:
-    """Every GCS-relevant message of the recording(s) under ``root``, deduplicated."""
+    """Every GCS-relevant message of the recording(s) under ``root``, deduplicated (the
+    GCS's copy first), ordered by bag stamp."""
     path = Path(root)
     seen: set[tuple[str, int]] = set()
     out: list[Played] = []
-    for rec in bags.recordings(path).values():
+    found = bags.recordings(path)
+    for name in sorted(found, key=lambda name: (name != GCS_RECORDING, name)):
+        rec = found[name]
         for m in bags.read(rec):
             vehicle, topic = keys.parse(m.topic.lstrip("/"))
             if vehicle is None or topic not in HANDLERS:
@@ -74,8 +81,9 @@ def load(root: str | Path) -> Recording:
             seen.add(ident)
             out.append(Played(m.timestamp, vehicle, topic, msg))
     if not out:
-        raise InputError(f"{path}: no vehicle messages to replay (state, cmd, links, heartbeat)")
-    out.sort(key=lambda p: p.stamp_ns)
+        topics = ", ".join(HANDLERS)
+        raise InputError(f"{path}: no vehicle messages to replay ({topics})")
+    out.sort(key=lambda p: p.stamp_ns)  # stable: equal stamps keep the GCS's order
     return Recording(path, tuple(out), max(p.vehicle for p in out) + 1)
 
 
@@ -101,7 +109,7 @@ class ReplaySource:
                 f" the config has {n} vehicles"
             )
         self.recording = recording
-        self.view = PlatoonView(
+        self.model = PlatoonModel(
             lengths=list(lengths) if lengths is not None else [0.0] * n,
             heartbeat_timeout=heartbeat_timeout,
             thresholds=thresholds or Thresholds(),
@@ -113,7 +121,7 @@ class ReplaySource:
         self._paused = False
         self._position = 0.0  # [s] since the first message
         self._last = clock()
-        self._fed = 0  # messages already in the view
+        self._fed = 0  # messages already in the model
 
     # --- playback ---------------------------------------------------------------------
     def _advance(self) -> None:
@@ -125,7 +133,7 @@ class ReplaySource:
         self._last = now
         upto = bisect.bisect_right(self._stamps, self._now_ns())
         for p in self.recording.messages[self._fed : upto]:
-            self.view.feed(p.topic, p.vehicle, p.msg, p.stamp_ns)
+            self.model.feed(p.topic, p.vehicle, p.msg, p.stamp_ns)
         self._fed = max(self._fed, upto)
 
     def _now_ns(self) -> int:
@@ -145,7 +153,7 @@ class ReplaySource:
     def snapshot(self) -> Snapshot:
         with self._lock:
             self._advance()
-            return self.view.snapshot(self._now_ns(), source="replay", replay=self.state())
+            return self.model.snapshot(self._now_ns(), source="replay", replay=self.state())
 
     # --- commands ---------------------------------------------------------------------
     def command(self, command: Command) -> str:
@@ -181,7 +189,7 @@ class ReplaySource:
 
     def _seek_to(self, position: float) -> None:
         if position < self._position:
-            self.view.reset()
+            self.model.reset()
             self._fed = 0
         self._position = position
         self._last = self._clock()

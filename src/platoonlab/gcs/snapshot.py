@@ -1,10 +1,16 @@
-"""What the page shows: one immutable picture of the platoon, serialisable to JSON.
+"""What the GCS shows: one immutable picture of the platoon, serialisable to JSON.
 
-A :class:`Snapshot` holds, at platform time ``t``, every vehicle (position, speed,
-acceleration, gap, spacing error, mode, liveness), every V2V link (delay, loss, data age)
-and the alarms derived from them. Pure data: built by a
-:class:`~platoonlab.gcs.source.SnapshotSource`, pushed to the browsers by
-:mod:`~platoonlab.gcs.app`.
+A :class:`Snapshot` holds, at wall-clock time ``stamp_ns`` and platform time ``t``, every
+vehicle (position, speed, acceleration, gap, spacing error, mode, liveness, its own alarm),
+every V2V link (delay, loss, data age) and the alarms derived from them. Pure data, built
+by the one reducer :class:`~platoonlab.gcs.platoon.PlatoonModel` for the live platoon
+(:class:`~platoonlab.gcs.backend.GcsBackend`) and for a replayed bag
+(:class:`~platoonlab.gcs.replay.ReplaySource`) alike, and pushed to the browsers by
+:mod:`~platoonlab.gcs.app` as :meth:`Snapshot.to_dict`.
+
+Modes are :attr:`VehicleMode.label <platoonlab.modes.VehicleMode.label>` names
+(``"cacc"``; the page prints them in capitals), and :data:`LOST` for a vehicle the GCS no
+longer hears.
 """
 
 from __future__ import annotations
@@ -13,11 +19,14 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from platoonlab.modes import LOST, VehicleMode, mode_name
+from platoonlab.modes import LOST as LOST_NAME
+from platoonlab.modes import VehicleMode, mode_label
 
-MODES = tuple(m.name for m in VehicleMode)
-"""Page names of the modes (:class:`~platoonlab.modes.VehicleMode` names, the
-``VehicleState.MODE_*`` constants); a vehicle the GCS no longer hears shows ``LOST``."""
+LOST = LOST_NAME.lower()
+"""The GCS's label for a vehicle silent for ``runtime.heartbeat_timeout`` (no
+:class:`~platoonlab.modes.VehicleMode` member: a vehicle never reports it)."""
+MODES = (*(m.label for m in VehicleMode), LOST)
+"""Every mode label a snapshot may show (``unknown(n)`` aside, for a code outside the enum)."""
 
 __all__ = [
     "LOST",
@@ -27,28 +36,42 @@ __all__ = [
     "Snapshot",
     "Thresholds",
     "VehicleView",
-    "mode_name",
+    "mode_label",
 ]
 
 
 @dataclass(frozen=True)
 class VehicleView:
-    """One vehicle as the GCS sees it; NaN where nothing was received."""
+    """One vehicle as the GCS knows it; NaN where nothing was received.
+
+    ``t, p, v, a, u`` and ``mode`` come from one message, the vehicle's newest beacon
+    (``VehicleState``): ``u`` is the command its low-level stage applied (after limits,
+    stop and e-stop braking), what the plant receives and the simulator's
+    ``SimulationResult.u`` (``ControlCommand.u`` is the law's output, 0 while braking), and
+    the mode is the one the vehicle ran at ``t``. ``gap`` and ``spacing_error`` come
+    together from its newest ``ControlCommand``; ``started``, ``recording`` and liveness
+    from its heartbeats; ``alarm`` and the missed deadlines from its ``VehicleStatus``;
+    ``dropped`` from its ``LinkStats``.
+    """
 
     index: int
-    mode: str  # a VehicleMode name, or LOST
+    mode: str  # VehicleMode.label (idle, leader, cacc, ...), or LOST
     alive: bool
+    t: float  # platform time of the newest beacon [s]
     p: float  # position of the front bumper [m]
     v: float  # speed [m/s]
     a: float  # acceleration [m/s^2]
-    u: float  # commanded acceleration [m/s^2]
+    u: float  # applied command (the beacon's u) [m/s^2]
     gap: float  # measured gap to the predecessor [m]
     spacing_error: float  # gap - (h v + d) [m] (DESIGN.md), negative = too close
     length: float  # vehicle length [m]
-    heartbeat_age: float  # time since the last heartbeat [s, wall clock]
+    heartbeat_age: float  # time since the newest heartbeat arrived [s, wall clock]
+    started: bool = False  # the newest heartbeat's flag: the scenario clock runs
+    recording: bool = False  # the newest heartbeat's flag: the vehicle's recorder runs
     dropped: int = 0  # forged + replayed + malformed messages this vehicle dropped
-    alarm: str = ""  # the vehicle's own alarm (fault, missed deadlines, refused gains, ...)
-    missed: int = 0  # control periods (10 Hz and 50 Hz loops) that started late
+    alarm: str = ""  # the vehicle's own alarm (VehicleStatus.alarm_text), "" when none
+    controller_missed: int = 0  # high-level periods started more than half a period late
+    lowlevel_missed: int = 0  # low-level periods started more than half a period late
 
 
 @dataclass(frozen=True)
@@ -57,7 +80,7 @@ class LinkView:
 
     receiver: int
     sender: int
-    delay: float  # send-to-receive delay of the newest beacon [s]
+    delay: float  # send-to-receive delay of the newest beacon [s, wall clock]
     delay_mean: float  # mean delay [s]
     loss: float  # lost / (received + lost) [-]
     age: float  # data age at the receiver [s, platform time]
@@ -83,21 +106,22 @@ class Thresholds:
 
 @dataclass(frozen=True)
 class Snapshot:
-    """The platoon at platform time ``t`` [s]."""
+    """The platoon at wall-clock time ``stamp_ns`` (a replay's: the recorded run's)."""
 
-    t: float
+    stamp_ns: int  # when the snapshot was taken [ns, wall clock]
+    t: float  # platform time of the newest beacon of any vehicle [s] (0 before any)
     source: str  # "live" or "replay"
-    started: bool
-    recording: bool
+    started: bool  # any vehicle's scenario clock runs (its newest heartbeat says so)
+    recording: bool  # any live vehicle records
     vehicles: tuple[VehicleView, ...]
-    links: tuple[LinkView, ...]
+    links: tuple[LinkView, ...]  # sorted by (receiver, sender)
     gains: dict[str, float] = field(default_factory=dict)
     thresholds: Thresholds = Thresholds()
-    replay: dict[str, Any] | None = None  # ReplayState fields when replaying
+    replay: dict[str, Any] | None = None  # ReplaySource.state() when replaying
 
     @property
     def alarms(self) -> tuple[Alarm, ...]:
-        """Lost vehicles, stale links and gaps below ``thresholds.gap_min``."""
+        """Lost vehicles, vehicles' own alarms, stale links and gaps below ``gap_min``."""
         out: list[Alarm] = []
         for v in self.vehicles:
             if v.mode == LOST:
@@ -131,8 +155,8 @@ class Snapshot:
                 return v
         raise KeyError(index)
 
-    def to_json(self) -> dict[str, Any]:
-        """A JSON-ready dict (NaN and ±inf become ``None``)."""
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict with the alarms (NaN and ±inf become ``None``)."""
         data = asdict(self)
         data["alarms"] = [asdict(a) for a in self.alarms]
         return _finite(data)  # type: ignore[no-any-return]

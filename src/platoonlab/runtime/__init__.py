@@ -2,7 +2,7 @@
 
 The paper's architecture (fig. ``system_achitecture_diagram``) as real processes: one OS
 process per vehicle (:mod:`~platoonlab.runtime.vehicle`, nodes plant, sensors, fusion,
-controller, lowlevel, v2v, recorder) and a GCS backend (:mod:`~platoonlab.runtime.gcs`),
+controller, lowlevel, v2v, recorder) and a GCS backend (:mod:`~platoonlab.gcs.backend`),
 started and stopped by :mod:`~platoonlab.runtime.launch` (``platoonlab launch``).
 
 Bus

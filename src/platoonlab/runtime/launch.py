@@ -46,11 +46,11 @@ from typing import Any
 
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
+from platoonlab.gcs.backend import GcsBackend
 from platoonlab.modes import VehicleMode
 from platoonlab.runtime import keys
 from platoonlab.runtime.auth import KEYRING_ENV, Keyring, new_key, resolve_key
 from platoonlab.runtime.bus import Bus, Received
-from platoonlab.runtime.gcs import GcsBackend
 from platoonlab.runtime.lifeline import LAUNCHER_ENV
 from platoonlab.runtime.recorder import Recorder
 from platoonlab.runtime.vehicle import RECORDER_EXIT

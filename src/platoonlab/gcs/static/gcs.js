@@ -5,9 +5,10 @@
 // the X-GCS-Token header of every request and as a WebSocket subprotocol.
 "use strict";
 
+// Snapshot modes are VehicleMode labels ("cacc") or "lost"; the page prints them in capitals.
 const MODE_COLORS = {
-  LEADER: "#2f6fde", CACC: "#1f9d55", ACC: "#d98b00", STOP: "#6b7585",
-  ESTOP: "#d64541", FAULT: "#8b0000", LOST: "#111111", IDLE: "#9aa3b1", STOPPED: "#4a8f68",
+  leader: "#2f6fde", cacc: "#1f9d55", acc: "#d98b00", stop: "#6b7585",
+  estop: "#d64541", fault: "#8b0000", lost: "#111111", idle: "#9aa3b1", stopped: "#4a8f68",
 };
 const LINE_COLORS = ["#2f6fde", "#d64541", "#1f9d55", "#d98b00", "#8e44ad", "#16a2b8",
   "#c0398b", "#7f8c3a", "#34495e", "#e67e22"];
@@ -152,13 +153,13 @@ function render(s) {
 
 function modeSpan(mode) {
   const color = MODE_COLORS[mode] || "#9aa3b1";
-  return `<span class="mode" style="background:${color}">${mode}</span>`;
+  return `<span class="mode" style="background:${color}">${mode.toUpperCase()}</span>`;
 }
 
 function renderVehicles(s) {
   const rows = s.vehicles.map((v) => {
     const hb = v.heartbeat_age === null ? "never" : `${fmt(v.heartbeat_age, 1)} s ago`;
-    const cls = v.mode === "LOST" ? "lost" : "";
+    const cls = v.mode === "lost" ? "lost" : "";
     return `<tr data-index="${v.index}" data-mode="${v.mode}" class="${cls}">` +
       `<td>${v.index}</td><td>${modeSpan(v.mode)}</td><td class="p">${fmt(v.p)}</td>` +
       `<td class="v">${fmt(v.v)}</td><td class="a">${fmt(v.a)}</td>` +
@@ -296,7 +297,7 @@ function drawStrip(canvas, s) {
     ctx.fillStyle = "#fff"; ctx.font = "bold 12px sans-serif";
     ctx.fillText(String(v.index), xr + 3, road + 4);
     ctx.fillStyle = color; ctx.font = "bold 11px sans-serif";
-    ctx.fillText(v.mode, xr, road - 28);
+    ctx.fillText(v.mode.toUpperCase(), xr, road - 28);
     ctx.fillStyle = "#4b5566"; ctx.font = "11px sans-serif";
     ctx.fillText(`${fmt(v.v, 1)} m/s`, xr, road - 18 - 22);
   }

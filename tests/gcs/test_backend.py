@@ -11,13 +11,13 @@ import pytest
 
 from platoonlab.config import load_config
 from platoonlab.errors import ConfigError
+from platoonlab.gcs.backend import GcsBackend
 from platoonlab.gcs.live import LiveSource
-from platoonlab.gcs.view import PlatoonView
+from platoonlab.gcs.platoon import PlatoonModel
 from platoonlab.io import msgs
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import wall_ns
-from platoonlab.runtime.gcs import GcsBackend
 from platoonlab.runtime.launch import free_port
 
 PID = "platoon"
@@ -179,8 +179,6 @@ def test_gains_of_a_law_the_analysis_does_not_cover_cannot_change_at_run_time(
 
 def test_vehicle_status_alarm_and_missed_deadlines_reach_the_page(backend: GcsBackend) -> None:
     # Issue 13 item 9: a vehicle's own alarm (VehicleStatus) becomes a GCS alarm.
-    from platoonlab.gcs.live import LiveSource
-
     backend._rx(_heartbeat(2))
     fault = msgs.constant("VehicleStatus", "ALARM_DEADLINE")
     status = _rx(
@@ -206,13 +204,14 @@ def test_vehicle_status_alarm_and_missed_deadlines_reach_the_page(backend: GcsBa
         1,
     )
     page = LiveSource(backend).snapshot()
-    assert page.vehicle(2).missed == 5
     assert ("vehicle", "vehicle 2: controller missed 4 deadlines") in [
         (a.kind, a.text) for a in page.alarms
     ]
 
 
-def test_live_and_replay_show_the_same_u_started_and_mode(backend: GcsBackend) -> None:
+def test_live_and_replay_fold_the_same_messages_into_the_same_snapshot(
+    backend: GcsBackend,
+) -> None:
     # Between START and platform time zero (START_LEAD), platform time is 0 while the
     # vehicles' clocks are started; then a braking vehicle: the beacon carries the applied
     # command, the controller's own output (ControlCommand.u) is 0 under a stop.
@@ -224,15 +223,13 @@ def test_live_and_replay_show_the_same_u_started_and_mode(backend: GcsBackend) -
         1, "cmd", now, t=0.0, u=0.0, u_applied=-0.45, v_ref=0.8, p_est=-0.6, v_est=0.8,
         a_est=-0.4, gap=0.9, spacing_error=-0.1, mode=stop, period=0.1,
     )  # fmt: skip
-    view = PlatoonView(lengths=[v.length for v in backend.config.vehicles])
+    replay = PlatoonModel.of(backend.config)
     for rec in (beat, state, cmd):
         backend._rx(rec)
-        view.feed(rec.topic, rec.vehicle, rec.msg, rec.rx_ns)
+        replay.feed(rec.topic, rec.vehicle, rec.msg, rec.rx_ns)
     live = LiveSource(backend).snapshot()
-    replay = view.snapshot(wall_ns(), source="replay")
+    shown = replay.snapshot(live.stamp_ns, source="live", gains=backend.shown_gains())
+    assert live.to_dict() == shown.to_dict()  # one reducer: same messages, same snapshot
     assert live.started
-    assert replay.started
-    a, b = live.vehicle(1), replay.vehicle(1)
-    assert (a.mode, a.u, a.p, a.gap, a.spacing_error) == ("STOP", -0.5, -0.6, 0.9, -0.1)
-    assert (b.mode, b.u, b.p, b.gap, b.spacing_error) == (a.mode, a.u, a.p, a.gap, a.spacing_error)
-    assert [v.mode for v in live.vehicles] == [v.mode for v in replay.vehicles]
+    a = live.vehicle(1)
+    assert (a.mode, a.u, a.p, a.gap, a.spacing_error) == ("stop", -0.5, -0.6, 0.9, -0.1)
