@@ -61,6 +61,9 @@ class GcsBackend:
         self.recorder = recorder
         self.pid = config.runtime.platoon_id
         self.model = PlatoonModel.of(config)
+        # Feeds and snapshots in turn: a snapshot stamped now holds every message fed so
+        # far, all received (rx_ns) before now, as replay's cut-off at that stamp does.
+        self._lock = threading.Lock()
         self._push_lock = threading.Lock()
         self._listeners: list[Callable[[Snapshot], None]] = []
         self._period_ns = round(1e9 / update_rate)
@@ -71,8 +74,9 @@ class GcsBackend:
 
     # ------------------------------------------------------------------ in
     def _rx(self, rec: Received) -> None:
-        if not self.model.feed(rec.topic, rec.vehicle, rec.msg, rec.rx_ns):
-            return
+        with self._lock:
+            if not self.model.feed(rec.topic, rec.vehicle, rec.msg, rec.rx_ns):
+                return
         if not self._listeners:
             return
         # One pusher at a time, so that listeners see snapshots in order.
@@ -88,7 +92,9 @@ class GcsBackend:
     # ------------------------------------------------------------------ out
     def snapshot(self) -> Snapshot:
         """The newest platoon state now; vehicles silent for ``heartbeat_timeout`` are lost."""
-        return self.model.snapshot(wall_ns(), source="live", gains=self.shown_gains())
+        gains = self.shown_gains()
+        with self._lock:
+            return self.model.snapshot(wall_ns(), source="live", gains=gains)
 
     def shown_gains(self) -> dict[str, float]:
         """The gains the first follower runs with (what the page's form starts from)."""
