@@ -236,7 +236,7 @@ def test_the_page_reconnects_by_itself(page: Any) -> None:
 
 def test_estop_from_the_page_stops_every_vehicle(page: Any, live: Live) -> None:
     page.click("#estop")
-    until(page, "window.gcs.snapshot.vehicles.every(v => v.mode === 'ESTOP')")
+    until(page, "window.gcs.snapshot.vehicles.every(v => v.mode === 'estop')")
     assert page.inner_text("#message") == "estop sent to every vehicle"
     # the vehicles' own state, as they publish it: stopped (estop_decel 3 m/s^2 from < 2 m/s)
     backend = live.platform.backend
@@ -274,6 +274,8 @@ def test_a_killed_vehicle_is_noticed_and_its_links_go_stale(page: Any, live: Liv
     assert "stale-link" in kinds
     assert page.locator('#links tr[data-link="2-3"]').inner_text().endswith("STALE")
     assert page.locator('#vehicles tr[data-index="2"].lost').count() == 1
+    # the snapshot's labels, printed as the mode names
+    assert page.locator('#vehicles tr[data-index="2"] .mode').inner_text() == "LOST"
     modes = [v["mode"] for v in snapshot(page)["vehicles"]]
     assert modes == ["estop", "estop", "lost", "estop"]
     page.screenshot(path=str(ARTIFACTS / "gcs-lost.png"), full_page=True)
