@@ -39,7 +39,7 @@ def test_mode_labels_follow_the_vehicle_state_constants() -> None:
     codes = [msgs.constant("VehicleState", f"MODE_{n}") for n in names]
     assert [mode_label(c) for c in codes] == [n.lower() for n in names]
     assert mode_label(9) == "unknown(9)"
-    assert (*(n.lower() for n in names), LOST) == MODES
+    assert tuple(names) == MODES  # as the page prints them
     assert LOST == "lost"
 
 

@@ -25,8 +25,10 @@ from platoonlab.modes import VehicleMode, mode_label
 LOST = LOST_NAME.lower()
 """The GCS's label for a vehicle silent for ``runtime.heartbeat_timeout`` (no
 :class:`~platoonlab.modes.VehicleMode` member: a vehicle never reports it)."""
-MODES = (*(m.label for m in VehicleMode), LOST)
-"""Every mode label a snapshot may show (``unknown(n)`` aside, for a code outside the enum)."""
+MODES = tuple(m.name for m in VehicleMode)
+"""The modes as the page prints them (:class:`~platoonlab.modes.VehicleMode` names, the
+``VehicleState.MODE_*`` constants); a snapshot carries their labels (``m.name.lower()``),
+or :data:`LOST`."""
 
 __all__ = [
     "LOST",
