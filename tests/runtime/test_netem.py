@@ -8,20 +8,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from platoonlab.comms.channel import COL, LinkParams, link_table
 from platoonlab.config import GilbertElliott, load_config
-from platoonlab.runtime.netem import LinkModel, LinkMonitor, Netem
+from platoonlab.runtime.netem import LinkMonitor, Netem
 
 
-def _model(**over: object) -> LinkModel:
+def _model(**over: object) -> LinkParams:
     base = {
         "delay": 0.05,
         "jitter": None,
+        "rate": None,
         "loss": 0.0,
         "loss_model": "bernoulli",
         "gilbert_elliott": None,
     }
     base.update(over)
-    return LinkModel(**base)  # type: ignore[arg-type]
+    return LinkParams(**base)  # type: ignore[arg-type]
 
 
 def test_beacon_is_released_exactly_after_the_delay() -> None:
@@ -50,8 +52,42 @@ def test_gilbert_elliott_stationary_loss() -> None:
 
 def test_link_override_wins(paper_path: Path) -> None:
     cfg = load_config(paper_path).replace({"comms.links": [{"from": 0, "to": 2, "delay": 0.2}]})
-    assert LinkModel.of(cfg.comms, 0, 2).delay == 0.2
-    assert LinkModel.of(cfg.comms, 1, 2).delay == 0.05
+    assert LinkParams.between(cfg.comms, 0, 2).delay == 0.2
+    assert LinkParams.between(cfg.comms, 1, 2).delay == 0.05
+
+
+def test_the_emulated_link_and_the_simulated_link_merge_the_override_alike(
+    paper_path: Path,
+) -> None:
+    # Random overrides of every field: the runtime's LinkParams and the simulator's row
+    # (platoonlab.comms.channel.link_table) hold the same effective values on every link.
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        over: dict[str, object] = {"from": 0, "to": 2}
+        if rng.random() < 0.5:
+            over["delay"] = float(rng.uniform(0.0, 0.3))
+        if rng.random() < 0.5:
+            over["rate"] = float(rng.uniform(1.0, 20.0))
+        if rng.random() < 0.5:
+            over["jitter"] = {"dist": "exponential", "mean": float(rng.uniform(0.001, 0.05))}
+        if rng.random() < 0.5:
+            over["loss_model"] = "gilbert-elliott"
+            over["gilbert_elliott"] = {"p_gb": float(rng.uniform(0, 1)), "p_bg": 0.5}
+        else:
+            over["loss"] = float(rng.uniform(0.0, 0.9))
+        cfg = load_config(paper_path).replace({"comms.links": [over], "comms.rate": 10.0})
+        links = [(0, 2), (1, 2), (0, 1)]
+        rows = link_table(cfg.comms, links, cfg.sim.dt)
+        for (j, i), row in zip(links, rows, strict=True):
+            lp = LinkParams.between(cfg.comms, j, i)
+            assert row[COL["delay"]] == lp.delay
+            assert row[COL["period"]] == pytest.approx(1.0 / lp.rate if lp.rate else cfg.sim.dt)
+            mean = lp.jitter.mean if lp.jitter is not None else 0.0
+            assert row[COL["jitter"]] == mean
+            assert row[COL["loss_model"]] == (lp.loss_model == "gilbert-elliott")
+            ge = lp.gilbert_elliott
+            assert row[COL["p_gb"]] == (ge.p_gb if ge and lp.loss_model != "bernoulli" else 0.0)
+            assert row[COL["loss"]] == lp.loss
 
 
 def test_monitor_counts_sequence_gaps_and_netem_drops() -> None:

@@ -30,12 +30,14 @@ sensors until fresh data arrives.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from platoonlab.config import CommsSection, GilbertElliott, LinkSection
+from platoonlab.config.comms import Jitter
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -61,29 +63,54 @@ JITTER_KINDS = {"uniform": (1, "max"), "normal": (2, "std"), "exponential": (3, 
 _JITTER_SPAN = {0: 0.0, 1: 1.0, 2: 6.0, 3: 10.0}
 
 
-def _override(link: LinkSection | None, comms: CommsSection, name: str) -> Any:
-    value = getattr(link, name) if link is not None else None
-    return getattr(comms, name) if value is None else value
+@dataclass(frozen=True)
+class LinkParams:
+    """The effective channel of one link: ``[comms]`` with its ``[[comms.links]]``
+    override merged field by field (the one merge; the simulator's rows and the runtime's
+    network emulation both start from it). Units: s, Hz, probabilities per packet."""
+
+    delay: float
+    jitter: Jitter | None
+    rate: float | None
+    loss: float
+    loss_model: str
+    gilbert_elliott: GilbertElliott | None
+
+    @classmethod
+    def of(cls, comms: CommsSection, link: LinkSection | None) -> LinkParams:
+        """``comms`` where ``link`` (an override, or ``None``) leaves a field unset."""
+
+        def pick(name: str) -> Any:
+            value = getattr(link, name) if link is not None else None
+            return getattr(comms, name) if value is None else value
+
+        return cls(**{f.name: pick(f.name) for f in fields(cls)})
+
+    @classmethod
+    def between(cls, comms: CommsSection, sender: int, receiver: int) -> LinkParams:
+        """The effective channel of the link ``sender -> receiver``."""
+        link = next(
+            (ln for ln in comms.links if (ln.sender, ln.receiver) == (sender, receiver)), None
+        )
+        return cls.of(comms, link)
 
 
 def link_row(comms: CommsSection, link: LinkSection | None, dt: float) -> FloatArray:
     """The parameter row of one link (``link`` overrides ``comms`` where set)."""
+    lp = LinkParams.of(comms, link)
     row = np.zeros(len(COLUMNS))
-    delay = float(_override(link, comms, "delay"))
-    jitter = _override(link, comms, "jitter")
-    rate = _override(link, comms, "rate")
-    row[COL["delay"]] = delay
-    if jitter is not None:
-        code, field = JITTER_KINDS[jitter.dist]
+    row[COL["delay"]] = float(lp.delay)
+    if lp.jitter is not None:
+        code, field = JITTER_KINDS[lp.jitter.dist]
         row[COL["jitter_kind"]] = code
-        row[COL["jitter"]] = float(getattr(jitter, field))
-    if rate is not None or jitter is not None:
+        row[COL["jitter"]] = float(getattr(lp.jitter, field))
+    if lp.rate is not None or lp.jitter is not None:
         row[COL["beacon"]] = 1.0
-        row[COL["period"]] = 1.0 / rate if rate is not None else dt
-    model = _override(link, comms, "loss_model")
-    row[COL["loss"]] = float(_override(link, comms, "loss"))
-    if model == "gilbert-elliott":
-        ge: GilbertElliott = _override(link, comms, "gilbert_elliott")
+        row[COL["period"]] = 1.0 / lp.rate if lp.rate is not None else dt
+    row[COL["loss"]] = float(lp.loss)
+    if lp.loss_model == "gilbert-elliott":
+        ge = lp.gilbert_elliott
+        assert ge is not None  # the config requires it with this model
         row[COL["loss_model"]] = 1.0
         row[COL["p_gb"]] = ge.p_gb
         row[COL["p_bg"]] = ge.p_bg

@@ -1,11 +1,12 @@
 """Network emulation and link measurement of the v2v node (receiver side, per link).
 
 For the link ``sender -> receiver`` the effective parameters are ``[comms]`` with its
-``[[comms.links]]`` override. A beacon sent at platform time ``t_s`` is dropped with the
-link's loss model (Bernoulli ``loss``, or Gilbert-Elliott per packet) and otherwise held
-until ``t_s + delay + jitter`` (platform time), so the controller sees the configured
-communication delay Δ (eq. ``control_input_with_uniform_delay``) on top of which the real
-network adds its own, measured, delay. Pure code: the caller passes times in.
+``[[comms.links]]`` override, merged as the simulator merges them
+(:class:`platoonlab.comms.channel.LinkParams`). A beacon sent at platform time ``t_s`` is
+dropped with the link's loss model (Bernoulli ``loss``, or Gilbert-Elliott per packet)
+and otherwise held until ``t_s + delay + jitter`` (platform time), so the controller sees
+the configured communication delay Δ (eq. ``control_input_with_uniform_delay``) on top
+of which the real network adds its own, measured, delay. Pure code: the caller passes times in.
 """
 
 from __future__ import annotations
@@ -17,42 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from platoonlab.config import CommsSection, GilbertElliott, LinkSection
+from platoonlab.comms.channel import LinkParams
 
 MAX_HELD = 100_000
 """Beacons held on one link at most (a 10 Hz link with 10^4 s of delay); beyond, dropped."""
 MAX_SEQ_GAP = 100_000
 """A sequence number this far from the previous one is a restart, not a loss."""
-
-
-@dataclass(frozen=True)
-class LinkModel:
-    """Emulated impairments of one link: delay [s], jitter, loss."""
-
-    delay: float
-    jitter: Any
-    loss: float
-    loss_model: str
-    gilbert_elliott: GilbertElliott | None
-
-    @classmethod
-    def of(cls, comms: CommsSection, sender: int, receiver: int) -> LinkModel:
-        """The ``[comms]`` values for this link, with its ``[[comms.links]]`` override."""
-        link: LinkSection | None = next(
-            (ln for ln in comms.links if (ln.sender, ln.receiver) == (sender, receiver)), None
-        )
-
-        def pick(name: str) -> Any:
-            value = getattr(link, name) if link is not None else None
-            return value if value is not None else getattr(comms, name)
-
-        return cls(
-            delay=pick("delay"),
-            jitter=pick("jitter"),
-            loss=pick("loss"),
-            loss_model=pick("loss_model"),
-            gilbert_elliott=pick("gilbert_elliott"),
-        )
 
 
 def _jitter(jitter: Any, rng: np.random.Generator) -> float:
@@ -69,7 +40,7 @@ def _jitter(jitter: Any, rng: np.random.Generator) -> float:
 class Netem:
     """Loss decisions and release times of the beacons arriving on one link."""
 
-    model: LinkModel
+    model: LinkParams  # the link's effective channel (LinkParams.between)
     rng: np.random.Generator
     bad: bool = False
     _held: list[tuple[float, int, Any]] = field(default_factory=list)

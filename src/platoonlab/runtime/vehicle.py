@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from platoonlab.comms.channel import LinkParams
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.io import msgs
@@ -74,7 +75,7 @@ from platoonlab.runtime.clock import PlatformClock
 from platoonlab.runtime.fusion import Estimate, Fusion
 from platoonlab.runtime.gains import GainsRefusedError, PlatoonGains, Verdict, parse_update
 from platoonlab.runtime.lifeline import LAUNCHER_ENV, Lifeline
-from platoonlab.runtime.netem import LinkModel, LinkMonitor, Netem
+from platoonlab.runtime.netem import LinkMonitor, Netem
 from platoonlab.runtime.recorder import Recorder
 from platoonlab.runtime.scheduler import LoopStats, Scheduler, Task, loop_stats
 from platoonlab.runtime.supervisor import (
@@ -148,7 +149,7 @@ class Vehicle:
         # V2V.
         rng = np.random.default_rng([config.comms.seed, 104729, index])
         self.netem = {
-            int(j): Netem(LinkModel.of(config.comms, int(j), index), rng) for j in self.nbrs
+            int(j): Netem(LinkParams.between(config.comms, int(j), index), rng) for j in self.nbrs
         }
         self.monitors = {int(j): LinkMonitor(int(j)) for j in self.nbrs}
         self.checks = {int(j): StateCheck(Bounds.of(config, int(j))) for j in self.nbrs}
