@@ -1,10 +1,13 @@
 """Compare a recorded run with the simulation of the same config (``platoonlab compare``).
 
-The recorded leader's motion is replayed into the simulator as a ``trajectory`` leader
-segment (config.TrajectorySegment): its recorded command u_0 when there is one (the
-derivative of a speed set-point for a velocity-commanded robot), otherwise the command
-that reproduces its measured acceleration through its own lag, ``u_0 = tau a_0' + a_0``
-(eq. ``vehicel_model``). The followers start where the experiment's did (positions from
+The recorded leader's motion is replayed into the simulator as the leader's command,
+held between samples and given to the simulator as an object in place of the config's
+segments (:class:`HeldCommand`, :mod:`platoonlab.sim.leader`; no file is written): its
+recorded command u_0 when there is one (the derivative of a speed set-point for a
+velocity-commanded robot), otherwise the command that reproduces its measured
+acceleration through its own lag, ``u_0 = tau a_0' + a_0`` (eq. ``vehicel_model``).
+``platoonlab identify -o`` writes the same table as the ``trajectory`` segment of the
+identified config. The followers start where the experiment's did (positions from
 the first range readings when recorded, speeds as measured) and run the config's own
 controller, topology and communication model. Both runs are then on the experiment's
 grid, and per vehicle the RMSE and the peak of the difference of position relative to the
@@ -15,9 +18,7 @@ leader [m], speed [m/s], acceleration [m/s^2] and spacing error [m] are reported
 from __future__ import annotations
 
 import math
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -28,6 +29,7 @@ from platoonlab.experiment.align import Aligned, smooth_derivative
 from platoonlab.experiment.recording import FloatArray
 from platoonlab.experiment.stability import EmpiricalRatios, spacing_ratios
 from platoonlab.model.lag import zoh_coefficients
+from platoonlab.scenario import LeaderProfile, time_grid
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -48,7 +50,8 @@ DERIVED = {
 """How a signal that was not recorded is derived (experiment.align.resample)."""
 
 HOLD_EPS = 1e-6
-"""Width of the step between held command samples in the leader's trajectory file [s]."""
+"""Width of the step between held command samples in the leader's table [s]
+(:class:`HeldCommand`)."""
 
 
 @dataclass(frozen=True)
@@ -254,31 +257,69 @@ def leader_initial_speed(aligned: Aligned, u0: FloatArray, tau: float) -> float:
     return float(np.mean(diff[ok])) if ok.any() else 0.0
 
 
-def leader_csv(aligned: Aligned, u0: FloatArray) -> str:
-    """CSV text (columns ``t`` [s], ``a`` [m/s^2]) of the leader's command from the first
-    sample, for a ``trajectory`` segment. The command is held between samples: two rows per
-    sample (at it and just before the next) make the segment's linear interpolation a
-    zero-order hold."""
-    t = aligned.t - aligned.t[0]
-    ends = np.append(t[1:] - HOLD_EPS, t[-1] + aligned.dt)
-    rows = "\n".join(
-        f"{ti:.9f},{ui:.9g}\n{te:.9f},{ui:.9g}" for ti, te, ui in zip(t, ends, u0, strict=True)
-    )
-    return "t,a\n" + rows + "\n"
+@dataclass(frozen=True)
+class HeldCommand:
+    """The leader's recorded command u_0 as a table for linear interpolation that holds each
+    sample until the next (zero-order hold): rows at each sample ``t_k`` and just before
+    the next, ``t_{k+1} - HOLD_EPS``, both with ``u_k``; the last sample is held for one
+    sample period. ``t`` [s from the first sample], ``u`` [m/s^2].
+
+    The same table is the ``trajectory`` segment's CSV (:meth:`csv`, written by
+    ``platoonlab identify``) and the leader object compare simulates with
+    (:meth:`profile`); both give the simulator the same u_0 to the last bit.
+    """
+
+    t: FloatArray
+    u: FloatArray
+
+    @classmethod
+    def of(cls, aligned: Aligned, u0: FloatArray) -> HeldCommand:
+        """The table of the command ``u0`` on the grid of ``aligned``."""
+        t = aligned.t - aligned.t[0]
+        ends = np.append(t[1:] - HOLD_EPS, t[-1] + aligned.dt)
+        return cls(np.column_stack((t, ends)).ravel(), np.repeat(u0, 2))
+
+    def csv(self) -> str:
+        """CSV text, columns ``t`` [s] and ``a`` [m/s^2], for a ``trajectory`` segment. Each
+        number is written with the digits that read back as the same float, so the segment
+        evaluates to the same u_0 as :meth:`profile`."""
+        rows = "".join(
+            f"{float(ti)!r},{float(ui)!r}\n" for ti, ui in zip(self.t, self.u, strict=True)
+        )
+        return "t,a\n" + rows
+
+    def profile(self, t: FloatArray) -> LeaderProfile:
+        """The leader profile on the simulation grid ``t`` [s], as the ``trajectory``
+        segment of :meth:`csv` evaluates it (:mod:`platoonlab.scenario`: linear
+        interpolation, 0 outside the table), without a brake-to-stop."""
+        u = np.interp(t, self.t, self.u, left=0.0, right=0.0)
+        return LeaderProfile(t=t, u=u, brake_start=math.inf, brake_value=0.0)
 
 
 @dataclass(frozen=True)
 class Replay:
-    """How to replay a recording in the simulator: dotted config updates (leader segment in
-    ``leader_file``, duration, initial state), the leader CSV text and its source."""
+    """How to replay a recording in the simulator: dotted config updates (duration, dt,
+    initial state and the leader segments), the leader's held command and how it was
+    obtained."""
 
     updates: dict[str, Any]
-    csv: str
+    command: HeldCommand
     source: str
 
+    @property
+    def csv(self) -> str:
+        """The leader's CSV text (:meth:`HeldCommand.csv`)."""
+        return self.command.csv()
 
-def replay(config: Config, aligned: Aligned, leader_file: str) -> Replay:
-    """The :class:`Replay` of ``aligned`` for ``config`` (module docstring)."""
+
+def replay(config: Config, aligned: Aligned, leader_file: str | None = None) -> Replay:
+    """The :class:`Replay` of ``aligned`` for ``config`` (module docstring).
+
+    With ``leader_file`` the updates make the leader a ``trajectory`` segment reading that
+    file (which the caller writes from :attr:`Replay.csv`: ``platoonlab identify`` does);
+    without, they clear the segments and the leader is given to the simulator as an
+    object (:meth:`HeldCommand.profile`), as :func:`simulate_replay` does.
+    """
     tau0 = config.vehicles[0].tau
     u0, how = leader_command(aligned, tau0)
     length = np.array([v.length for v in config.vehicles])
@@ -290,31 +331,27 @@ def replay(config: Config, aligned: Aligned, leader_file: str) -> Replay:
     for i in range(1, p0.size):
         p0[i] = min(p0[i], p0[i - 1] - 1e-6)
     duration = float(aligned.t[-1] - aligned.t[0])
+    segments = (
+        [] if leader_file is None else [{"kind": "trajectory", "file": leader_file, "column": "a"}]
+    )
     updates: dict[str, Any] = {
-        "leader.segments": [{"kind": "trajectory", "file": leader_file, "column": "a"}],
+        "leader.segments": segments,
         "sim.duration": duration,
         "sim.dt": min(config.sim.dt, duration),
         "sim.stop_on_collision": False,
         "sim.initial": {"positions": [float(x) for x in p0], "speeds": [float(x) for x in v0]},
     }
-    return Replay(updates, leader_csv(aligned, u0), how)
-
-
-def replay_config(config: Config, aligned: Aligned, folder: Path) -> tuple[Config, str]:
-    """``config`` replaying ``aligned`` (the leader's CSV written into ``folder``)."""
-    csv = folder / "leader.csv"
-    plan = replay(config, aligned, str(csv))
-    csv.write_text(plan.csv, encoding="utf-8")
-    return config.replace(plan.updates), plan.source
+    return Replay(updates, HeldCommand.of(aligned, u0), how)
 
 
 def simulate_replay(config: Config, aligned: Aligned) -> tuple[Trajectories, str]:
-    """Simulate the replay and put it on the experiment's grid."""
+    """Simulate the replay (the recorded leader given to the simulator as an object, no
+    file written) and put it on the experiment's grid."""
     from platoonlab.sim import simulate
 
-    with tempfile.TemporaryDirectory(prefix="platoonlab-compare-") as tmp:
-        cfg, how = replay_config(config, aligned, Path(tmp))
-        res = simulate(cfg)
+    plan = replay(config, aligned)
+    cfg = config.replace(plan.updates)
+    res = simulate(cfg, leader=plan.command.profile(time_grid(cfg.sim.duration, cfg.sim.dt)))
     t = aligned.t - aligned.t[0]
 
     def on_grid(x: FloatArray) -> FloatArray:
@@ -327,7 +364,7 @@ def simulate_replay(config: Config, aligned: Aligned) -> tuple[Trajectories, str
     err[:, 0] = np.nan
     gap = on_grid(np.nan_to_num(res.gap))
     gap[:, 0] = np.nan
-    return Trajectories(t, rel, on_grid(res.v), on_grid(res.a), err, gap), how
+    return Trajectories(t, rel, on_grid(res.v), on_grid(res.a), err, gap), plan.source
 
 
 # --------------------------------------------------------------------------- metrics

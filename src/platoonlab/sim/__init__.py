@@ -1,7 +1,9 @@
 """Simulation: the compiled, batched engine, its result object and metrics.
 
-``simulate(config) -> SimulationResult`` runs one config; ``engine.run_batch(configs)``
-steps many runs of one platoon structure at once and accumulates their metrics on the fly.
+``simulate(config) -> SimulationResult`` runs one config (``simulate(config, leader=...)``
+with the leader's command given as an object, :mod:`platoonlab.sim.leader`);
+``engine.run_batch(configs)`` steps many runs of one platoon structure at once and
+accumulates their metrics on the fly.
 A result's ``mode`` holds :class:`~platoonlab.modes.VehicleMode` codes, the bags' codes.
 """
 
@@ -13,12 +15,14 @@ from platoonlab.config import Config
 from platoonlab.modes import VehicleMode
 from platoonlab.sim import metrics
 from platoonlab.sim.engine import BatchResult, run_batch, run_plan
+from platoonlab.sim.leader import LeaderInput
 from platoonlab.sim.plan import build
 from platoonlab.sim.result import MODE_NAMES, SimulationResult
 
 __all__ = [
     "MODE_NAMES",
     "BatchResult",
+    "LeaderInput",
     "SimulationResult",
     "VehicleMode",
     "run_batch",
@@ -26,9 +30,15 @@ __all__ = [
 ]
 
 
-def simulate(config: Config) -> SimulationResult:
-    """Simulate ``config`` (a batch of one) and return its :class:`SimulationResult`."""
-    structure, plan, _ = build([config])
+def simulate(config: Config, leader: LeaderInput | None = None) -> SimulationResult:
+    """Simulate ``config`` (a batch of one) and return its :class:`SimulationResult`.
+
+    ``leader``: the leader's command u_0 on the simulation grid and its brake-to-stop
+    (:class:`~platoonlab.sim.leader.LeaderInput`, e.g. a
+    :class:`~platoonlab.scenario.LeaderProfile`), replacing ``[[leader.segments]]``; a
+    profile that does not fit the config's grid raises :class:`~platoonlab.errors.InputError`.
+    """
+    structure, plan, _ = build([config], leaders=None if leader is None else [leader])
     batch = run_plan(structure, plan, keep=True)
     return from_batch(config, batch, 0)
 

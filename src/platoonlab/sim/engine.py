@@ -34,6 +34,7 @@ from platoonlab.errors import SimulationError
 from platoonlab.sim import lockstep as ls
 from platoonlab.sim.jitcache import ensure_compiled
 from platoonlab.sim.kernel import LAW_SIGNATURE, METRICS, KernelOut, KernelPlan, compiled
+from platoonlab.sim.leader import LeaderInput
 from platoonlab.sim.plan import Structure, build
 
 F = npt.NDArray[np.float64]
@@ -167,7 +168,11 @@ def run_plan(
 
 
 def run_batch(
-    configs: Sequence[Config], *, keep: bool = False, seeds: Sequence[int] | None = None
+    configs: Sequence[Config],
+    *,
+    keep: bool = False,
+    seeds: Sequence[int] | None = None,
+    leaders: Sequence[LeaderInput | None] | None = None,
 ) -> BatchResult:
     """Simulate many runs of one platoon structure at once.
 
@@ -176,11 +181,15 @@ def run_batch(
     :mod:`platoonlab.sim.plan` and may differ in every numeric parameter. ``seeds``: the
     random seed of each run (default: each config's ``comms.seed``); give distinct seeds
     for Monte-Carlo repetitions, every run then draws from its own independent streams.
-    ``keep``: also return the trajectories (memory ``5 R (T+1) N`` floats); metrics are
-    always accumulated on the fly. A batch of one equals :func:`platoonlab.simulate` to the
-    last bit. Runs are stepped in one thread, one after the other or, for the common case
-    of :func:`platoonlab.sim.lockstep.fits`, blocks of runs in lockstep (the same results);
-    split a large batch across processes to use more cores.
+    ``leaders``: one entry per run, a leader object (:class:`~platoonlab.sim.leader.LeaderInput`,
+    e.g. a :class:`~platoonlab.scenario.LeaderProfile`) that replaces that run's
+    ``[[leader.segments]]``, or None to keep them; a bad one raises
+    :class:`~platoonlab.errors.InputError`. ``keep``: also return the trajectories (memory
+    ``5 R (T+1) N`` floats); metrics are always accumulated on the fly. A batch of one
+    equals :func:`platoonlab.simulate` to the last bit. Runs are stepped in one thread, one
+    after the other or, for the common case of :func:`platoonlab.sim.lockstep.fits`, blocks
+    of runs in lockstep (the same results); split a large batch across processes to use
+    more cores.
     """
-    structure, plan, _ = build(configs, seeds)
+    structure, plan, _ = build(configs, seeds, leaders)
     return run_plan(structure, plan, keep=keep)

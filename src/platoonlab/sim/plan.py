@@ -4,6 +4,10 @@ Runs in one batch share the platoon's structure (vehicles, topology, controller 
 fallback kinds, dt, duration, staleness rule, ``delay_own_state``, ``stop_on_collision``)
 and may differ in everything numeric: gains, headways, τ, delays, jitter, loss, rates,
 limits, noise, leader profile, initial state and seed.
+
+The leader profile of a run is its config's ``[[leader.segments]]`` evaluated on its grid
+(:func:`platoonlab.scenario.leader_profile`) unless the run is given a leader object
+(:mod:`platoonlab.sim.leader`), which then replaces the segments.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from platoonlab.errors import SimulationError
 from platoonlab.model.lag import coefficient_vector
 from platoonlab.scenario import LeaderProfile, initial_state, leader_profile
 from platoonlab.sim.kernel import KernelPlan
+from platoonlab.sim.leader import LeaderInput, checked
 
 F = npt.NDArray[np.float64]
 
@@ -78,12 +83,17 @@ def _split_delay(delay: F, dt: float) -> tuple[npt.NDArray[np.int64], F]:
 
 
 def build(
-    configs: Sequence[Config], seeds: Sequence[int] | None = None
+    configs: Sequence[Config],
+    seeds: Sequence[int] | None = None,
+    leaders: Sequence[LeaderInput | None] | None = None,
 ) -> tuple[Structure, KernelPlan, tuple[LeaderProfile, ...]]:
     """Kernel arrays for the runs ``configs`` (engine seeds: ``run_seed(comms.seed)`` unless
-    ``seeds`` are given)."""
+    ``seeds`` are given; leader profiles: each config's segments, except for the runs given
+    a leader object in ``leaders``, one entry or None per run)."""
     if not configs:
         raise SimulationError("a batch needs at least one run")
+    if leaders is not None and len(leaders) != len(configs):
+        raise SimulationError(f"leaders: {len(leaders)} given for {len(configs)} runs")
     st = structure(configs[0])
     for k, cfg in enumerate(configs[1:], start=1):
         other = structure(cfg)
@@ -135,7 +145,7 @@ def build(
         ]
     )
 
-    profiles = _profiles(configs)
+    profiles = _profiles(configs, leaders)
     u0_rows: list[F] = []
     u0_row = np.zeros(r_count, dtype=np.int64)
     row_of: dict[int, int] = {}  # id of a profile -> its row (runs share profile objects)
@@ -206,12 +216,24 @@ def build(
     return st, plan, profiles
 
 
-def _profiles(configs: Sequence[Config]) -> tuple[LeaderProfile, ...]:
-    """The leader profile of each run, evaluated once per distinct ``[leader]``, duration,
-    dt and config folder (a batch of 10,000 runs would otherwise hold 10,000 copies)."""
+def _profiles(
+    configs: Sequence[Config], leaders: Sequence[LeaderInput | None] | None = None
+) -> tuple[LeaderProfile, ...]:
+    """The leader profile of each run: its leader object, validated against its config
+    (:func:`platoonlab.sim.leader.checked`; checked once per object), else its segments,
+    evaluated once per distinct ``[leader]``, duration, dt and config folder (a batch of
+    10,000 runs would otherwise hold 10,000 copies)."""
     done: dict[tuple[Any, ...], LeaderProfile] = {}
     out = []
-    for c in configs:
+    given_all = leaders if leaders is not None else [None] * len(configs)
+    for k, (c, given) in enumerate(zip(configs, given_all, strict=True)):
+        if given is not None:
+            key: tuple[Any, ...] = ("object", id(given), c.sim.duration, c.sim.dt)
+            if key not in done:
+                where = "leader" if len(configs) == 1 else f"leaders[{k}]"
+                done[key] = checked(given, c, where)
+            out.append(done[key])
+            continue
         key = (c.leader, c.sim.duration, c.sim.dt, c.base_dir)
         if key not in done:
             done[key] = leader_profile(c)
