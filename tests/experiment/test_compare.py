@@ -187,3 +187,41 @@ def test_leader_without_command_is_replayed_through_its_lag(paper: Config) -> No
     assert result.leader_source.startswith("its measured acceleration through its lag")
     for vc in result.vehicles:
         assert vc.rmse["speed"] < 5e-3
+
+
+def test_the_leader_object_replays_exactly_as_the_identify_csv(
+    paper: Config, bag: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # compare gives the recorded leader to the simulator as an object; identify -o writes
+    # the same held command as a trajectory CSV. Both drive the simulator to the last bit.
+    import tempfile
+
+    from platoonlab.experiment.compare import replay, simulate_replay
+    from platoonlab.scenario import time_grid
+    from platoonlab.sim import simulate
+
+    cfg = _own(paper)
+    aligned = align(read_recording(bag, cfg.experiment, n=cfg.n), cfg.experiment)
+    with_file = replay(cfg, aligned, str(tmp_path / "leader.csv"))
+    (tmp_path / "leader.csv").write_text(with_file.csv, encoding="utf-8")
+    from_csv = simulate(cfg.replace(with_file.updates))
+    plan = replay(cfg, aligned)
+    own = cfg.replace(plan.updates)
+    assert own.leader.segments == ()  # the object replaces them
+    from_object = simulate(
+        own, leader=plan.command.profile(time_grid(own.sim.duration, own.sim.dt))
+    )
+    for name in ("p", "v", "a", "u", "mode"):
+        np.testing.assert_array_equal(getattr(from_object, name), getattr(from_csv, name))
+    assert float(np.abs(from_csv.v[:, 0]).max()) > 1.0  # the leader did move
+
+    # What compare uses: the same run on the experiment's grid, and no file written.
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    sim, how = simulate_replay(cfg, aligned)
+    assert list(scratch.iterdir()) == []
+    assert how == with_file.source == "the derivative of its speed set-point"
+    t = aligned.t - aligned.t[0]
+    speed = np.column_stack([np.interp(t, from_csv.t, from_csv.v[:, i]) for i in range(cfg.n)])
+    np.testing.assert_array_equal(sim.speed, speed)
