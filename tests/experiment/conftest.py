@@ -19,8 +19,8 @@ from synth_platoon import (  # tests/experiment/ is on sys.path
 )
 
 from platoonlab.config import Config, load_config
-from platoonlab.experiment.recording import Recording
-from platoonlab.io.recording import write_bag
+from platoonlab.experiment.tracks import Recording
+from platoonlab.io.recording_writer import write_bag
 
 PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"
 

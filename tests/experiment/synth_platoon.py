@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platoonlab.config import Config
-from platoonlab.experiment.recording import LinkTrack, Recording, Series, VehicleTrack
+from platoonlab.experiment.tracks import LinkTrack, Recording, Series, VehicleTrack
 from platoonlab.model.lag import zoh_coefficients
 
 TAUS = [0.9, 0.7, 1.1, 0.9]  # [s] heterogeneous lags the identification must find

@@ -9,7 +9,7 @@ from synth_platoon import OFFSETS, platoon, record
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError, InputError
 from platoonlab.experiment.align import clock_offsets, estimate_offsets, resample
-from platoonlab.experiment.recording import LinkTrack, Recording, Series, VehicleTrack
+from platoonlab.experiment.tracks import LinkTrack, Recording, Series, VehicleTrack
 
 
 @pytest.fixture(scope="module")

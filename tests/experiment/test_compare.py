@@ -21,8 +21,9 @@ from platoonlab.cli import main
 from platoonlab.config import Config
 from platoonlab.experiment.align import align, resample
 from platoonlab.experiment.compare import compare
-from platoonlab.experiment.recording import Recording, VehicleTrack
-from platoonlab.io.recording import read_recording, write_bag
+from platoonlab.experiment.tracks import Recording, VehicleTrack
+from platoonlab.io.recording_reader import read_recording
+from platoonlab.io.recording_writer import write_bag
 
 SPACING_NOISE = float(np.hypot(NOISE["gap"], 0.78 * NOISE["v"]))  # [m]
 
@@ -81,7 +82,7 @@ def test_report_table_and_json_name_every_vehicle(paper: Config, bag: Path) -> N
 
 
 def _cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    """``platoonlab ARGS`` in this process (tests/io/test_recording.py runs it as one)."""
+    """``platoonlab ARGS`` in this process (tests/io/test_recording_reader.py runs it as one)."""
     code = main(list(args))
     out = capsys.readouterr()
     return code, out.out, out.err

@@ -15,7 +15,8 @@ from platoonlab.errors import InputError
 from platoonlab.experiment.align import align
 from platoonlab.experiment.identified import document, dumps, to_toml
 from platoonlab.experiment.identify import identify
-from platoonlab.io.recording import read_recording, write_bag
+from platoonlab.io.recording_reader import read_recording
+from platoonlab.io.recording_writer import write_bag
 
 ESTIMATE = ExperimentSection(clock_offsets="estimate")
 

@@ -23,8 +23,8 @@ from platoonlab.experiment.identify import (
     link_stats,
     noise_std,
 )
-from platoonlab.experiment.recording import LinkTrack, Recording, Series
-from platoonlab.io.recording import read_recording
+from platoonlab.experiment.tracks import LinkTrack, Recording, Series
+from platoonlab.io.recording_reader import read_recording
 
 ESTIMATE = ExperimentSection(clock_offsets="estimate")
 

@@ -21,7 +21,7 @@ from platoonlab.config import load_config
 from platoonlab.experiment.align import align
 from platoonlab.experiment.compare import compare
 from platoonlab.experiment.identify import identify
-from platoonlab.io.recording import read_recording
+from platoonlab.io.recording_reader import read_recording
 from platoonlab.runtime.launch import Platform
 
 PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"

@@ -18,7 +18,7 @@ from platoonlab.errors import ConfigError
 from platoonlab.experiment.topics import count_vehicles, detect_preset, resolve
 from platoonlab.io import msgs
 from platoonlab.io.bags import SegmentedWriter
-from platoonlab.io.recording import read_recording
+from platoonlab.io.recording_reader import read_recording
 
 WALL0 = 1_765_000_000.0  # [s] wall clock at platform time 0
 SCALE = 2.0  # platform time runs twice as fast as the wall clock
@@ -114,7 +114,7 @@ def test_ros_preset_topics_and_namespaces() -> None:
 
 
 def test_laser_scan_forward_beam() -> None:
-    from platoonlab.io.recording import extract
+    from platoonlab.io.recording_reader import extract
 
     store = msgs.typestore()
     ranges = np.full(360, 10.0, dtype=np.float32)

@@ -290,7 +290,7 @@ def test_rosbag_record_is_read_by_compare(run: Run) -> None:
     """``platoonlab compare`` reads the ROS 1 bag that ROS's own ``rosbag record`` wrote."""
     from platoonlab.experiment.align import align
     from platoonlab.experiment.compare import compare
-    from platoonlab.io.recording import read_recording
+    from platoonlab.io.recording_reader import read_recording
 
     config = run.config
     rec = read_recording(run.bag, config.experiment, n=config.n)

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.config import load_config
     from platoonlab.experiment.align import align
     from platoonlab.experiment.compare import compare
-    from platoonlab.io.recording import read_recording
+    from platoonlab.io.recording_reader import read_recording
 
     config = load_config(args.config)
     if args.output is not None:

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.experiment.compare import replay
     from platoonlab.experiment.identified import render, to_toml
     from platoonlab.experiment.identify import identify
-    from platoonlab.io.recording import read_recording
+    from platoonlab.io.recording_reader import read_recording
     from platoonlab.io.results import atomic_dir, check_output_file, write_json
 
     base = load_config(args.config) if args.config is not None else None

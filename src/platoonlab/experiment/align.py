@@ -31,7 +31,7 @@ import numpy as np
 
 from platoonlab.config import ExperimentSection
 from platoonlab.errors import ConfigError, InputError
-from platoonlab.experiment.recording import (
+from platoonlab.experiment.tracks import (
     SIGNALS,
     CommandKind,
     FloatArray,

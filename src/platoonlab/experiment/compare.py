@@ -26,8 +26,8 @@ import numpy as np
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError, InputError
 from platoonlab.experiment.align import Aligned, smooth_derivative
-from platoonlab.experiment.recording import FloatArray
 from platoonlab.experiment.stability import EmpiricalRatios, spacing_ratios
+from platoonlab.experiment.tracks import FloatArray
 from platoonlab.model.lag import zoh_coefficients
 from platoonlab.scenario import LeaderProfile, time_grid
 

@@ -31,7 +31,7 @@ from scipy.signal import lfilter
 
 from platoonlab.errors import InputError
 from platoonlab.experiment.align import Aligned, ClockOffsets
-from platoonlab.experiment.recording import CommandKind, FloatArray, LinkTrack, Recording, Series
+from platoonlab.experiment.tracks import CommandKind, FloatArray, LinkTrack, Recording, Series
 from platoonlab.model.lag import zoh_coefficients
 
 TAU_BOUNDS = (1e-3, 100.0)

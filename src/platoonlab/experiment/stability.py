@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from platoonlab.experiment.recording import FloatArray
+from platoonlab.experiment.tracks import FloatArray
 
 MIN_COHERENCE = 0.5
 """Below this coherence an empirical ratio is shown but not trusted."""

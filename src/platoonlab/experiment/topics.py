@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from platoonlab.config import ExperimentSection, SignalSection, V2VSection
 from platoonlab.errors import ConfigError, InputError
-from platoonlab.experiment.recording import CommandKind
+from platoonlab.experiment.tracks import CommandKind
 
 SIGNAL_KEYS = {"p": "position", "v": "speed", "a": "acceleration", "u": "command", "gap": "range"}
 """Recording signal name -> ``[experiment]`` key."""

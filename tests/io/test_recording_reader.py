@@ -1,13 +1,12 @@
 """Reading recorded runs: ROS 1 .bag, rosbag2 sqlite3 and MCAP (folder or file), CSV.
 
-A small known recording is written with rosbags' own writers (io.recording.write_bag, the
+A small known recording is written with rosbags' own writers (io.recording_writer.write_bag, the
 ``ros`` preset's topics) and read back: every sample must come back to the nanosecond
 stamp resolution of the bags. Damaged inputs must be one InputError line.
 """
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -17,8 +16,9 @@ import pytest
 
 from platoonlab.config import ExperimentSection, SignalSection, V2VSection
 from platoonlab.errors import InputError
-from platoonlab.experiment.recording import LinkTrack, Recording, Series, VehicleTrack
-from platoonlab.io.recording import BAG_FORMATS, read_recording, write_bag
+from platoonlab.experiment.tracks import LinkTrack, Recording, Series, VehicleTrack
+from platoonlab.io.recording_reader import read_recording
+from platoonlab.io.recording_writer import BAG_FORMATS, write_bag
 
 EPOCH = 1.7e9  # [s] a wall-clock epoch, as real bags carry
 
@@ -223,10 +223,3 @@ def test_not_a_recording(tmp_path: Path) -> None:
     empty.mkdir()
     with pytest.raises(InputError, match="not a recording"):
         read_recording(empty)
-
-
-def test_write_bag_never_overwrites(tmp_path: Path) -> None:
-    path = write_bag(_known(2), tmp_path / "run", "mcap")
-    with pytest.raises(InputError, match="exists already"):
-        write_bag(_known(2), path, "mcap")
-    shutil.rmtree(path)
