@@ -6,6 +6,7 @@ The reading side, and the round trip through it, is tests/io/test_recording_read
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -51,7 +52,7 @@ def test_the_bag_has_the_ros_presets_topics_and_every_message(storage: str, tmp_
         (odom,) = [c for c in reader.connections if c.topic == "/robot2/odom"]
         stamps, speeds = [], []
         for _conn, stamp_ns, raw in reader.messages(connections=[odom]):
-            msg = reader.deserialize(raw, odom.msgtype)
+            msg: Any = reader.deserialize(raw, odom.msgtype)
             stamps.append(stamp_ns)
             speeds.append(msg.twist.twist.linear.x)
     # log time = the sample's stamp [ns]; the speed as recorded

@@ -4,7 +4,8 @@ Model (eq. ``vehicel_model``): each vehicle ``tau a' + a = u``, advanced exactly
 zero-order hold over each step dt (:mod:`platoonlab.model.lag`), with its acceleration
 limits, top speed and no-reverse rule (:mod:`platoonlab.model.limits`). Communication,
 sensors and the leader profile are described in :mod:`platoonlab.comms`,
-:mod:`platoonlab.sensors` and :mod:`platoonlab.scenario`; the step order in
+:mod:`platoonlab.sensors` and :mod:`platoonlab.scenario` (a leader given as an object
+instead of segments: :mod:`platoonlab.sim.leader`); the step order in
 :mod:`platoonlab.sim.kernel`.
 
 Two-rate control. With ``controller.rate`` unset (the default, the paper's theory) the law
