@@ -6,7 +6,8 @@ limits, top speed and no-reverse rule (:mod:`platoonlab.model.limits`). Communic
 sensors and the leader profile are described in :mod:`platoonlab.comms`,
 :mod:`platoonlab.sensors` and :mod:`platoonlab.scenario` (a leader given as an object
 instead of segments: :mod:`platoonlab.sim.leader`); the step order in
-:mod:`platoonlab.sim.kernel`.
+:mod:`platoonlab.step.pipeline` (steps 1-4, shared with SUMO and the runtime) and
+:mod:`platoonlab.sim.kernel` (step 5).
 
 Two-rate control. With ``controller.rate`` unset (the default, the paper's theory) the law
 runs every step and the low-level loop passes its command to the plant every step (with

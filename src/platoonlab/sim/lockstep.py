@@ -5,10 +5,11 @@ continuous links with Bernoulli or no loss, control and low-level loop every ste
 fallback timeout) is stepped here instead of run by run in :mod:`platoonlab.sim.kernel`:
 every per-vehicle state is a row of :data:`BLOCK` lanes, one per run, so that LLVM turns
 the per-vehicle arithmetic into vector instructions across runs. Per run every operation
-is the one of :func:`platoonlab.sim.kernel._run_one`, in the same order (no fused
+is the one of :func:`platoonlab.sim.kernel._run_one` (over the stages of
+:mod:`platoonlab.step`), in the same order (no fused
 multiply-adds: Numba compiles without fast-math), and branches are replaced by selects of
 values computed both ways, so the results equal the run-by-run kernel's to the last bit.
-The step order is the one described in :mod:`platoonlab.sim.kernel`. A last, partial block
+The step order is the one described in :mod:`platoonlab.step.pipeline`. A last, partial block
 is padded with copies of its last run, whose results are not written.
 """
 
