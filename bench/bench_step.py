@@ -28,6 +28,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from bench_runtime import baseline_tree
+
 ROOT = Path(__file__).resolve().parents[1]
 
 PROBE = r"""
@@ -65,18 +67,6 @@ if all(importlib.util.find_spec(m) is not None for m in ("libsumo", "sumo")):
     fig["sumo"] = best(lambda: simulate(cfg), 2)
 print(json.dumps(fig))
 """
-
-
-def baseline_tree(rev: str, folder: Path) -> Path:
-    """The package sources of commit ``rev``, extracted into ``folder`` (its ``src``)."""
-    archive = subprocess.run(
-        ["git", "-C", str(ROOT), "archive", rev, "src"], capture_output=True, check=False
-    )
-    if archive.returncode != 0:
-        raise SystemExit(f"--baseline {rev}: {archive.stderr.decode().strip()}")
-    folder.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
-    return folder / "src"
 
 
 def probe(src: Path) -> dict[str, float]:

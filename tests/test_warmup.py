@@ -12,7 +12,7 @@ from platoonlab.runtime.fusion import Estimate, Fusion, kf_step
 from platoonlab.runtime.supervisor import Beacon, Supervisor
 from platoonlab.sim import simulate
 from platoonlab.sim.kernel import run_kernel, run_kernel_linear
-from platoonlab.step.pipeline import tick_command, tick_view
+from platoonlab.step.stages import command, neighbour_view
 from platoonlab.warmup import DEFAULT, main, warm
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -40,7 +40,7 @@ def test_after_the_warm_up_the_examples_compile_nothing() -> None:
         fusion.step(0.02 * k, 0.0, 0.0, 0.0, 5.0)
     assert set(kf_step.overloads) == fused
     # ... and its control ticks the stages the warm-up compiled.
-    views, commands = set(tick_view.overloads), set(tick_command.overloads)
+    views, commands = set(neighbour_view.overloads), set(command.overloads)
     assert len(views) == 1
     assert len(commands) == 1
     config = load_config(EXAMPLES / "paper_tpf.toml")
@@ -50,8 +50,8 @@ def test_after_the_warm_up_the_examples_compile_nothing() -> None:
         node = Supervisor(config, i)
         node.decide(1.0, own, own, 0.0, {0: beacon, 1: beacon}, running=True, dt=0.1)
         node.decide(5.0, own, own, 0.0, {0: beacon, 1: beacon}, running=True, dt=0.1)
-    assert set(tick_view.overloads) == views
-    assert set(tick_command.overloads) == commands
+    assert set(neighbour_view.overloads) == views
+    assert set(command.overloads) == commands
 
 
 def test_unknown_kernel_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:

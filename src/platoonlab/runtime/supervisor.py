@@ -39,7 +39,7 @@ from platoonlab.runtime.fusion import Estimate
 from platoonlab.scenario import leader_profile
 from platoonlab.step import stages
 from platoonlab.step.laws import LawAddress
-from platoonlab.step.pipeline import compiled_command, tick_view
+from platoonlab.step.pipeline import compiled_command
 
 DEFAULT_CONTROL_RATE = 10.0
 """Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
@@ -105,7 +105,7 @@ class Decision:
 class Supervisor:
     """The mode supervisor of vehicle ``index``, with its controller and fallback packed as
     the simulator packs them, and the simulator's view and law stages
-    (:func:`platoonlab.step.pipeline.tick_view`, :func:`~platoonlab.step.pipeline.tick_command`).
+    (:func:`platoonlab.step.stages.neighbour_view`, :func:`~platoonlab.step.stages.command`).
     """
 
     def __init__(self, config: Config, index: int) -> None:
@@ -168,9 +168,9 @@ class Supervisor:
                 self.rx[lk] = (b.p, b.v, b.a, b.u)
                 self.rx_ts[lk] = b.t
         stale = bool(
-            tick_view(
-                t, self.nbrs, self.rx, self.rx_ts, self.timeout, self.predict, self.horizon,
-                self.vp, self.vv, self.va, self.vu, self.known,
+            stages.neighbour_view(
+                t, 0, self.nbrs.size, self.nbrs, self.rx, self.rx_ts, self.timeout,
+                self.predict, self.horizon, self.vp, self.vv, self.va, self.vu, self.known,
             )
         )  # fmt: skip
         self.vp[i], self.vv[i], self.va[i], self.vu[i] = own.p, own.v, own.a, u_own
@@ -187,7 +187,7 @@ class Supervisor:
         mem, fmem = (self.mem, self.fb_mem) if commit else (self.mem.copy(), self.fb_mem.copy())
         return float(
             self._command(
-                self._law, self._fb_law, self.i, stale, self.nbrs, self.fb_nbr,
+                self._law, self._fb_law, self.i, stale, self.nbrs, 0, self.nbrs.size, self.fb_nbr,
                 self.vp, self.vv, self.va, self.vu, self.known, now, est.gap, est.gap_rate,
                 self.headway, self.standstill, self.length, self.params, self.pbuf,
                 mem, self.mbuf, self.fb_params, self.fpbuf, fmem, self.fmbuf, dt,

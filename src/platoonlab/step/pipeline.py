@@ -19,8 +19,8 @@ The output to the plants is left in ``StepState.u_ll``; step 5 (advance the plan
 engine's: the exact ZOH step in :mod:`platoonlab.sim.kernel`, SUMO in
 :mod:`platoonlab.sumo.engine`. ``kp`` is a :class:`platoonlab.sim.kernel.KernelPlan`
 (read by field name only, so this module does not import the simulator) and ``r`` its run.
-The runtime's vehicle has its own I/O but the same view and law stages, through
-:func:`decide`.
+The runtime's vehicle has its own I/O but the same view and law stages
+(:func:`compiled_command`).
 """
 
 from __future__ import annotations
@@ -331,82 +331,24 @@ def control_step(
 
 # ---------------------------------------------------------------------------- the runtime
 # A vehicle process runs one follower's control tick from Python at the controller rate,
-# on its own I/O (fused estimates, delivered beacons): the same view and law stages, called
-# through these compiled entries (platoonlab.runtime.supervisor).
-
-
-@njit(cache=True)
-def tick_view(
-    t: float,
-    nbrs: Any,
-    rx: Any,
-    rx_ts: Any,
-    timeout: float,
-    predict: bool,
-    horizon: float,
-    vp: Any,
-    vv: Any,
-    va: Any,
-    vu: Any,
-    known: Any,
-) -> bool:
-    """:func:`~platoonlab.step.stages.neighbour_view` over the links of one receiver, whose
-    neighbours are ``nbrs`` (L,) and held data ``rx`` (L, 4), ``rx_ts`` (L,) [s]."""
-    return stages.neighbour_view(
-        t, 0, nbrs.shape[0], nbrs, rx, rx_ts, timeout, predict, horizon, vp, vv, va, vu, known
-    )
-
-
-@njit(cache=True)
-def tick_command(
-    law: Any,
-    fb_law: Any,
-    i: int,
-    stale: bool,
-    nbrs: Any,
-    fb_nbr: Any,
-    vp: Any,
-    vv: Any,
-    va: Any,
-    vu: Any,
-    known: Any,
-    now: Any,
-    gap: float,
-    gap_rate: float,
-    headway: Any,
-    standstill: Any,
-    length: Any,
-    params: Any,
-    pbuf: Any,
-    mem: Any,
-    mbuf: Any,
-    fb_params: Any,
-    fpbuf: Any,
-    fmem: Any,
-    fmbuf: Any,
-    dt: float,
-) -> float:
-    """:func:`~platoonlab.step.stages.command` for one receiver with neighbours ``nbrs``."""
-    return stages.command(
-        law, fb_law, i, stale, nbrs, 0, nbrs.shape[0], fb_nbr, vp, vv, va, vu, known, now,
-        gap, gap_rate, headway, standstill, length, params, pbuf, mem, mbuf,
-        fb_params, fpbuf, fmem, fmbuf, dt,
-    )  # fmt: skip
+# on its own I/O (fused estimates, delivered beacons), through the same view and law stages
+# (platoonlab.runtime.supervisor): stages.neighbour_view is called as it is (compiled for
+# its argument types on first use), stages.command through compiled_command.
 
 
 def compiled_command() -> Any:
-    """:func:`tick_command` compiled for laws of the law *type* (one machine code for every
-    controller, cached on disk), to be called with :class:`~platoonlab.step.laws.LawAddress`
-    laws."""
+    """:func:`~platoonlab.step.stages.command` compiled for laws of the law *type* (one
+    machine code for every controller, cached on disk), to be called from Python with
+    :class:`~platoonlab.step.laws.LawAddress` laws."""
     vec = types.float64[::1]
     mat = types.float64[:, ::1]
     ints = types.int64[::1]
     flags = types.boolean[::1]
     f, i64, b = types.float64, types.int64, types.boolean
     sig = (
-        LAW_TYPE, LAW_TYPE, i64, b, ints, ints, vec, vec, vec, vec, flags, vec, f, f,
+        LAW_TYPE, LAW_TYPE, i64, b, ints, i64, i64, ints, vec, vec, vec, vec, flags, vec, f, f,
         vec, vec, vec, vec, vec, mat, vec, mat, vec, mat, vec, f,
     )  # fmt: skip
-    if sig not in tick_command.overloads:
-        tick_command.compile(sig)
-    return getattr(tick_command.overloads[sig], "entry_point")  # noqa: B009
+    if sig not in stages.command.overloads:
+        stages.command.compile(sig)
+    return getattr(stages.command.overloads[sig], "entry_point")  # noqa: B009

@@ -2,8 +2,9 @@
 
 Each function is one stage of :mod:`platoonlab.step.pipeline` (or of the runtime's control
 tick), written once: ``inline="always"`` makes Numba paste it into the compiled caller, so
-the native kernel pays no call for it, and the runtime calls it through a compiled entry
-(:func:`platoonlab.step.pipeline.decide`). Units: s, m, m/s, m/s^2.
+the native kernel pays no call for it; called from Python (the runtime's control tick) it
+is compiled on its own (:func:`platoonlab.step.pipeline.compiled_command`). Units: s, m,
+m/s, m/s^2.
 """
 
 from __future__ import annotations
