@@ -125,3 +125,12 @@ def test_a_follower_held_at_rest_is_stopped_and_moves_off_in_cacc(config: Config
     d = node.decide(10.0, rest, rest, 0.0, {0: moving}, running=True)
     assert d.mode == VehicleMode.CACC
     assert d.u > 0.0
+
+
+def test_a_neighbour_never_heard_from_is_unknown_and_zero_in_the_view(config: Config) -> None:
+    node = Supervisor(config.replace({"comms.stale": "predict"}), 2)
+    d = node.decide(10.0, OWN, OWN, 0.0, {1: B1}, running=True)
+    assert (d.mode, d.stale) == (VehicleMode.ACC, (0,))
+    assert list(d.known) == [False, True, True, False]
+    assert (node.vp[0], node.vv[0], node.va[0], node.vu[0]) == (0.0, 0.0, 0.0, 0.0)
+    assert math.isfinite(d.u)

@@ -173,6 +173,9 @@ class Supervisor:
                 self.predict, self.horizon, self.vp, self.vv, self.va, self.vu, self.known,
             )
         )  # fmt: skip
+        for j in self.nbrs[~self.known[self.nbrs]]:
+            # a neighbour never heard from (age inf) or stale: no extrapolated garbage
+            self.vp[j] = self.vv[j] = self.va[j] = self.vu[j] = 0.0
         self.vp[i], self.vv[i], self.va[i], self.vu[i] = own.p, own.v, own.a, u_own
         self.known[i] = True
         return stale
