@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from platoonlab.comms import rng
 from platoonlab.config import SensorsSection
+from platoonlab.jit import njit
 
 # Order of the packed vector.
 COLUMNS = ("gap_bias", "gap_noise", "speed_bias", "speed_noise", "accel_bias", "accel_noise")

@@ -10,9 +10,9 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from platoonlab.comms import rng
+from platoonlab.jit import njit
 
 # Column indices of a link row (see platoonlab.comms.channel.COLUMNS).
 DELAY, BEACON, PERIOD, JKIND, JPAR, LMODEL, LOSS, P_GB, P_BG, L_GOOD, L_BAD = range(11)

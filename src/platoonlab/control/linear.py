@@ -21,12 +21,12 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 from pydantic import BaseModel
 
 from platoonlab.control.base import FloatArray
 from platoonlab.control.params import LinearGains
 from platoonlab.control.registry import register
+from platoonlab.jit import njit
 
 
 @njit(cache=True, inline="always")

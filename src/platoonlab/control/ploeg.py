@@ -15,13 +15,13 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 from pydantic import BaseModel
 
 from platoonlab.control.base import FloatArray
 from platoonlab.control.params import PloegGains
 from platoonlab.control.registry import register
 from platoonlab.errors import ConfigError
+from platoonlab.jit import njit
 
 
 @njit(cache=True)

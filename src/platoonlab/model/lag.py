@@ -17,7 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+
+from platoonlab.jit import njit
 
 
 class LagCoefficients(NamedTuple):

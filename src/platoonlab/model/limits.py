@@ -26,8 +26,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from numba import njit
-
+from platoonlab.jit import njit
 from platoonlab.model.lag import lag_step
 
 

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+
+from platoonlab.jit import njit
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,11 +1,21 @@
 """The compiled time loop: many runs of one platoon structure, stepped run by run.
 
-Per step ``k`` (``t_k = k dt``), for each run: steps 1-4 of the shared pipeline
-(:mod:`platoonlab.step.pipeline`: measure and store, communicate, the leader's command and
+Per step ``k`` (``t_k = k dt``), for each run: steps 1-4 of
+:mod:`platoonlab.step.pipeline` (measure and store, communicate, the leader's command and
 the followers' laws at controller ticks, the low-level loop), then
 
 5. record the state at ``t_k`` and the command held over ``[t_k, t_{k+1})``, accumulate the
    metrics, detect collisions (gap <= 0), then advance every vehicle by the exact ZOH step.
+
+Steps 1-4 are written out here over arrays hoisted once per run, with the scalar stages of
+:mod:`platoonlab.step.stages` (leader command, ticks, modes, limits) called as they are: the
+shared :func:`~platoonlab.step.pipeline.control_step`, which SUMO runs, reads its arrays
+from a state tuple at every step, and inlined here that cost 4.8x the kernel's time
+(``bench/bench_step.py``: 11.2 s against 2.3 s for 200 runs; Numba keeps a reference-count
+pair per array read from a tuple inside the time loop). So this loop is the specialised
+copy of the pipeline, like the lockstep kernel, and
+``tests/sim/test_pipeline.py`` holds both to the same results to the last bit on random
+configs.
 """
 
 from __future__ import annotations
@@ -16,15 +26,18 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit, typeof
+from numba import typeof
 
+from platoonlab import sensors
+from platoonlab.comms import kernel as ch
 from platoonlab.control.linear import linear_law
-from platoonlab.model.limits import advance_c
+from platoonlab.jit import njit
+from platoonlab.model.limits import advance_c, limit_command
 from platoonlab.sim.jitcache import ensure_compiled
 from platoonlab.step import stages
 from platoonlab.step.laws import LAW_TYPE
-from platoonlab.step.pipeline import control_step, fresh_state
 from platoonlab.step.stages import mode_code
+from platoonlab.step.views import part
 
 F = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
@@ -126,28 +139,106 @@ def run_kernel_linear(fb_law: Any, kp: KernelPlan, out: KernelOut) -> None:
 
 @njit(cache=True)
 def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> None:
-    # Steps 1-4 are the shared pipeline (platoonlab.step.pipeline, inlined here); this
-    # loop adds step 5: record, metrics, collisions and the exact ZOH step of the plants.
+    # The specialised copy of platoonlab.step.pipeline.control_step (steps 1-4) plus step 5;
+    # see the module docstring for why, and tests/step for the bit-identical check.
+    # Arrays of this run, hoisted out of the time loop (no views are made inside it).
     n = kp.p_init.shape[1]
+    n_links = kp.link_src.shape[0]
     dt = kp.dt
+    seed = kp.seeds[r]
+    sens = kp.sensors[r]
+    rows = kp.links[r]
     headway = kp.headway[r]
     standstill = kp.standstill[r]
     length = kp.length[r]
+    timeout = kp.timeout[r]
+    own_delay = kp.own_delay[r]
+    own_q = kp.own_q[r]
+    own_coef = kp.own_coef[r]
     coef = kp.coef[r]
+    l_q = kp.l_q[r]
+    l_coef = kp.l_coef[r]
+    link_src = kp.link_src
+    rx_start = kp.rx_start
+    nbr_idx = kp.nbr_idx
+    fb_nbr = kp.fb_nbr
+    params = kp.params[r]
+    fb_params = kp.fb_params[r]
+    acc_lo = kp.acc_lo[r]
+    acc_hi = kp.acc_hi[r]
     vmax = kp.vmax[r]
     allow_rev = kp.allow_rev[r]
+    p_init = kp.p_init[r]
+    v_init = kp.v_init[r]
     ring = kp.ring
+    cap = kp.cap
     keep = out.keep
-    st = fresh_state(kp, r)
+    predict = kp.predict
+    delay_own = kp.delay_own
+    speed_bias, speed_std = sens[sensors.SPEED], sens[sensors.SPEED + 1]
+    accel_bias, accel_std = sens[sensors.ACCEL], sens[sensors.ACCEL + 1]
+    gap_bias, gap_std = sens[sensors.GAP], sens[sensors.GAP + 1]
 
-    p = kp.p_init[r].copy()
-    v = kp.v_init[r].copy()
+    beacon = np.zeros(n_links, dtype=np.bool_)
+    lossy = np.zeros(n_links, dtype=np.bool_)
+    ge = np.zeros(n_links, dtype=np.bool_)
+    l_delay = np.zeros(n_links)
+    l_loss = np.zeros(n_links)
+    l_key = np.zeros(n_links, dtype=np.uint64)  # the run's and link's loss stream, keyed once
+    for lk in range(n_links):
+        beacon[lk] = rows[lk, ch.BEACON] != 0.0
+        ge[lk] = rows[lk, ch.LMODEL] != 0.0
+        lossy[lk] = ge[lk] or rows[lk, ch.LOSS] > 0.0
+        l_delay[lk] = rows[lk, ch.DELAY]
+        l_loss[lk] = rows[lk, ch.LOSS]
+        l_key[lk] = ch.loss_key(seed, lk)
+
+    p = p_init.copy()
+    v = v_init.copy()
     a = np.zeros(n)
     stopped = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         stopped[i] = v[i] <= 0.0 and not allow_rev[i]
-    gap = np.full(n, np.nan)  # true range to the predecessor [m]
-    gap_rate = np.zeros(n)
+    mv = np.zeros(n)  # measured speed
+    ma = np.zeros(n)  # measured acceleration
+    hist = np.zeros((ring, n, 4))
+    u_hl = np.zeros(n)  # held high-level command
+    u_ll = np.zeros(n)  # held low-level output
+    fallback = np.zeros(n, dtype=np.bool_)
+    mem = np.zeros((n, kp.mem_c))
+    fmem = np.zeros((n, kp.mem_f))
+
+    # Held data per link; at t = 0 every receiver knows its neighbours' initial state.
+    rx = np.zeros((n_links, 4))
+    rx_ts = np.zeros(n_links)
+    rx_seq = np.full(n_links, -1, dtype=np.int64)
+    for lk in range(n_links):
+        j = link_src[lk]
+        rx[lk, 0] = p[j]
+        rx[lk, 1] = v[j]
+    bad = np.zeros(n_links, dtype=np.bool_)
+    next_send = np.zeros(n_links)
+    sent = np.zeros(n_links, dtype=np.int64)
+    fly = np.zeros((n_links, cap, 4))
+    fly_ts = np.zeros((n_links, cap))
+    fly_arr = np.zeros((n_links, cap))
+    fly_seq = np.zeros((n_links, cap), dtype=np.int64)
+    fly_live = np.zeros((n_links, cap), dtype=np.bool_)
+
+    # The law gets its parameter vector and memory in scratch copies: making views of
+    # params[i] and mem[i] at every call would cost two reference-count round trips.
+    n_par = params.shape[1]
+    n_fpar = fb_params.shape[1]
+    pbuf = np.zeros(n_par)
+    params_flat = params.reshape(n * n_par)
+    fpbuf = np.zeros(n_fpar)
+    mbuf = np.zeros(kp.mem_c)
+    fmbuf = np.zeros(kp.mem_f)
+    vp = np.zeros(n)
+    vv = np.zeros(n)
+    va = np.zeros(n)
+    vu = np.zeros(n)
+    known = np.zeros(n, dtype=np.bool_)
 
     met = out.metrics[r]
     for i in range(n):
@@ -160,6 +251,18 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         met[i, M_AMAX] = 0.0
     out.coll_t[r] = np.nan
     out.coll_i[r] = -1
+
+    next_ctrl = 0.0
+    next_ll = 0.0
+    ctrl_period = kp.ctrl_period[r]
+    ll_period = kp.ll_period[r]
+    law_dt = ctrl_period if ctrl_period > 0.0 else dt
+    horizon = own_delay if delay_own else 0.0  # predict to the own entries' time
+    du_max = kp.du_max[r]
+    brake_t = kp.brake_t[r]
+    brake_u = kp.brake_u[r]
+    leader_done = False
+    u0 = kp.u0[kp.u0_row[r]]
     done = kp.n_steps + 1
 
     slot = ring - 1
@@ -167,30 +270,250 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         t = k * dt
         # slot of step k in the history ring (k % ring, without a division per read)
         slot = slot + 1 if slot + 1 < ring else 0
+        # 1. measure, store in the history (u: last applied until this step's is known)
+        for i in range(n):
+            mv[i] = sensors.noisy(v[i], speed_bias, speed_std, sensors.SPEED, seed, i, k)
+            ma[i] = sensors.noisy(a[i], accel_bias, accel_std, sensors.ACCEL, seed, i, k)
+            hist[slot, i, 0] = p[i]
+            hist[slot, i, 1] = mv[i]
+            hist[slot, i, 2] = ma[i]
+            hist[slot, i, 3] = u_ll[i]
+
+        # 2. communicate
+        for lk in range(n_links):
+            j = link_src[lk]
+            if not beacon[lk]:
+                if lossy[lk]:
+                    if ge[lk]:
+                        lost = ch.loss_at(
+                            1.0,
+                            0.0,
+                            rows[lk, ch.P_GB],
+                            rows[lk, ch.P_BG],
+                            rows[lk, ch.L_GOOD],
+                            rows[lk, ch.L_BAD],
+                            bad,
+                            lk,
+                            seed,
+                            k,
+                        )
+                    else:
+                        lost = ch.bernoulli_loss_keyed(l_loss[lk], l_key[lk], k)
+                    if lost:
+                        continue
+                # the sender's state Δ ago: stored sample of step k - q advanced by s
+                ts = t - l_delay[lk]
+                q = l_q[lk]
+                if k - q < 0:
+                    rx[lk, 0] = p_init[j] + v_init[j] * ts
+                    rx[lk, 1] = v_init[j]
+                    rx[lk, 2] = 0.0
+                    rx[lk, 3] = 0.0
+                else:
+                    hs = slot - q if slot >= q else slot - q + ring  # (k - q) % ring
+                    hp = hist[hs, j, 0]
+                    hv = hist[hs, j, 1]
+                    ha = hist[hs, j, 2]
+                    hu = hist[hs, j, 3]
+                    rx[lk, 0] = hp + l_coef[lk, 4] * hv + l_coef[lk, 5] * ha + l_coef[lk, 6] * hu
+                    rx[lk, 1] = hv + l_coef[lk, 2] * ha + l_coef[lk, 3] * hu
+                    rx[lk, 2] = l_coef[lk, 0] * ha + l_coef[lk, 1] * hu
+                    rx[lk, 3] = hu
+                rx_ts[lk] = ts
+                continue
+            if t >= next_send[lk] - stages.EPS * dt:
+                seq = sent[lk]
+                sent[lk] += 1
+                next_send[lk] += rows[lk, ch.PERIOD]
+                if not ch.loss_at(
+                    rows[lk, ch.LMODEL],
+                    rows[lk, ch.LOSS],
+                    rows[lk, ch.P_GB],
+                    rows[lk, ch.P_BG],
+                    rows[lk, ch.L_GOOD],
+                    rows[lk, ch.L_BAD],
+                    bad,
+                    lk,
+                    seed,
+                    seq,
+                ):
+                    s = seq % cap
+                    fly[lk, s, 0] = p[j]
+                    fly[lk, s, 1] = mv[j]
+                    fly[lk, s, 2] = ma[j]
+                    fly[lk, s, 3] = u_ll[j]
+                    fly_ts[lk, s] = t
+                    fly_arr[lk, s] = t + ch.draw_delay(rows[lk], lk, seed, seq)
+                    fly_seq[lk, s] = seq
+                    fly_live[lk, s] = True
+            for s in range(cap):
+                if fly_live[lk, s] and fly_arr[lk, s] <= t + stages.EPS * dt:
+                    fly_live[lk, s] = False
+                    if fly_seq[lk, s] > rx_seq[lk]:
+                        rx_seq[lk] = fly_seq[lk, s]
+                        for m in range(4):
+                            rx[lk, m] = fly[lk, s, m]
+                        rx_ts[lk] = fly_ts[lk, s]
+
+        # 3. leader command, then the followers' laws at controller ticks
+        u_hl[0], leader_done = stages.leader_command(
+            t, dt, brake_t, brake_u, stopped[0], leader_done, u0[k]
+        )
+        tick, next_ctrl = stages.due(t, next_ctrl, ctrl_period, dt)
         for i in range(1, n):
-            gap[i] = p[i - 1] - p[i] - length[i - 1]
-            gap_rate[i] = v[i - 1] - v[i]
-        control_step(law, fb_law, kp, r, k, slot, p, v, a, stopped, gap, gap_rate, st)
+            if not tick:
+                break
+            if delay_own:
+                ts = t - own_delay
+                if k - own_q < 0:
+                    vp[i] = p_init[i] + v_init[i] * ts
+                    vv[i] = v_init[i]
+                    va[i] = 0.0
+                else:
+                    hs = slot - own_q if slot >= own_q else slot - own_q + ring
+                    hp = hist[hs, i, 0]
+                    hv = hist[hs, i, 1]
+                    ha = hist[hs, i, 2]
+                    hu = hist[hs, i, 3]
+                    vp[i] = hp + own_coef[i, 4] * hv + own_coef[i, 5] * ha + own_coef[i, 6] * hu
+                    vv[i] = hv + own_coef[i, 2] * ha + own_coef[i, 3] * hu
+                    va[i] = own_coef[i, 0] * ha + own_coef[i, 1] * hu
+            else:
+                vp[i] = p[i]
+                vv[i] = mv[i]
+                va[i] = ma[i]
+            vu[i] = u_hl[i]
+            stale = False
+            first = rx_start[i]
+            last = rx_start[i + 1]
+            for lk in range(first, last):
+                j = link_src[lk]
+                age = t - rx_ts[lk]
+                fresh = age <= timeout
+                if not fresh:
+                    stale = True
+                if predict:
+                    h = max(age - horizon, 0.0)
+                    vp[j] = rx[lk, 0] + rx[lk, 1] * h + 0.5 * rx[lk, 2] * h * h
+                    vv[j] = rx[lk, 1] + rx[lk, 2] * h
+                else:
+                    vp[j] = rx[lk, 0]
+                    vv[j] = rx[lk, 1]
+                va[j] = rx[lk, 2]
+                vu[j] = rx[lk, 3]
+                known[j] = fresh
+            known[i] = True
+            gap = p[i - 1] - p[i] - length[i - 1]
+            gap_m = sensors.noisy(gap, gap_bias, gap_std, sensors.GAP, seed, i, k)
+            gap_rate = v[i - 1] - v[i]
+            if stale:
+                for lk in range(first, last):
+                    known[link_src[lk]] = False
+                known[i] = True
+                vp[i] = p[i]
+                vv[i] = mv[i]
+                va[i] = ma[i]
+                for m in range(n_fpar):
+                    fpbuf[m] = fb_params[i, m]
+                for m in range(kp.mem_f):
+                    fmbuf[m] = fmem[i, m]
+                cmd = fb_law(
+                    i,
+                    part(fb_nbr, i, i + 1),
+                    vp,
+                    vv,
+                    va,
+                    vu,
+                    known,
+                    gap_m,
+                    gap_rate,
+                    headway,
+                    standstill,
+                    length,
+                    fpbuf,
+                    fmbuf,
+                    law_dt,
+                )
+                for m in range(kp.mem_f):
+                    fmem[i, m] = fmbuf[m]
+            elif law is None:
+                # the linear kernel (this branch is pruned at compile time in the generic
+                # one): the law reads its gains in place and keeps no memory
+                cmd = linear_law(
+                    i,
+                    part(nbr_idx, first, last),
+                    vp,
+                    vv,
+                    va,
+                    vu,
+                    known,
+                    gap_m,
+                    gap_rate,
+                    headway,
+                    standstill,
+                    length,
+                    part(params_flat, i * n_par, (i + 1) * n_par),
+                    mbuf,
+                    law_dt,
+                )
+            else:
+                for m in range(n_par):
+                    pbuf[m] = params[i, m]
+                for m in range(kp.mem_c):
+                    mbuf[m] = mem[i, m]
+                cmd = law(
+                    i,
+                    part(nbr_idx, first, last),
+                    vp,
+                    vv,
+                    va,
+                    vu,
+                    known,
+                    gap_m,
+                    gap_rate,
+                    headway,
+                    standstill,
+                    length,
+                    pbuf,
+                    mbuf,
+                    law_dt,
+                )
+                for m in range(kp.mem_c):
+                    mem[i, m] = mbuf[m]
+            for lk in range(first, last):
+                known[link_src[lk]] = False
+            known[i] = False
+            u_hl[i] = cmd
+            if stale and not fallback[i]:
+                met[i, M_FBN] += 1.0
+            fallback[i] = stale
+
+        # 4. low-level loop
+        tick_ll, next_ll = stages.due(t, next_ll, ll_period, dt)
+        if tick_ll:
+            for i in range(n):
+                u_ll[i] = limit_command(u_hl[i], u_ll[i], acc_lo[i], acc_hi[i], du_max)
 
         # 5. record, metrics, collisions, advance
         collided = False
         for i in range(n):
-            mode = mode_code(i, st.fallback[i], stopped[i])
+            mode = mode_code(i, fallback[i], stopped[i])
             if mode == FALLBACK:
                 met[i, M_FBT] += dt
             if keep:
                 out.p[r, k, i] = p[i]
                 out.v[r, k, i] = v[i]
                 out.a[r, k, i] = a[i]
-                out.u[r, k, i] = st.u_ll[i]
+                out.u[r, k, i] = u_ll[i]
                 out.mode[r, k, i] = mode
             met[i, M_AMAX] = max(met[i, M_AMAX], abs(a[i]))
             if i > 0:
-                e = gap[i] - (headway[i] * v[i] + standstill[i])
+                gap = p[i - 1] - p[i] - length[i - 1]
+                e = gap - (headway[i] * v[i] + standstill[i])
                 met[i, M_EMAX] = max(met[i, M_EMAX], abs(e))
                 met[i, M_ESQ] += e * e
-                met[i, M_GAP] = min(met[i, M_GAP], gap[i])
-                if gap[i] <= 0.0:
+                met[i, M_GAP] = min(met[i, M_GAP], gap)
+                if gap <= 0.0:
                     if not collided and math.isnan(out.coll_t[r]):
                         out.coll_t[r] = t
                         out.coll_i[r] = i
@@ -206,7 +529,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 p[i],
                 v[i],
                 a[i],
-                st.u_ll[i],
+                u_ll[i],
                 coef[i, 0],
                 coef[i, 1],
                 coef[i, 2],
@@ -218,13 +541,12 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 allow_rev[i],
                 stopped[i],
             )
-            st.hist[slot, i, 3] = u_app
+            hist[slot, i, 3] = u_app
             # max |a_{k+1} - a_k| here, divided by dt once at the end: x -> x / dt is
             # monotonic in floating point, so the result is the max of the quotients exactly
             met[i, M_JERK] = max(met[i, M_JERK], abs(a[i] - a_old))
     for i in range(n):
         met[i, M_JERK] = met[i, M_JERK] / dt
-        met[i, M_FBN] = st.episodes[i]
     out.done[r] = done
 
 

@@ -19,13 +19,13 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 from numba.core.compiler import Compiler
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.comms import rng
 from platoonlab.control.linear import linear_law
+from platoonlab.jit import njit
 from platoonlab.sim.kernel import (
     CACC,
     LEADER,

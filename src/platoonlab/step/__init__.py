@@ -1,9 +1,11 @@
 """One vehicle step for every engine: the compiled stages of a follower's step.
 
-The native kernel (:mod:`platoonlab.sim.kernel`), the SUMO co-simulation
-(:mod:`platoonlab.sumo.control`) and the runtime's vehicle process
-(:mod:`platoonlab.runtime.supervisor`) all run these functions, so the analysed, simulated
-and deployed systems share one implementation of each stage, not only of the control law:
+The SUMO co-simulation (:mod:`platoonlab.sumo.engine`) runs steps 1-4 of
+:mod:`~platoonlab.step.pipeline` as they are; the runtime's vehicle process
+(:mod:`platoonlab.runtime.supervisor`) runs its view, law, fallback and leader stages; the
+native kernel (:mod:`platoonlab.sim.kernel`) calls the scalar stages and writes the array
+stages out over arrays hoisted once per run (see its docstring for the measured reason), and
+``tests/sim/test_pipeline.py`` holds it to the pipeline to the last bit:
 
 - :mod:`~platoonlab.step.laws`: the law signature, and a law as a first-class function;
 - :mod:`~platoonlab.step.stages`: the view a law gets (own state, held neighbour states,
@@ -14,6 +16,6 @@ and deployed systems share one implementation of each stage, not only of the con
   step 5, the plant, is the engine's own (the exact ZOH step, SUMO, or the vehicle);
 - :mod:`~platoonlab.step.views`: array views without reference counting for the hot loop.
 
-The lockstep batch kernel (:mod:`platoonlab.sim.lockstep`) stays the one deliberately
-specialised copy, held to the run-by-run kernel by bit-identical tests.
+The lockstep batch kernel (:mod:`platoonlab.sim.lockstep`) is specialised further still,
+held to the run-by-run kernel by bit-identical tests.
 """

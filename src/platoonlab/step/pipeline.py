@@ -29,10 +29,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit, types
+from numba import typeof, types
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
+from platoonlab.jit import njit
 from platoonlab.step import stages
 from platoonlab.step.laws import LAW_TYPE
 
@@ -327,6 +328,22 @@ def control_step(
     st.clock[NEXT_LL] = next_ll
     if tick:
         stages.low_level(st.u_hl, st.u_ll, st.acc_lo, st.acc_hi, kp.du_max[r])
+
+
+def compiled_step(plan: Any, st: StepState) -> Any:
+    """:func:`control_step` compiled for laws of the law *type*
+    (:data:`platoonlab.step.laws.LAW_TYPE`) rather than for each law object, as the native
+    engine does: one machine-code step for every controller, cached on disk across
+    processes (compiling per law object would recompile in every process)."""
+    vec = typeof(np.zeros(1))  # type: ignore[no-untyped-call]
+    flags = typeof(np.zeros(1, dtype=np.bool_))  # type: ignore[no-untyped-call]
+    sig = (
+        LAW_TYPE, LAW_TYPE, typeof(plan), types.int64, types.int64, types.int64,  # type: ignore[no-untyped-call]
+        vec, vec, vec, flags, vec, vec, typeof(st),  # type: ignore[no-untyped-call]
+    )  # fmt: skip
+    if sig not in control_step.overloads:
+        control_step.compile(sig)
+    return getattr(control_step.overloads[sig], "entry_point")  # noqa: B009
 
 
 # ---------------------------------------------------------------------------- the runtime

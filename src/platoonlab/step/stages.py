@@ -11,9 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from numba import njit
-
 from platoonlab.control.linear import linear_law
+from platoonlab.jit import njit
 from platoonlab.model.limits import limit_command
 from platoonlab.modes import VehicleMode
 from platoonlab.step.views import part

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from numba import njit, types
+from numba import types
 from numba.extending import intrinsic
 from numba.np.numpy_support import carray
+
+from platoonlab.jit import njit
 
 
 @intrinsic

@@ -6,7 +6,10 @@ Per step ``k`` (``t_k = k dt``, SUMO's step length ``dt``):
    ``p = p_0 + odometer`` [m], speed [m/s], acceleration [m/s^2], and its range sensor
    (SUMO's nearest vehicle ahead on the lane, gap bumper to bumper and its rate);
 2. :func:`platoonlab.step.pipeline.control_step` computes the commands (leader profile,
-   channels, sensors, laws, low-level loop) exactly as the native engine does;
+   channels, sensors, laws, low-level loop) exactly as the native engine does; the range
+   sensor is SUMO's (which may see an intruder, see :mod:`platoonlab.sumo.traffic`) and the
+   ``u`` stored for the channels is the command sent, not the one SUMO's engine model
+   finally applied;
 3. record ``t_k``; hand every command to SUMO's ``CC`` model as a fixed acceleration
    (:mod:`platoonlab.sumo.cc`) and advance SUMO by one step.
 
@@ -43,10 +46,9 @@ from platoonlab.sim.kernel import KernelPlan
 from platoonlab.sim.plan import build
 from platoonlab.sim.result import SimulationResult
 from platoonlab.step.laws import LawAddress
-from platoonlab.step.pipeline import StepState
+from platoonlab.step.pipeline import StepState, compiled_step, fresh_state
 from platoonlab.sumo import cc
 from platoonlab.sumo.backend import session
-from platoonlab.sumo.control import compiled_step, new_state
 from platoonlab.sumo.drivers import DRIVERS, Driver
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
@@ -182,7 +184,7 @@ def _run(
         for hid in humans:
             ls.vehicle.setLaneChangeMode(hid, 0)
         driver.start(ls, ids)
-        st = new_state(plan)
+        st: StepState = fresh_state(plan, 0)
         done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec)
     return rec.result(config, done, dt, driver.u_lag)
 
