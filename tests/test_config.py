@@ -89,7 +89,10 @@ BAD = {
     "bool for number": (("kv = 0.61", "kv = true"), r"^controller\.kv: must be a number"),
     "negative delay": (("delay = 0.05", "delay = -0.05"), r"^comms\.delay: must be >= 0"),
     "unknown topology": (('topology = "mpf"', 'topology = "ring"'), r"^platoon\.topology: unknown"),
-    "unknown segment": (('kind = "step"', 'kind = "stair"'), r"^leader\.segments\[0\]: must be"),
+    "unknown segment": (
+        ('kind = "step"', 'kind = "stair"'),
+        r"^leader\.segments\[0\]\.kind: unknown segment kind 'stair' \(known: brake-to-stop,",
+    ),
     "segment typo": (("value = 0.1", "valeu = 0.1"), r"^leader\.segments\[0\]\.valeu: unknown key"),
     "rate above 1/dt": (
         ("ka = 0.41\n\n[comms]", "ka = 0.41\nrate = 200.0\n\n[comms]"),

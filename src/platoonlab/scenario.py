@@ -35,11 +35,13 @@ from platoonlab.config import (
     BrakeToStopSegment,
     Config,
     HalfSineSegment,
+    LeaderSegment,
     RampSegment,
     SineSegment,
     StepSegment,
     TrajectorySegment,
 )
+from platoonlab.config.leader import SEGMENT_SCHEMAS, register_segment_schema, segment_name
 from platoonlab.errors import InputError
 
 FloatArray = npt.NDArray[np.float64]
@@ -49,10 +51,26 @@ SEGMENTS: dict[str, SegmentFn] = {}
 """Registry: segment kind -> ``fn(segment, t, base_dir) -> u`` on the time grid ``t``."""
 
 
-def segment(kind: str) -> Callable[[SegmentFn], SegmentFn]:
-    """Decorator registering the profile of a segment kind."""
+def segment(
+    kind: str, schema: type[LeaderSegment] | None = None
+) -> Callable[[SegmentFn], SegmentFn]:
+    """Decorator registering the profile of a segment kind, and with ``schema`` (a
+    :class:`~platoonlab.config.LeaderSegment`: ``kind``, ``start`` and its own fields) the table
+    that ``[[leader.segments]]`` entries of this kind are validated by
+    (:func:`platoonlab.config.leader.register_segment_schema`).
+
+    ``fn(segment, t, base_dir)`` gets the validated entry, the time grid ``t`` [s] and the
+    config's folder, and returns the leader's commanded acceleration [m/s^2] on ``t`` (0
+    where the segment is inactive; the profile is the sum of its segments). A module
+    outside platoonlab registers a kind the same way, and a config names it
+    ``kind = "file.py:<kind>"``.
+    """
 
     def deco(fn: SegmentFn) -> SegmentFn:
+        if schema is not None:
+            register_segment_schema(kind, schema)
+        elif kind not in SEGMENT_SCHEMAS:
+            raise TypeError(f"segment {kind!r}: give its schema, segment({kind!r}, Schema)")
         SEGMENTS[kind] = fn
         return fn
 
@@ -163,7 +181,7 @@ def leader_profile(config: Config, t: FloatArray | None = None) -> LeaderProfile
     u = np.zeros_like(t)
     brake_start, brake_value = math.inf, 0.0
     for seg in config.leader.segments:
-        u = u + SEGMENTS[seg.kind](seg, t, config.base_dir)
+        u = u + SEGMENTS[segment_name(seg.kind)](seg, t, config.base_dir)
         if isinstance(seg, BrakeToStopSegment) and seg.start < brake_start:
             brake_start, brake_value = seg.start, seg.value
     return LeaderProfile(t=t, u=u, brake_start=brake_start, brake_value=brake_value)

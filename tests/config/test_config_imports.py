@@ -38,6 +38,7 @@ ALLOWED = (
     "platoonlab.topology",
     "platoonlab.control.registry",
     "platoonlab.errors",
+    "platoonlab.plugins",
     "platoonlab.redact",
 )
 

@@ -39,12 +39,12 @@ def _gains(cls: Any, data: Mapping[str, Any], prefix: str) -> BaseModel:
 def parse(data: Mapping[str, Any], source: Path | None = None) -> Config:
     """Validate a config document (the dict TOML gives) into a :class:`Config`."""
     check_finite(data)
+    base_dir = source.parent if source is not None else None
     try:
-        raw = RawConfig.model_validate(dict(data))
+        raw = RawConfig.model_validate(dict(data), context={"base_dir": base_dir})
     except ValidationError as exc:
         raise format_validation(exc) from None
-    base_dir = source.parent if source is not None else None
-    topology = raw.platoon.build()
+    topology = raw.platoon.build(base_dir)
     n = raw.platoon.vehicles
 
     ctrl_cls = registry.lookup(raw.controller.kind, base_dir)

@@ -1,10 +1,11 @@
 """``[platoon]`` (vehicles and topology) and ``[spacing]`` (the constant-time-headway policy).
 
-Units: m, s. The topology names are those of :mod:`platoonlab.topology`.
+Units: m, s. The topology names are those registered in :mod:`platoonlab.topology`.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -20,7 +21,9 @@ class PlatoonSection(Section):
     vehicles: int = Field(
         ge=2, le=lim.VEHICLES_MAX, description="vehicles in the platoon, leader included"
     )
-    topology: str | None = Field(default=None, description="pf, plf, bd, bdl, tpf, tplf, mpf")
+    topology: str | None = Field(
+        default=None, description="a registered topology (pf, plf, ..., mpf) or 'file.py:fn'"
+    )
     predecessors: int | None = Field(default=None, ge=1, description="r of MPF")
     neighbors: dict[str, list[int]] | None = Field(default=None, description="explicit sets")
 
@@ -28,10 +31,10 @@ class PlatoonSection(Section):
     def _check(self) -> PlatoonSection:
         if self.topology is None and self.neighbors is None:
             raise ValueError("topology: required (or give 'neighbors')")
-        known = (*topo.NAMED, "mpf", "explicit")
-        if self.topology is not None and self.topology not in known:
+        if self.topology is not None and not topo.is_known(self.topology):
             raise ValueError(
-                f"topology: unknown topology {self.topology!r} (known: {', '.join(known)})"
+                f"topology: unknown topology {self.topology!r} (known:"
+                f" {', '.join(topo.known())}, or 'module:fn' / 'file.py:fn')"
             )
         if self.neighbors is not None and self.topology not in (None, "explicit"):
             raise ValueError(f"neighbors: only with topology 'explicit', got {self.topology!r}")
@@ -40,12 +43,13 @@ class PlatoonSection(Section):
                 f"predecessors: must be < platoon.vehicles ({self.vehicles}),"
                 f" got {self.predecessors}"
             )
-        if self.predecessors is not None and self.topology not in ("mpf",):
+        if self.predecessors is not None and self.topology in (None, topo.EXPLICIT):
             raise ValueError(f"predecessors: only with topology 'mpf', got {self.topology!r}")
         return self
 
-    def build(self) -> topo.Topology:
-        """The neighbour sets this section describes."""
+    def build(self, base_dir: Path | None = None) -> topo.Topology:
+        """The neighbour sets this section describes (a ``"file.py:fn"`` topology is
+        imported relative to ``base_dir``, the config's folder)."""
         if self.neighbors is not None:
             parsed: dict[int, list[int]] = {}
             for key, nbrs in self.neighbors.items():
@@ -56,7 +60,7 @@ class PlatoonSection(Section):
                 parsed[int(key)] = nbrs
             return topo.explicit(self.vehicles, parsed)
         assert self.topology is not None  # guaranteed by _check
-        return topo.make(self.topology, self.vehicles, self.predecessors)
+        return topo.make(self.topology, self.vehicles, self.predecessors, base_dir)
 
 
 class SpacingSection(Section):
