@@ -13,7 +13,6 @@ from platoonlab.analysis import AnalysisReport, analyze
 from platoonlab.analysis.interconnection import frequency_response
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.config import Config
-from platoonlab.errors import AnalysisError
 from platoonlab.plot import save
 
 PAPER = {"tau": 0.9, "kp": 0.1, "kv": 0.61, "ka": 0.41, "h": 0.78, "delay": 0.05}
@@ -146,8 +145,12 @@ def test_undelayed_own_states_give_an_infinite_margin(paper_cfg: Config) -> None
     assert rep.to_dict()["delay_margin"] is None  # JSON: null means infinite
 
 
-def test_only_the_linear_law_is_analysed(paper_cfg: Config) -> None:
+def test_another_law_gets_the_exact_verdicts_only(paper_cfg: Config) -> None:
+    # ACC offers its linearisation: exact verdicts, none of the paper's closed forms.
     data = paper_cfg.to_dict()
     data["controller"] = {"kind": "acc"}
-    with pytest.raises(AnalysisError, match=r"^controller\.kind: "):
-        analyze(platoonlab.parse(data))
+    rep = analyze(platoonlab.parse(data))
+    assert all(not v.mpf and not v.hinf and v.h_min is None for v in rep.vehicles)
+    assert rep.sufficient_conditions_hold is None
+    assert any("analysed exactly through its linearisation" in n for n in rep.notes)
+    assert "not applicable: controller 'acc'" in rep.render()

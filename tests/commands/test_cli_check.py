@@ -63,7 +63,7 @@ def test_the_summary_says_what_the_config_describes() -> None:
 
 
 @pytest.mark.timeout(120)
-def test_a_custom_controller_is_checked_though_analyze_refuses_it() -> None:
+def test_a_custom_controller_is_checked() -> None:
     path = EXAMPLES / "custom_controller.toml"
     run = run_in_process(["check", path])
     assert run.code == 0, run.describe()

@@ -5,7 +5,9 @@ For each follower: the paper's sufficient conditions and h_min
 (:mod:`~platoonlab.analysis.frequency`) and own-loop delay margin
 (:mod:`~platoonlab.analysis.margins`) when it is predecessor-following; for everyone the
 exact ratio norms of the whole interconnection; for the platoon the exact internal
-stability (:mod:`~platoonlab.analysis.platoon_stability`). See
+stability (:mod:`~platoonlab.analysis.platoon_stability`). A controller other than the
+paper's linear law is analysed through its linearisation (:mod:`~platoonlab.analysis.laws`):
+the exact verdicts only. See
 :mod:`~platoonlab.analysis.report` for the definitions.
 """
 
@@ -20,8 +22,9 @@ from platoonlab.analysis import conditions as cond
 from platoonlab.analysis import interconnection as ic_
 from platoonlab.analysis.criteria import DEFAULT, StringCriterion
 from platoonlab.analysis.frequency import hinf_h_l
+from platoonlab.analysis.laws import paper_law, require_linearization
 from platoonlab.analysis.margins import loop_stability
-from platoonlab.analysis.params import LoopParams, is_mpf_vehicle, loop_params, require_linear
+from platoonlab.analysis.params import LoopParams, is_mpf_vehicle, loop_params
 from platoonlab.analysis.platoon_stability import stability
 from platoonlab.analysis.report import AnalysisReport, HinfEntry, RatioNorm, VehicleReport
 from platoonlab.config import Config
@@ -31,7 +34,7 @@ from platoonlab.errors import AnalysisError
 def _vehicle(
     config: Config, i: int, ic: ic_.Interconnection, norms: ic_.StringNorms
 ) -> VehicleReport:
-    mpf = is_mpf_vehicle(config, i)
+    mpf = paper_law(config) and is_mpf_vehicle(config, i)
     m = i - 1
     position = RatioNorm(
         f"P{i}/P{i - 1}", float(norms.position.norm[m]), float(norms.position.omega[m])
@@ -151,7 +154,13 @@ def _notes(config: Config, vehicles: tuple[VehicleReport, ...]) -> tuple[str, ..
             " gains in the paper's homogeneous formulas; the exact verdicts use the true"
             " interconnection."
         )
-    if any(not v.mpf for v in vehicles):
+    if not paper_law(config):
+        notes.append(
+            f"Controller {config.controller.kind!r} is analysed exactly through its"
+            " linearisation (its linearize()): Theorem 1/2, h_min and H_l are the paper's"
+            " linear law's and are not given; the exact whole-platoon verdicts are."
+        )
+    elif any(not v.mpf for v in vehicles):
         notes.append(
             "Some vehicles are not predecessor-following (MPF): Theorem 1/2 and H_l do not apply"
             " to them; only the exact whole-platoon verdicts do."
@@ -189,7 +198,7 @@ def analyze(
     platoon's internal stability). Floating-point overflow and 0/0 at extreme frequencies
     are part of the evaluation (a NaN magnitude counts as unbounded), so they are silenced.
     """
-    require_linear(config)
+    require_linearization(config)
     check_size(config)
     report = progress or _silent
     with np.errstate(all="ignore"):

@@ -1,24 +1,33 @@
-"""The whole platoon's linear loop, for any topology and heterogeneous vehicles.
+"""The whole platoon's linear loop, for any topology, heterogeneous vehicles and any
+controller that offers its linearisation.
 
-Built from the same law as :mod:`platoonlab.control.linear` (eq.
-``control_input_with_uniform_delay`` with the sign of DESIGN.md): for every neighbour j of
-follower i, ahead or behind,
+Each follower's law enters through its controller's linearisation
+(:mod:`platoonlab.control.linearization`)::
+
+    den_i(s) U_i = Σ_j [ p_ij(s) P_j + v_ij(s) V_j + a_ij(s) A_j + u_ij(s) U_j ]
+                   + g_i(s) G_i + r_i(s) R_i
+
+with the vehicle ``tau_j s^3 P_j + s^2 P_j = U_j`` (eq. ``vehicel_model``), ``V = s P``,
+``A = s^2 P`` and the range sensor ``G_i = P_{i-1} - P_i``, ``R_i = s G_i``. For the paper's
+law (:mod:`platoonlab.control.linear`, eq. ``control_input_with_uniform_delay`` with the sign
+of DESIGN.md), for every neighbour j of follower i, ahead or behind,
 
     u_i = - Σ_j [ kp_i (p_i - p_j + σ_ij Σ_k h_k v_k) + kv_i (v_i - v_j) + ka_i (a_i - a_j) ]
 
 with σ_ij = +1 and k = j+1..i for j < i, σ_ij = -1 and k = i+1..j for j > i; a speed v_k
 that i does not receive (k neither i nor a neighbour) is replaced by its own v_i. Standstill
-gaps and lengths only shift constants and drop out of the linearised loop. Each vehicle is
-``tau_i s^3 P_i + s^2 P_i = U_i`` (eq. ``vehicel_model``). Neighbour states arrive delayed
-by Δ; the vehicle's own states too unless ``controller.delay_own_state = false``.
+gaps and lengths only shift constants and drop out of the linearised loop. Neighbour states
+arrive delayed by Δ; the vehicle's own p, v, a too unless ``controller.delay_own_state =
+false``; its own command and its range sensor are not delayed.
 
 In the Laplace domain the followers' positions P = [P_1 .. P_{N-1}] obey
 
     M(s) P = b(s) P_0,      M(s) = A(s) + e^{-Δs} B(s),   b(s) = a_0(s) + e^{-Δs} b_0(s)
 
-where A, B, a_0, b_0 are polynomial (degree <= 3) and A is diagonal. This module builds
-them and gives the exact frequency responses (no Padé), the coupling transfer functions
-``-M_ij / M_ii`` (the paper's ``H_l`` on homogeneous MPF) and the string norms;
+where A, B, a_0, b_0 are polynomial (degree 3 for a static law, 3 + deg den for a dynamic
+one) and the highest power of A is diagonal. This module builds them and gives the exact
+frequency responses (no Padé), the coupling transfer functions ``-M_ij / M_ii`` (the
+paper's ``H_l`` on homogeneous MPF) and the string norms;
 :mod:`platoonlab.analysis.platoon_stability` decides internal stability from ``det M(s)``.
 """
 
@@ -29,15 +38,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.analysis.params import require_linear
+from platoonlab.analysis.laws import linearization
 from platoonlab.analysis.peaks import OMEGA_MAX, FloatArray, Peak, hinf, log_grid
 from platoonlab.config import Config
-from platoonlab.control.params import LinearGains
-from platoonlab.errors import AnalysisError
+from platoonlab.control.linearization import SIGNALS
 
 ComplexArray = npt.NDArray[np.complex128]
 
-DEGREE = 3  # the highest power of s in M(s) (tau s^3)
+DEGREE = 3  # the highest power of s in M(s) for a static law (tau s^3); more with a dynamic one
 
 
 def _jw(omega: npt.ArrayLike) -> ComplexArray:
@@ -49,8 +57,9 @@ def _jw(omega: npt.ArrayLike) -> ComplexArray:
 class Interconnection:
     """Polynomial coefficients of the platoon loop (ascending powers of s, index ``[..., k]``).
 
-    ``a`` and ``b`` are the followers' undelayed and delayed parts of M, shape (n, n, 4);
-    ``a0`` and ``b0`` the leader's column of the right side b(s), shape (n, 4); ``headway``
+    ``a`` and ``b`` are the followers' undelayed and delayed parts of M, shape
+    (n, n, D + 1) with D the :attr:`degree`; ``a0`` and ``b0`` the leader's column of the
+    right side b(s), shape (n, D + 1); ``headway``
     the followers' h [s]; ``delay`` the uniform Δ [s]. Row/column m is vehicle m + 1.
     """
 
@@ -65,6 +74,11 @@ class Interconnection:
     def n(self) -> int:
         """Number of followers."""
         return int(self.a.shape[0])
+
+    @property
+    def degree(self) -> int:
+        """The highest power of s in M(s): 3 for a static law, more with a dynamic one."""
+        return int(self.a.shape[-1]) - 1
 
     def sub(self, rows: list[int]) -> Interconnection:
         """The loop of followers ``rows`` (0-based follower indices), the others held fixed."""
@@ -154,32 +168,57 @@ class Interconnection:
         return out
 
 
+# How each view entry of vehicle j reads as a polynomial times P_j (eq. vehicel_model).
+def _signal_poly(signal: str, tau: float) -> FloatArray:
+    return {
+        "p": np.array([1.0]),
+        "v": np.array([0.0, 1.0]),
+        "a": np.array([0.0, 0.0, 1.0]),
+        "u": np.array([0.0, 0.0, 1.0, tau]),
+    }[signal]
+
+
+def _add(target: FloatArray, i: int, j: int, coef: FloatArray) -> None:
+    target[i, j, : coef.size] += coef
+
+
 def build(config: Config) -> Interconnection:
-    """The linearised platoon loop of ``config`` (linear law, any topology)."""
-    require_linear(config)
+    """The linearised platoon loop of ``config``: any topology, any controller that offers
+    its linearisation (:mod:`platoonlab.analysis.laws`).
+
+    Row i is ``den_i(s) (tau_i s^3 + s^2) P_i - [the law's linear terms] = 0``; a term goes
+    to the delayed part B when its input arrives Δ late (a neighbour's entries, the own
+    p, v, a when ``delay_own_state``), to A otherwise (the own u, the range sensor).
+    """
     n_all = config.n
-    a = np.zeros((n_all, n_all, DEGREE + 1))
-    b = np.zeros((n_all, n_all, DEGREE + 1))
-    own = a if not config.controller.delay_own_state else b
+    rows = {i: linearization(config, i) for i in range(1, n_all)}
+    terms: dict[int, list[tuple[int, bool, FloatArray]]] = {}
+    for i, lin in rows.items():
+        out = terms.setdefault(i, [])
+        for signal in SIGNALS:
+            for j, c in lin.signal(signal).items():
+                delayed = j != i or (config.controller.delay_own_state and signal != "u")
+                coef = np.polymul(
+                    np.array(c)[::-1], _signal_poly(signal, config.vehicles[j].tau)[::-1]
+                )
+                out.append((j, delayed, coef[::-1]))
+        for sensor, shift in ((lin.gap, 0), (lin.gap_rate, 1)):
+            if sensor:
+                coef = np.concatenate([np.zeros(shift), np.array(sensor)])
+                out.append((i - 1, False, coef))  # G = P_{i-1} - P_i, R = s G
+                out.append((i, False, -coef))
+    plants = {
+        i: np.polymul(np.array(lin.den)[::-1], [config.vehicles[i].tau, 1.0, 0.0, 0.0])[::-1]
+        for i, lin in rows.items()
+    }
+    degree = max([DEGREE, *(pl.size - 1 for pl in plants.values())])
+    degree = max([degree, *(c.size - 1 for row in terms.values() for _, _, c in row)])
+    a = np.zeros((n_all, n_all, degree + 1))
+    b = np.zeros((n_all, n_all, degree + 1))
     for i in range(1, n_all):
-        veh = config.vehicles[i]
-        gains = veh.gains
-        if not isinstance(gains, LinearGains):
-            raise AnalysisError(f"vehicles[{i}]: gains are not the linear law's (kp, kv, ka)")
-        a[i, i, 3] += veh.tau  # eq. vehicel_model: tau s^3 P + s^2 P = U
-        a[i, i, 2] += 1.0
-        nbrs = set(config.topology.neighbors[i])
-        g = np.array([gains.kp, gains.kv, gains.ka, 0.0])
-        for j in nbrs:
-            own[i, i] += g
-            b[i, j] -= g
-            sigma, ks = (1.0, range(j + 1, i + 1)) if j < i else (-1.0, range(i + 1, j + 1))
-            for k in ks:
-                term = np.array([0.0, sigma * gains.kp * config.vehicles[k].headway, 0.0, 0.0])
-                if k == i or k not in nbrs:  # own speed, or unknown v_k replaced by v_i
-                    own[i, i] += term
-                else:
-                    b[i, k] += term
+        _add(a, i, i, plants[i])
+        for j, delayed, coef in terms[i]:
+            _add(b if delayed else a, i, j, -coef)
     headway = np.array([config.vehicles[i].headway for i in range(1, n_all)])
     return Interconnection(
         a=a[1:, 1:].copy(),
@@ -243,9 +282,11 @@ class StringNorms:
 
 
 def _corner(ic: Interconnection) -> float:
-    """``max_i (1 + Σ_j |b_ij,2|) / tau_i`` [rad/s]: above it the lag dominates every row."""
-    tau = np.diagonal(ic.a[:, :, DEGREE])
-    return float(np.max((1.0 + np.abs(ic.b[:, :, 2]).sum(axis=1)) / tau))
+    """``max_i (1 + Σ_j |b_ij,D-1|) / |a_ii,D|`` [rad/s] (``D = 3``: ``a_ii,3 = tau_i``):
+    above it the lag dominates every row."""
+    d = ic.degree
+    lead = np.abs(np.diagonal(ic.a[:, :, d]))
+    return float(np.max((1.0 + np.abs(ic.b[:, :, d - 1]).sum(axis=1)) / lead))
 
 
 OMEGA_LIMIT = 1e6  # "infinite" frequency for the high-frequency limit [rad/s]

@@ -30,8 +30,9 @@ import numpy.typing as npt
 from platoonlab import bounds
 from platoonlab.analysis import conditions as cond
 from platoonlab.analysis.frequency import hinf_h_l
+from platoonlab.analysis.laws import require_linearization
 from platoonlab.analysis.margins import loop_stability
-from platoonlab.analysis.params import LoopParams, loop_params, require_linear
+from platoonlab.analysis.params import LoopParams, loop_params
 from platoonlab.analysis.peaks import log_grid
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
@@ -290,7 +291,7 @@ def check_grid(config: Config, x: Axis, y: Axis) -> str:
     """
     from platoonlab.analysis.assess import check_size
 
-    require_linear(config)
+    require_linearization(config)
     for axis, opt in ((x, "--x"), (y, "--y")):
         for value in (float(axis.values[0]), float(axis.values[-1])):
             try:
@@ -332,7 +333,7 @@ def stability_map(
     ``r_i = r``, as in the paper's analysis); ``every_vehicle`` includes the first followers,
     which listen to ``r_i = i < r`` predecessors and need a larger headway.
     """
-    require_linear(config)
+    require_linearization(config)
     if x.path == y.path:
         raise ConfigError(f"--y: must differ from --x, both are {x.path!r}")
     if np.any(x.values <= 0) and x.symbol in ("kp", "tau"):

@@ -1,8 +1,10 @@
 """Exact internal stability of the whole platoon: ``det(A(s) + e^{-Δs} B(s)) = 0``.
 
 M(s) is the loop of :mod:`platoonlab.analysis.interconnection`; ``det M`` is a retarded
-quasi-polynomial (the undelayed ``tau_i s^3`` leads), so its right-half-plane roots change
-only when roots cross the imaginary axis. Roots at Δ = 0 come from the block companion
+quasi-polynomial (the undelayed ``tau_i s^D`` leads; a delayed s^D term, from a law that
+feeds a received command forward, makes it neutral and is accepted while the delayed part
+of the lead is smaller than the undelayed one), so its right-half-plane roots change only
+when roots cross the imaginary axis. Roots at Δ = 0 come from the block companion
 matrix of the polynomial matrix; imaginary-axis crossings from the ω at which the pencil
 ``A(jω) + z B(jω)`` has an eigenvalue on |z| = 1 (a log scan of the count of eigenvalues
 inside the unit circle, refined by bisection, up to a rigorous frequency bound); crossing
@@ -23,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.analysis.interconnection import DEGREE, ComplexArray, Interconnection
+from platoonlab.analysis.interconnection import ComplexArray, Interconnection
 from platoonlab.analysis.peaks import FloatArray
 from platoonlab.errors import AnalysisError
 
@@ -105,15 +107,22 @@ class PlatoonStability:
 def roots_delay_free(ic: Interconnection) -> ComplexArray:
     """Roots of ``det(A(s) + B(s))`` (Δ = 0) from the block companion matrix."""
     n = ic.n
+    d = ic.degree
     c = ic.a + ic.b
-    lead = np.diagonal(c[:, :, DEGREE])
-    if np.any(lead == 0) or np.any(c[:, :, DEGREE] - np.diag(lead)):
-        raise AnalysisError("interconnection: the s^3 coefficient must be diag(tau)")
-    comp = np.zeros((DEGREE * n, DEGREE * n))
-    for k in range(DEGREE - 1):
+    top = c[:, :, d]
+    lead = np.diagonal(top)
+    diagonal = not np.any(top - np.diag(lead))
+    a_top = ic.a[:, :, d]
+    if np.any(np.diagonal(a_top) == 0) or np.any(a_top - np.diag(np.diagonal(a_top))):
+        raise AnalysisError(f"interconnection: the undelayed s^{d} coefficient must be diagonal")
+    if not diagonal and np.linalg.cond(top) > 1e12:
+        raise AnalysisError(f"interconnection: the s^{d} coefficient is singular")
+    comp = np.zeros((d * n, d * n))
+    for k in range(d - 1):
         comp[k * n : (k + 1) * n, (k + 1) * n : (k + 2) * n] = np.eye(n)
-    for k in range(DEGREE):
-        comp[(DEGREE - 1) * n :, k * n : (k + 1) * n] = -c[:, :, k] / lead[:, None]
+    for k in range(d):
+        row = c[:, :, k] / lead[:, None] if diagonal else np.linalg.solve(top, c[:, :, k])
+        comp[(d - 1) * n :, k * n : (k + 1) * n] = -row
     roots: ComplexArray = np.linalg.eigvals(comp).astype(np.complex128)
     return roots
 
@@ -121,17 +130,30 @@ def roots_delay_free(ic: Interconnection) -> ComplexArray:
 def _scan_upper(ic: Interconnection) -> float:
     """A frequency above which ``A(jω) + z B(jω)`` cannot be singular for |z| = 1 [rad/s].
 
-    A is diagonal: ``|a_ii(jω)| >= tau_i ω^3 - Σ_{k<3} |a_ii,k| ω^k`` and
-    ``||B(jω)||_2 <= Σ_k ||B_k||_2 ω^k``; beyond the largest root of the difference the
-    pencil has no eigenvalue on the unit circle.
+    Split A into its diagonal and the rest O (the range sensor's undelayed terms; zero for
+    the paper's law): ``|a_ii(jω)| >= a_ii,D ω^D - Σ_{k<D} |a_ii,k| ω^k`` and
+    ``||O(jω) + z B(jω)||_2 <= Σ_k (||O_k||_2 + ||B_k||_2) ω^k``; beyond the largest root of
+    the difference the pencil has no eigenvalue on the unit circle.
     """
-    diag = np.diagonal(ic.a, axis1=0, axis2=1).T  # (n, 4)
-    tau_min = float(diag[:, DEGREE].min())
-    cs = [float(np.abs(diag[:, k]).max() + np.linalg.norm(ic.b[:, :, k], 2)) for k in range(3)]
-    b3 = float(np.linalg.norm(ic.b[:, :, DEGREE], 2))
-    if b3 >= tau_min:
-        raise AnalysisError("interconnection: delayed s^3 terms are not supported")
-    roots = np.roots([tau_min - b3, -cs[2], -cs[1], -cs[0]])
+    d = ic.degree
+    diag = np.diagonal(ic.a, axis1=0, axis2=1).T  # (n, D + 1)
+    off = ic.a - np.einsum("ik,ij->ijk", diag, np.eye(ic.n))
+    tau_min = float(np.abs(diag[:, d]).min())
+    cs = [
+        float(
+            np.abs(diag[:, k]).max()
+            + np.linalg.norm(ic.b[:, :, k], 2)
+            + (np.linalg.norm(off[:, :, k], 2) if np.any(off[:, :, k]) else 0.0)
+        )
+        for k in range(d)
+    ]
+    b_top = float(np.linalg.norm(ic.b[:, :, d], 2) + np.linalg.norm(off[:, :, d], 2))
+    if b_top >= tau_min:
+        raise AnalysisError(
+            f"interconnection: the delayed s^{d} terms are as large as the undelayed ones"
+            " (a neutral loop the analysis does not cover)"
+        )
+    roots = np.roots([tau_min - b_top, *(-c for c in cs[::-1])])
     real = roots[np.abs(roots.imag) < 1e-9 * np.maximum(1, np.abs(roots))].real
     top = float(real.max()) if real.size else 1.0
     return max(1.0, 1.05 * top)
@@ -188,7 +210,7 @@ def _direction(ic: Interconnection, w: float, z: complex, fallback: int) -> int:
     u_mat, _, vh = np.linalg.svd(a + z * b)
     u = u_mat[:, -1]
     v = vh[-1].conj()
-    powers = np.arange(DEGREE + 1)
+    powers = np.arange(ic.degree + 1)
     dpow = powers[1:] * s ** (powers[1:] - 1)
     da = np.tensordot(ic.a[:, :, 1:], dpow, axes=(-1, 0))
     db = np.tensordot(ic.b[:, :, 1:], dpow, axes=(-1, 0))

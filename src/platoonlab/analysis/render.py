@@ -11,6 +11,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from platoonlab.analysis.laws import paper_law
+
 if TYPE_CHECKING:
     from platoonlab.analysis.report import AnalysisReport, VehicleReport
 
@@ -67,6 +69,10 @@ def _verdicts(rep: AnalysisReport) -> Table:
     t.add_row("string stable", "EXACT", _yes(rep.string_stable), why)
     others = [v.index for v in rep.vehicles if not v.mpf]
     not_mpf = f"not applicable to vehicles {others} (not predecessor-following)"
+    if not paper_law(rep.config):
+        not_mpf = (
+            f"not applicable: controller {rep.config.controller.kind!r} is not the paper's law"
+        )
     spec_bad = [
         f"veh {v.index} l={e.l}: {e.norm:.4f} > {e.bound:.4f}"
         for v in rep.vehicles

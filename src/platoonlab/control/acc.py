@@ -20,6 +20,7 @@ from numba import njit
 from pydantic import BaseModel
 
 from platoonlab.control.base import FloatArray
+from platoonlab.control.linearization import Linearization
 from platoonlab.control.params import AccGains
 from platoonlab.control.registry import register
 
@@ -62,3 +63,10 @@ class AccController:
         assert isinstance(gains, AccGains)
         h = vehicle.headway if gains.headway is None else gains.headway
         return np.array([gains.kp, gains.kv, h], dtype=np.float64)
+
+    @classmethod
+    def linearize(cls, gains: BaseModel, vehicle: Any, config: Any) -> Linearization:
+        """Exact (the law is linear): ``U_i = kp (G - h V_i) + kv R``, sensors only."""
+        assert isinstance(gains, AccGains)
+        h = vehicle.headway if gains.headway is None else gains.headway
+        return Linearization.of(v={vehicle.index: -gains.kp * h}, gap=gains.kp, gap_rate=gains.kv)

@@ -13,7 +13,11 @@ A controller is a class registered in :mod:`platoonlab.control.registry` with
     the compiled engine can call it for many runs at once and the runtime can call the very
     same function from Python at 10 Hz;
 ``pack(gains, vehicle, config)``
-    a classmethod returning the float64 parameter vector ``params`` that ``law`` reads.
+    a classmethod returning the float64 parameter vector ``params`` that ``law`` reads;
+``linearize(gains, vehicle, config)`` (optional)
+    a classmethod returning the law's :class:`~platoonlab.control.linearization.Linearization`,
+    which ``analyze`` and ``map`` need (:class:`Linearizable`); a controller without it can
+    be simulated and launched, not analysed.
 
 The *view* a law sees is the platoon as vehicle ``i`` knows it: arrays of length ``N``
 (every vehicle, leader included) in which only the entries of ``i`` itself and of its
@@ -34,6 +38,8 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel
+
+from platoonlab.control.linearization import Linearization
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -71,6 +77,13 @@ class Controller(Protocol):
 
     @classmethod
     def pack(cls, gains: BaseModel, vehicle: Any, config: Any) -> FloatArray: ...
+
+
+class Linearizable(Controller, Protocol):
+    """A controller that offers its linearisation to the analysis."""
+
+    @classmethod
+    def linearize(cls, gains: BaseModel, vehicle: Any, config: Any) -> Linearization: ...
 
 
 def believed_tau(vehicle: Any, config: Any) -> float:

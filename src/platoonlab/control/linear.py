@@ -25,6 +25,7 @@ from numba import njit
 from pydantic import BaseModel
 
 from platoonlab.control.base import FloatArray
+from platoonlab.control.linearization import Accumulator, Linearization
 from platoonlab.control.params import LinearGains
 from platoonlab.control.registry import register
 
@@ -90,3 +91,23 @@ class LinearController:
     def pack(cls, gains: BaseModel, vehicle: Any, config: Any) -> FloatArray:
         assert isinstance(gains, LinearGains)
         return np.array([gains.kp, gains.kv, gains.ka], dtype=np.float64)
+
+    @classmethod
+    def linearize(cls, gains: BaseModel, vehicle: Any, config: Any) -> Linearization:
+        """Exact (the law is linear): the partial derivatives of :func:`linear_law` with
+        every neighbour received; an intermediate speed ``v_k`` not received counts on
+        ``v_i``, as in the law."""
+        assert isinstance(gains, LinearGains)
+        i = vehicle.index
+        nbrs = set(config.topology.neighbors[i])
+        acc = Accumulator()
+        for j in sorted(nbrs):
+            for signal, k in (("p", gains.kp), ("v", gains.kv), ("a", gains.ka)):
+                acc.add(signal, i, -k)
+                acc.add(signal, j, k)
+            # u = -kp (p_i - p_j + sigma Σ_k h_k v_k): sigma = +1 ahead (k = j+1..i), -1 behind
+            sigma, ks = (1.0, range(j + 1, i + 1)) if j < i else (-1.0, range(i + 1, j + 1))
+            for k in ks:
+                seen = k if k in nbrs else i
+                acc.add("v", seen, -sigma * gains.kp * config.vehicles[k].headway)
+        return acc.build()

@@ -19,6 +19,7 @@ from numba import njit
 from pydantic import BaseModel
 
 from platoonlab.control.base import FloatArray
+from platoonlab.control.linearization import Linearization
 from platoonlab.control.params import PloegGains
 from platoonlab.control.registry import register
 from platoonlab.errors import ConfigError
@@ -72,3 +73,18 @@ class PloegController:
                 f" got {vehicle.headway}"
             )
         return np.array([gains.kp, gains.kd, vehicle.headway], dtype=np.float64)
+
+    @classmethod
+    def linearize(cls, gains: BaseModel, vehicle: Any, config: Any) -> Linearization:
+        """Exact in the limit dt -> 0 (the law integrates its state with forward Euler):
+        ``(1 + h s) U_i = kp (G - h V_i) + kd (V_{i-1} - V_i - h A_i) + U_{i-1}``."""
+        assert isinstance(gains, PloegGains)
+        cls.pack(gains, vehicle, config)  # the same h > 0 check
+        i, h = vehicle.index, vehicle.headway
+        return Linearization.of(
+            v={i: -gains.kp * h - gains.kd, i - 1: gains.kd},
+            a={i: -gains.kd * h},
+            u={i - 1: 1.0},
+            gap=gains.kp,
+            den=(1.0, h),
+        )
