@@ -2,7 +2,9 @@
 
 platoonlab imports this file (relative to the config's folder), validates the gains of
 ``[controller]`` with ``Params`` and calls ``law`` inside its compiled engine, and the
-runtime calls the same function at 10 Hz: no change to platoonlab is needed.
+runtime calls the same function at 10 Hz: no change to platoonlab is needed. ``linearize``
+(optional) gives ``platoonlab analyze`` and ``map`` the law's linear form, so that they can
+decide its exact internal and string stability.
 
 This one is a predecessor-following CACC with a feed-forward of the predecessor's
 broadcast command (Naus et al., "String-stable CACC design and experimental validation",
@@ -23,6 +25,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
+
+from platoonlab.control import Linearization
 
 
 class MyGains(BaseModel):
@@ -71,3 +75,16 @@ class MyController:
     def pack(cls, gains: BaseModel, vehicle: Any, config: Any) -> Any:
         g = MyGains.model_validate(gains.model_dump())
         return np.array([g.kp, g.kd, g.kff], dtype=np.float64)
+
+    @classmethod
+    def linearize(cls, gains: BaseModel, vehicle: Any, config: Any) -> Linearization:
+        # The law is linear, so its linearisation is exact: the coefficient of every input
+        # it reads, with the predecessor received (G: the gap, V: speeds, U: commands).
+        #   U_i = kp (G - h V_i) + kd (V_{i-1} - V_i) + kff U_{i-1}
+        g = MyGains.model_validate(gains.model_dump())
+        i, h = vehicle.index, vehicle.headway
+        return Linearization.of(
+            gap=g.kp,
+            v={i: -g.kp * h - g.kd, i - 1: g.kd},
+            u={i - 1: g.kff},
+        )

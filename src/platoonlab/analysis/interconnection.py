@@ -130,6 +130,25 @@ class Interconnection:
         out: ComplexArray = self._poly(self.a0, s) + e * self._poly(self.b0, s)
         return out
 
+    def solve(
+        self, omega: FloatArray, phase: ComplexArray | None = None
+    ) -> tuple[ComplexArray, ComplexArray]:
+        """``P_i/P_0`` and ``X_i = 1 - P_i/P_0`` for every follower, each solved on its own,
+        shape ``omega.shape + (n,)`` each.
+
+        ``X`` solves ``M X = M 1 - b``, whose right side is formed from the coefficients
+        (row sums), so that the static gains cancel exactly: where ``P_i/P_0 -> 1`` (low ω)
+        X keeps its relative precision, where ``P_i/P_0 -> 0`` (high ω) P does.
+        """
+        s = _jw(omega)
+        e = (self.phase(omega) if phase is None else phase)[..., None]
+        r = self._poly(self.a.sum(axis=1) - self.a0, s) + e * self._poly(
+            self.b.sum(axis=1) - self.b0, s
+        )
+        rhs = np.stack([self.rhs(omega, phase), r], axis=-1)
+        both = np.linalg.solve(self.matrix(omega, phase), rhs).astype(np.complex128)
+        return both[..., 0], both[..., 1]
+
     def positions(self, omega: FloatArray, phase: ComplexArray | None = None) -> ComplexArray:
         """``P_i(jω) / P_0(jω)`` for every follower, shape ``omega.shape + (n,)``."""
         m = self.matrix(omega, phase)
@@ -138,17 +157,27 @@ class Interconnection:
         return out
 
     def spacing_errors(
-        self, omega: FloatArray, phase: ComplexArray | None = None, p: ComplexArray | None = None
+        self,
+        omega: FloatArray,
+        phase: ComplexArray | None = None,
+        solved: tuple[ComplexArray, ComplexArray] | None = None,
     ) -> ComplexArray:
         """``E_i / P_0`` with ``E_i = P_{i-1} - P_i - h_i s P_i``, shape ``omega.shape + (n,)``.
 
-        ``p`` reuses positions already computed at the same ``omega`` and ``phase``.
+        Each E_i is formed from whichever of P and X (:meth:`solve`; ``solved`` reuses its
+        result at the same ``omega`` and ``phase``) has the smaller terms: the
+        difference of two numbers close to 1 (``P_{i-1} - P_i`` at low ω) loses the
+        precision that ``X_i - X_{i-1}`` keeps.
         """
-        if p is None:
-            p = self.positions(omega, phase)
-        ahead = np.concatenate([np.ones((*p.shape[:-1], 1)), p[..., :-1]], axis=-1)
-        s = 1j * np.asarray(omega)[..., None]
-        out: ComplexArray = ahead - p - self.headway * s * p
+        p, x = self.solve(omega, phase) if solved is None else solved
+        ones = np.ones((*p.shape[:-1], 1))
+        p_ahead = np.concatenate([ones, p[..., :-1]], axis=-1)
+        x_ahead = np.concatenate([0.0 * ones, x[..., :-1]], axis=-1)
+        hs = self.headway * (1j * np.asarray(omega)[..., None])
+        from_p = p_ahead - p - hs * p
+        from_x = x - x_ahead - hs * (1.0 - x)
+        use_x = np.abs(x) + np.abs(x_ahead) < np.abs(p) + np.abs(p_ahead)
+        out: ComplexArray = np.where(use_x, from_x, from_p)
         return out
 
     def coupling(self, omega: FloatArray) -> ComplexArray:
@@ -260,7 +289,10 @@ def frequency_response(config: Config, omega: npt.ArrayLike) -> FrequencyRespons
     """Positions and spacing errors of every follower relative to P_0, exact in Δ."""
     w = np.atleast_1d(np.asarray(omega, dtype=np.float64))
     ic = build(config)
-    return FrequencyResponse(omega=w, positions=ic.positions(w), spacing=ic.spacing_errors(w))
+    solved = ic.solve(w)
+    return FrequencyResponse(
+        omega=w, positions=solved[0], spacing=ic.spacing_errors(w, solved=solved)
+    )
 
 
 def coupling(config: Config, omega: npt.ArrayLike) -> ComplexArray:
@@ -306,8 +338,9 @@ def string_norms(ic: Interconnection) -> StringNorms:
     def ratios(
         w: FloatArray, phase: ComplexArray | None = None
     ) -> tuple[ComplexArray, ComplexArray]:
-        p = ic.positions(w, phase)
-        e = ic.spacing_errors(w, phase, p)
+        solved = ic.solve(w, phase)
+        p = solved[0]
+        e = ic.spacing_errors(w, phase, solved)
         ahead = np.concatenate([np.ones((*p.shape[:-1], 1)), p[..., :-1]], axis=-1)
         return p / ahead, e[..., 1:] / e[..., :-1]
 
