@@ -13,7 +13,9 @@ gains), each grid point is evaluated in closed form, vectorised over the whole g
 
 Any other platoon (heterogeneous vehicles, other topologies) is evaluated point by point with
 the general interconnection analysis (:func:`platoonlab.analysis.analyze`), which is exact too
-but much slower.
+but much slower. A controller other than the paper's law is mapped through its
+linearisation; its string margin is the exact spacing-error criterion
+``1 - max_i ||E_i/E_(i-1)||∞`` (``criterion = "error"``), as it has no ``H_l``.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy.typing as npt
 from platoonlab import bounds
 from platoonlab.analysis import conditions as cond
 from platoonlab.analysis.frequency import hinf_h_l
-from platoonlab.analysis.laws import require_linearization
+from platoonlab.analysis.laws import paper_law, require_linearization
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.analysis.params import LoopParams, loop_params
 from platoonlab.analysis.peaks import log_grid
@@ -109,12 +111,13 @@ class StabilityMap:
     x: Axis
     y: Axis
     internally_stable: BoolArray
-    string_margin: FloatArray  # 1/r - max ||H_l||∞, NaN where internally unstable [-]
+    string_margin: FloatArray  # criterion's margin, NaN where internally unstable [-]
     delay_margin: FloatArray  # exact delay margin [s]
     sufficient: BoolArray  # Theorem 1 (+ delay bound) and Theorem 2 (+ h_min) hold
     method: str  # "closed-form" or "interconnection"
     r: tuple[int, ...]  # the r_i the map covers
     config: Config = field(repr=False)
+    criterion: str = "paper"  # "paper": 1/r - max ||H_l||∞; "error": 1 - max ||E_i/E_(i-1)||∞
 
     @property
     def string_stable(self) -> BoolArray:
@@ -137,6 +140,7 @@ class StabilityMap:
             "x": {"path": self.x.path, "values": self.x.values.tolist()},
             "y": {"path": self.y.path, "values": self.y.values.tolist()},
             "method": self.method,
+            "criterion": self.criterion,
             "r": list(self.r),
             "internally_stable": self.internally_stable.tolist(),
             "string_margin": _json_floats(self.string_margin),
@@ -253,6 +257,7 @@ def _general(
 ) -> dict[str, Any]:
     from platoonlab.analysis import analyze
 
+    paper = paper_law(config)
     shape = (y.values.size, x.values.size)
     stable = np.zeros(shape, dtype=bool)
     margin = np.full(shape, np.nan)
@@ -261,12 +266,16 @@ def _general(
     total = stable.size
     for k, (iy, ix) in enumerate(np.ndindex(shape)):
         point = config.replace({x.path: float(x.values[ix]), y.path: float(y.values[iy])})
-        report = analyze(point).to_dict()
+        rep = analyze(point)
+        report = rep.to_dict()
         stable[iy, ix] = bool(report["internally_stable"])
         hinf = [np.inf if e["norm"] is None else e["norm"] for e in report.get("hinf", [])]
         r = max(len(hinf), 1)
         if stable[iy, ix] and hinf:
             margin[iy, ix] = 1.0 / r - max(hinf)
+        elif stable[iy, ix] and not paper:
+            ratios = [v.spacing_ratio.norm for v in rep.vehicles if v.spacing_ratio is not None]
+            margin[iy, ix] = 1.0 - max(ratios, default=1.0)
         dm = report.get("delay_margin")
         dmargin[iy, ix] = np.inf if dm is None else float(dm)
         sufficient[iy, ix] = bool(report["sufficient_conditions_hold"])
@@ -352,4 +361,7 @@ def stability_map(
         covered = _r_values(config, every_vehicle=True)
         out = _general(config, x, y, progress)
         method = "interconnection"
-    return StabilityMap(x=x, y=y, method=method, r=covered, config=config, **out)
+    criterion = "paper" if paper_law(config) else "error"
+    return StabilityMap(
+        x=x, y=y, method=method, r=covered, config=config, criterion=criterion, **out
+    )

@@ -58,10 +58,17 @@ def run(args: argparse.Namespace) -> int:
         with atomic_dir(args.out.parent) as out:
             save({args.out.name: fig}, out, format="png")  # PNG whatever -o's suffix
             out.path(json_path.name).write_text(json.dumps(data) + "\n", encoding="utf-8")
-    print(
-        f"{points} points ({smap.method}): "
-        f"{100 * data['fraction_string_stable']:.1f}% exactly string stable, "
-        f"{100 * data['fraction_sufficient']:.1f}% inside Theorem 1 + 2's sufficient region"
-    )
+    if smap.criterion == "error":
+        print(
+            f"{points} points ({smap.method}, linearised {config.controller.kind!r}): "
+            f"{100 * data['fraction_string_stable']:.1f}% exactly string stable"
+            " (||E_i/E_(i-1)||∞ <= 1); Theorem 1 + 2 are the paper's law's"
+        )
+    else:
+        print(
+            f"{points} points ({smap.method}): "
+            f"{100 * data['fraction_string_stable']:.1f}% exactly string stable, "
+            f"{100 * data['fraction_sufficient']:.1f}% inside Theorem 1 + 2's sufficient region"
+        )
     print(f"figure: {args.out}\ndata:   {json_path}")
     return 0

@@ -41,8 +41,16 @@ def design_value(smap: StabilityMap, axis: Axis) -> float | None:
 
 
 def _spec_label(smap: StabilityMap) -> str:
+    if smap.criterion == "error":
+        return "string stable: ‖E_i/E_(i-1)‖∞ ≤ 1 (exact)"
     rs = ", ".join(str(r) for r in smap.r)
     return f"paper's spec. met: ‖H_l‖∞ ≤ 1/r_i, r_i = {rs} (exact norms)"
+
+
+_MARGIN_LABEL = {
+    "paper": "margin of the paper's spec. 1/r_i − max_l ‖H_l‖∞",
+    "error": "margin 1 − max_i ‖E_i/E_(i-1)‖∞",
+}
 
 
 def plot_map(smap: StabilityMap) -> Figure:
@@ -56,9 +64,7 @@ def plot_map(smap: StabilityMap) -> Figure:
     bound = 1.0 / max(smap.r)
     margin = np.ma.masked_invalid(smap.string_margin)
     mesh = ax.pcolormesh(x, y, margin, shading="nearest", cmap="magma", vmin=-bound, vmax=0.0)
-    fig.colorbar(
-        mesh, ax=ax, extend="min", label="margin of the paper's spec. 1/r_i − max_l ‖H_l‖∞"
-    )
+    fig.colorbar(mesh, ax=ax, extend="min", label=_MARGIN_LABEL[smap.criterion])
     met = smap.string_stable
     stable = np.asarray(smap.internally_stable, dtype=bool)
     ax.pcolormesh(
@@ -76,7 +82,9 @@ def plot_map(smap: StabilityMap) -> Figure:
         handles.append(
             Patch(
                 facecolor=mesh.cmap(0.7),
-                label="paper's spec. fails (colour: excess over 1/r_i)",
+                label="paper's spec. fails (colour: excess over 1/r_i)"
+                if smap.criterion == "paper"
+                else "spacing errors amplify (colour: excess over 1)",
             )
         )
     if (~stable).any():
@@ -128,10 +136,15 @@ def plot_map(smap: StabilityMap) -> Figure:
     ax.set_xlabel(smap.x.label)
     ax.set_ylabel(smap.y.label)
     name = smap.config.source.name if smap.config.source else "config"
-    ax.set_title(
-        f"Stability map of {name} ({smap.method}, {x.size}×{y.size})\n"
+    shading = (
         "shading: the paper's per-vehicle specification, not analyze's string_stable"
-        " (‖E_i/E_(i−1)‖∞ ≤ 1)",
+        " (‖E_i/E_(i−1)‖∞ ≤ 1)"
+        if smap.criterion == "paper"
+        else f"shading: analyze's string_stable (‖E_i/E_(i−1)‖∞ ≤ 1) of the linearised"
+        f" {smap.config.controller.kind}"
+    )
+    ax.set_title(
+        f"Stability map of {name} ({smap.method}, {x.size}×{y.size})\n{shading}",
         fontsize=9.5,
     )
     ax.legend(handles=handles, loc="upper right", fontsize=7.5, framealpha=0.9)
