@@ -140,14 +140,45 @@ def test_empty_or_non_toml_file(
     assert message in err
 
 
-def test_missing_file_and_non_linear_controller(
+# A user controller that offers no linearisation (no ``linearize``): simulated, not analysed.
+OPAQUE = """
+from typing import Any, ClassVar
+import numpy as np
+from numba import njit
+from pydantic import BaseModel, ConfigDict
+
+class Gains(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    kp: float = 0.2
+
+@njit
+def law(i, nbrs, p, v, a, u, known, gap, gap_rate, headway, standstill, length, params, mem, dt):
+    return params[0] * (gap - headway[i] * v[i] - standstill[i])
+
+class Opaque:
+    kind: ClassVar[str] = "opaque"
+    Params: ClassVar[type[Gains]] = Gains
+    memory: ClassVar[int] = 0
+    law: ClassVar[Any] = law
+
+    @classmethod
+    def pack(cls, gains: Any, vehicle: Any, config: Any) -> Any:
+        return np.array([gains.kp])
+"""
+
+
+def test_missing_file_and_controller_without_linearisation(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     code, _, err = run([str(tmp_path / "nope.toml")], capsys)
     assert code == 2
     assert "no such config file" in err
-    acc = variant(tmp_path, 'kind = "linear"\nkp = 0.1\nkv = 0.61\nka = 0.41', 'kind = "acc"')
-    code, _, err = run([str(acc)], capsys)
+    (tmp_path / "opaque.py").write_text(OPAQUE, encoding="utf-8")
+    old = 'kind = "linear"\nkp = 0.1\nkv = 0.61\nka = 0.41'
+    opaque = variant(tmp_path, old, 'kind = "opaque.py:Opaque"')
+    code, _, err = run([str(opaque)], capsys)
     assert code == 2
-    assert err.startswith("platoonlab: controller.kind: ")
+    assert err.startswith("platoonlab: controller.kind: controller 'opaque.py:Opaque' offers no")
     assert err.count("\n") == 1
+    acc = variant(tmp_path, old, 'kind = "acc"', name="acc.toml")  # ACC offers its own
+    assert run([str(acc)], capsys)[0] == 0
