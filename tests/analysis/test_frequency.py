@@ -73,7 +73,11 @@ def test_hinf_matches_a_brute_force_grid_to_1e_4(p: dict[str, float], r: int) ->
         ref = max(np.abs(h_l(w, r=r, l=l, **p)).max(), 1.0 / r)
         assert peak.norm[k] >= ref - 1e-4 * max(1.0, ref)
         at_peak = abs(h_l(peak.omega[k], r=r, l=l, **p))
-        assert peak.norm[k] == pytest.approx(at_peak, rel=1e-12)
+        # Near a resonance of height M the denominator of H_l cancels to ~1/M of its terms,
+        # so two evaluations of |H_l| at one ω differ by ~M eps (a loop of tau = 0.99999,
+        # kp = kv = 1 has M = 2e5: 1.1e-11 relative); 50 M eps bounds it.
+        rel = max(1e-12, 50 * np.finfo(float).eps * float(peak.norm[k]))
+        assert peak.norm[k] == pytest.approx(at_peak, rel=rel)
 
 
 def test_hinf_broadcasts_over_gain_sets() -> None:

@@ -76,6 +76,10 @@ def test_verdict_agrees_with_the_rightmost_pade_8_root(p: dict[str, float], frac
         delay = 0.0
     rightmost = pade_loop_roots(8, delay, **p).real.max()
     assume(abs(rightmost) > 1e-6)
+    # Padé(8) can be off for a long Δ on a slow loop (tau = 0.11, kp = 0.055, kv = ka = 0,
+    # Δ = 1.5 s: a spurious root at Re s = +0.038 while the exact margin is 26.9 s): a
+    # reference verdict counts only where Padé(16) has converged to the same sign.
+    assume((pade_loop_roots(16, delay, **p).real.max() < 0) == (rightmost < 0))
     assert bool(loop_stability(delay=delay, **p).stable) == (rightmost < 0)
 
 
