@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from platoonlab.config import load_config
+from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError
 from platoonlab.gcs.backend import GcsBackend
 from platoonlab.gcs.live import LiveSource
@@ -160,19 +160,37 @@ def test_one_vehicle_can_destabilise_the_platoon_too(backend: GcsBackend) -> Non
     assert backend.gains[3].kp == 0.15  # type: ignore[attr-defined]
 
 
-def test_gains_of_a_law_the_analysis_does_not_cover_cannot_change_at_run_time(
-    paper_path: Path, tmp_path: Path
-) -> None:
+def _with_controller(paper_path: Path, tmp_path: Path, controller: str) -> Config:
     linear = 'kind = "linear"\nkp = 0.1\nkv = 0.61\nka = 0.41\n'
     text = paper_path.read_text(encoding="utf-8")
     assert linear in text
-    path = tmp_path / "ploeg.toml"
-    path.write_text(text.replace(linear, 'kind = "ploeg"\nkp = 0.2\nkd = 0.7\n'), encoding="utf-8")
-    config = load_config(path)
+    path = tmp_path / "platoon.toml"
+    path.write_text(text.replace(linear, controller), encoding="utf-8")
+    return load_config(path)
+
+
+def test_gains_of_a_law_the_analysis_does_not_cover_cannot_change_at_run_time(
+    paper_path: Path, tmp_path: Path
+) -> None:
+    # The toy controller of tests/extensions offers no linearisation (no ``linearize``).
+    toy = Path(__file__).resolve().parents[1] / "extensions" / "toys" / "error_form.py"
+    gains = "kp = 0.1\nkv = 0.61\nka = 0.41\n"
+    config = _with_controller(paper_path, tmp_path, f'kind = "{toy}:Opaque"\n{gains}')
     with Bus([f"tcp/127.0.0.1:{free_port()}"], [], b"k" * 32) as bus:
         backend = GcsBackend(config, bus, update_rate=1e6)
         with pytest.raises(ConfigError, match=r"^gains: run-time changes need the exact"):
             backend.set_gains({"kp": 0.3})
+
+
+def test_gains_of_a_linearised_law_are_checked_by_the_exact_analysis(
+    paper_path: Path, tmp_path: Path
+) -> None:
+    # Ploeg offers its linearisation: a run-time kp is checked, not refused outright.
+    config = _with_controller(paper_path, tmp_path, 'kind = "ploeg"\nkp = 0.2\nkd = 0.7\n')
+    with Bus([f"tcp/127.0.0.1:{free_port()}"], [], b"k" * 32) as bus:
+        backend = GcsBackend(config, bus, update_rate=1e6)
+        backend.set_gains({"kp": 0.3})
+        assert backend.gains[1].kp == 0.3  # type: ignore[attr-defined]
         with pytest.raises(ConfigError, match=r"^controller\.kd: cannot be changed at run time$"):
             backend.set_gains({"kd": 0.5})
 
