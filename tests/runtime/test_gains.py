@@ -71,3 +71,14 @@ def test_stable_gains_are_accepted_and_remembered(platoon: PlatoonGains) -> None
     platoon.apply(verdict)
     assert platoon.gains[2].model_dump()["kp"] == 0.2
     assert platoon.gains[1].model_dump()["kp"] == 0.1
+
+
+def test_a_linearised_law_other_than_the_papers_is_checked_exactly(paper_path: Path) -> None:
+    # Ploeg offers its linearisation: its run-time gains get the exact analysis on the
+    # vehicle too (as on the GCS), and a destabilising kp is refused with the analysis.
+    cfg = load_config(paper_path).replace({"controller": {"kind": "ploeg", "kp": 0.2, "kd": 0.7}})
+    verdict = PlatoonGains(cfg).check({"kp": 0.3}, [1])
+    assert verdict.analysed
+    assert verdict.note.startswith("exact analysis:")
+    with pytest.raises(GainsRefusedError, match="internally unstable: exact analysis: 6 right"):
+        PlatoonGains(cfg).check({"kp": 1.0, "kd": 0.0}, [1, 2, 3])

@@ -3,10 +3,11 @@
 The ranges live here, in one place: a gain configured as ``g`` may be changed at run time
 to a finite value in ``[-R, R]`` with ``R = max(GAIN_SPAN |g|, GAIN_FLOOR)``, and the
 controller's own ``Params`` model (signs, required keys) must accept the merged gains.
-Then, for the paper's linear law, the exact analysis (:func:`platoonlab.analysis.
-platoon_stability.stability` of the platoon with the new gains, at the config's delay)
-must find the platoon internally stable; a law without that analysis is checked on ranges
-only, and says so.
+Then, for a law that offers its linearisation (``linearize``: the built-in laws and any
+user law that does, see the README's "Extending platoonlab"), the exact analysis
+(:func:`platoonlab.analysis.platoon_stability.stability` of the platoon with the new gains,
+at the config's delay) must find the platoon internally stable, as the GCS requires before
+it sends them; a law without one is checked on ranges only, and says so.
 
 The analysis covers the whole platoon: the vehicle's view (:class:`PlatoonGains`) holds
 the configured gains and every change that it accepted itself; a change for all vehicles
@@ -113,8 +114,9 @@ class PlatoonGains:
                 err = exc.errors(include_url=False)[0]
                 where = ".".join(str(x) for x in err["loc"]) or "gains"
                 raise GainsRefusedError(f"{where}: {err['msg']}") from None
-        if cfg.controller.kind != "linear":
-            return Verdict(new, False, f"ranges only: no exact analysis of {cfg.controller.kind!r}")
+        if getattr(cfg.controller_cls, "linearize", None) is None:
+            why = f"ranges only: {cfg.controller.kind!r} offers no linearisation to analyse"
+            return Verdict(new, False, why)
         stable, note = self._stable({**dict(enumerate(self.gains)), **new})
         if not stable:
             raise GainsRefusedError(f"the platoon would be internally unstable: {note}")
