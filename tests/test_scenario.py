@@ -28,7 +28,9 @@ def profile(segments: list[dict[str, object]], source: Path | None = None) -> np
 def test_every_config_kind_is_registered() -> None:
     from platoonlab.config import SEGMENT_KINDS
 
-    assert set(SEGMENT_KINDS) == set(SEGMENTS)
+    # Every built-in kind has its profile; a user's kinds (tests/extensions registers a toy
+    # in this process) join the same registry.
+    assert set(SEGMENT_KINDS) <= set(SEGMENTS)
 
 
 def test_step_with_and_without_end() -> None:
