@@ -239,3 +239,10 @@ def mode_code(i: int, fallback: bool, stopped: bool) -> int:
     if stopped:
         return STOPPED
     return CACC
+
+
+@njit(cache=True)
+def mode_codes(fallback: Any, stopped: Any, out: Any) -> None:
+    """:func:`mode_code` of every vehicle into ``out`` (one call per step from Python)."""
+    for i in range(out.shape[0]):
+        out[i] = mode_code(i, fallback[i], stopped[i])

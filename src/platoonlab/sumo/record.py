@@ -13,7 +13,7 @@ from platoonlab.sim import metrics as mx
 from platoonlab.sim.kernel import FALLBACK, METRICS
 from platoonlab.sim.result import SimulationResult
 from platoonlab.step.pipeline import StepState
-from platoonlab.step.stages import mode_code
+from platoonlab.step.stages import mode_codes
 
 F = npt.NDArray[np.float64]
 
@@ -46,8 +46,7 @@ class Recorder:
         a platoon vehicle hitting or hit by another vehicle: an intruder, a human)."""
         self.p[k], self.v[k], self.a[k], self.u[k] = p, v, a, u
         mode = self.mode[k]
-        for i in range(mode.shape[0]):
-            mode[i] = mode_code(i, bool(st.fallback[i]), bool(stopped[i]))
+        mode_codes(st.fallback, stopped, mode)
         hit = False
         for c in simulation.getCollisions():
             pair = (c.collider, c.victim)
