@@ -17,11 +17,14 @@ honoured as Numba honours it.
 from __future__ import annotations
 
 import functools
+import warnings
 from pathlib import Path
 from typing import Any
 
 from numba import config, njit
 from numba.core import caching
+from numba.core.errors import NumbaExperimentalFeatureWarning
+from numba.core.types import WrapperAddressProtocol
 
 PACKAGE = Path(__file__).resolve().parent
 
@@ -77,4 +80,38 @@ def _install() -> None:
 
 _install()
 
-__all__ = ["njit"]
+# The engines take controller laws and channel-model draws as first-class functions, on
+# purpose (FunctionAddress); Numba warns at every typing of one that the feature is
+# experimental, which would reach every user's terminal.
+warnings.filterwarnings(
+    "ignore", message="First-class function type", category=NumbaExperimentalFeatureWarning
+)
+
+
+class FunctionAddress(WrapperAddressProtocol):
+    """An ``@njit`` function as a first-class function of ``signature`` whose machine-code
+    address is resolved once (Numba's wrapper address protocol).
+
+    Compiled code takes such functions as arguments of type ``FunctionType(signature)``
+    (a controller law, a channel model's draw), so one machine-code kernel serves every
+    function of that signature, cached on disk. Handing a dispatcher to a compiled function
+    called from Python instead makes Numba look its compiled version up at every call, which
+    costs more than a short step (a SUMO step, a vehicle's control tick).
+    """
+
+    def __init__(self, fn: Any, signature: Any) -> None:
+        cres = fn.get_compile_result(signature)  # compiles (or loads) it if needed
+        self.fn = fn  # keeps the machine code alive
+        self._signature = signature
+        self._address = int(
+            cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+        )
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+    def signature(self) -> Any:
+        return self._signature
+
+
+__all__ = ["FunctionAddress", "njit"]

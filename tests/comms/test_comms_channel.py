@@ -12,8 +12,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
 
 from simcases import make, with_probe
 
-from platoonlab.comms import kernel as ch
-from platoonlab.comms import link_row, rng
+from platoonlab.comms import rng
+from platoonlab.comms.channel import LinkChannel, LinkParams
 from platoonlab.config import CommsSection
 from platoonlab.sim import simulate
 
@@ -100,10 +100,9 @@ def test_loss_is_reproducible_with_a_seed_and_changes_with_it() -> None:
 
 def test_bernoulli_loss_rate() -> None:
     # Mean of Bernoulli(p) draws: p, standard error sqrt(p(1-p)/n).
-    row = link_row(CommsSection(loss=0.3), None, 0.01)
-    bad = np.zeros(1, dtype=np.bool_)
+    link = LinkChannel(LinkParams.of(CommsSection(loss=0.3), None), seed=1, link=0)
     n = 40000
-    lost = np.array([ch.draw_loss(row, bad, 0, np.uint64(1), k) for k in range(n)])
+    lost = np.array([link.lost(k, 0.0) for k in range(n)])
     assert abs(lost.mean() - 0.3) < 4 * np.sqrt(0.3 * 0.7 / n)
 
 
@@ -116,10 +115,9 @@ def test_gilbert_elliott_stationary_loss_and_bursts() -> None:
             "gilbert_elliott": {"p_gb": 0.05, "p_bg": 0.2, "loss_good": 0.0, "loss_bad": 1.0},
         }
     )
-    row = link_row(comms, None, 0.01)
-    bad = np.zeros(1, dtype=np.bool_)
+    link = LinkChannel(LinkParams.of(comms, None), seed=3, link=0)
     n = 100000
-    lost = np.array([ch.draw_loss(row, bad, 0, np.uint64(3), k) for k in range(n)])
+    lost = np.array([link.lost(k, 0.0) for k in range(n)])
     assert abs(lost.mean() - 0.2) < 0.02
     edges = np.diff(np.concatenate([[0], lost.astype(int), [0]]))
     bursts = np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]
@@ -134,8 +132,8 @@ def test_jitter_distributions() -> None:
     }
     for spec, mean_extra in cases.values():
         comms = CommsSection.model_validate({"delay": 0.1, "jitter": spec})
-        row = link_row(comms, None, 0.01)
-        d = np.array([ch.draw_delay(row, 0, np.uint64(5), k) for k in range(20000)])
+        link = LinkChannel(LinkParams.of(comms, None), seed=5, link=0)
+        d = np.array([link.delay(k) for k in range(20000)])
         assert d.min() >= 0.0
         assert abs(d.mean() - 0.1 - mean_extra) < 0.003
 

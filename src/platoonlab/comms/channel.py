@@ -17,8 +17,9 @@ beacon (a ``rate`` or a ``jitter``)
     In-flight packets per link are bounded (:func:`flight_capacity`, from the delay and a
     high quantile of the jitter); a packet that would overflow it is dropped.
 
-Losses are drawn per packet and link (continuous links: one packet per step) from the
-run's seeded counter-based generator. What the receiver holds is used as is
+Losses are drawn per packet and link (continuous links: one packet per step) by the link's
+registered loss model, jitter by its registered distribution (:mod:`platoonlab.comms.models`),
+from the run's seeded counter-based generator. What the receiver holds is used as is
 (``stale = "hold"``) or extrapolated over its age ``t - t_sent`` with its acceleration
 (``stale = "predict"``: ``p + v age + a age^2 / 2``, ``v + a age``); on a continuous link
 the age includes Δ, so predict also compensates the delay. At t = 0 every receiver holds
@@ -36,7 +37,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.config import CommsSection, GilbertElliott, LinkSection
+from platoonlab.comms import models
+from platoonlab.comms.rng import run_seed
+from platoonlab.config import CommsSection, LinkSection, LossParams
 from platoonlab.config.comms import Jitter
 
 FloatArray = npt.NDArray[np.float64]
@@ -45,22 +48,13 @@ COLUMNS = (
     "delay",  # Δ [s]
     "beacon",  # 1: beacon mode, 0: continuous
     "period",  # beacon period [s] (dt when only jitter is set)
-    "jitter_kind",  # 0 none, 1 uniform, 2 normal, 3 exponential
-    "jitter",  # max, std or mean of the jitter [s]
-    "loss_model",  # 0 Bernoulli, 1 Gilbert-Elliott
-    "loss",  # Bernoulli loss probability
-    "p_gb",  # Gilbert-Elliott good -> bad per packet
-    "p_bg",  # Gilbert-Elliott bad -> good per packet
-    "loss_good",  # loss probability in the good state
-    "loss_bad",  # loss probability in the bad state
+    "jitter_kind",  # 0 none, else 1 + the distribution's index (models.JITTER_MODELS)
+    *(f"jitter{m}" for m in range(models.JITTER_WIDTH)),  # its parameter vector
+    "loss_model",  # the model's index in models.LOSS_MODELS (0: Bernoulli)
+    *(f"loss{m}" for m in range(models.LOSS_WIDTH)),  # its parameter vector
 )
 COL = {name: k for k, name in enumerate(COLUMNS)}
-
-JITTER_KINDS = {"uniform": (1, "max"), "normal": (2, "std"), "exponential": (3, "mean")}
-"""Registry of jitter distributions: name -> (code in the engine, parameter field)."""
-
-# Jitter quantile (in units of its parameter) that sizes the in-flight packet buffer.
-_JITTER_SPAN = {0: 0.0, 1: 1.0, 2: 6.0, 3: 10.0}
+COL["loss"] = COL["loss0"]  # Bernoulli's p
 
 
 @dataclass(frozen=True)
@@ -74,7 +68,8 @@ class LinkParams:
     rate: float | None
     loss: float
     loss_model: str
-    gilbert_elliott: GilbertElliott | None
+    gilbert_elliott: LossParams | None
+    loss_params: LossParams | None
 
     @classmethod
     def of(cls, comms: CommsSection, link: LinkSection | None) -> LinkParams:
@@ -94,29 +89,28 @@ class LinkParams:
         )
         return cls.of(comms, link)
 
+    def row(self, dt: float) -> FloatArray:
+        """The parameter row of the link (columns :data:`COLUMNS`)."""
+        row = np.zeros(len(COLUMNS))
+        row[COL["delay"]] = float(self.delay)
+        if self.jitter is not None:
+            jm = models.jitter(self.jitter.dist)
+            row[COL["jitter_kind"]] = jm.code
+            par = jm.pack(self.jitter)
+            row[COL["jitter0"] : COL["jitter0"] + len(par)] = par
+        if self.rate is not None or self.jitter is not None:
+            row[COL["beacon"]] = 1.0
+            row[COL["period"]] = 1.0 / self.rate if self.rate is not None else dt
+        lm = models.loss(self.loss_model)
+        row[COL["loss_model"]] = lm.code
+        par = lm.pack(self)
+        row[COL["loss0"] : COL["loss0"] + len(par)] = par
+        return row
+
 
 def link_row(comms: CommsSection, link: LinkSection | None, dt: float) -> FloatArray:
     """The parameter row of one link (``link`` overrides ``comms`` where set)."""
-    lp = LinkParams.of(comms, link)
-    row = np.zeros(len(COLUMNS))
-    row[COL["delay"]] = float(lp.delay)
-    if lp.jitter is not None:
-        code, field = JITTER_KINDS[lp.jitter.dist]
-        row[COL["jitter_kind"]] = code
-        row[COL["jitter"]] = float(getattr(lp.jitter, field))
-    if lp.rate is not None or lp.jitter is not None:
-        row[COL["beacon"]] = 1.0
-        row[COL["period"]] = 1.0 / lp.rate if lp.rate is not None else dt
-    row[COL["loss"]] = float(lp.loss)
-    if lp.loss_model == "gilbert-elliott":
-        ge = lp.gilbert_elliott
-        assert ge is not None  # the config requires it with this model
-        row[COL["loss_model"]] = 1.0
-        row[COL["p_gb"]] = ge.p_gb
-        row[COL["p_bg"]] = ge.p_bg
-        row[COL["loss_good"]] = ge.loss_good
-        row[COL["loss_bad"]] = ge.loss_bad
-    return row
+    return LinkParams.of(comms, link).row(dt)
 
 
 def link_table(comms: CommsSection, links: Sequence[tuple[int, int]], dt: float) -> FloatArray:
@@ -127,6 +121,16 @@ def link_table(comms: CommsSection, links: Sequence[tuple[int, int]], dt: float)
     )
 
 
+def jitter_span(row: FloatArray) -> float:
+    """A high quantile of the extra delay of the link of ``row`` [s] (0 without jitter)."""
+    kind = int(row[COL["jitter_kind"]])
+    if kind == 0:
+        return 0.0
+    jm = list(models.JITTER_MODELS.values())[kind - 1]
+    j0 = COL["jitter0"]
+    return float(jm.span(tuple(row[j0 : j0 + models.JITTER_WIDTH])))
+
+
 def flight_capacity(rows: FloatArray) -> int:
     """Packets a link must hold in flight so that none is dropped for lack of room."""
     if rows.size == 0:
@@ -135,8 +139,37 @@ def flight_capacity(rows: FloatArray) -> int:
     if not beacon.any():
         return 1
     r = rows[beacon]
-    span = (
-        r[:, COL["delay"]]
-        + np.array([_JITTER_SPAN[int(k)] for k in r[:, COL["jitter_kind"]]]) * r[:, COL["jitter"]]
-    )
+    span = r[:, COL["delay"]] + np.array([jitter_span(row) for row in r])
     return int(min(4096, max(4, np.max(np.ceil(span / r[:, COL["period"]])) + 4)))
+
+
+class LinkChannel:
+    """The channel models of one link for a caller outside the compiled engines (the
+    runtime's network emulation): the same registered draws on the same row, seed, link
+    index and packet counter, so packet ``n`` of a link is lost (and delayed) exactly as
+    packet ``n`` of the same link in a simulation of the same config."""
+
+    def __init__(self, params: LinkParams, seed: int, link: int, dt: float = 0.01) -> None:
+        self.params = params
+        self.row = params.row(dt)
+        self.seed = run_seed(seed)
+        self.link = link
+        self.state = np.zeros(models.LOSS_STATE)
+        self._loss = models.loss(params.loss_model).draw
+        l0 = COL["loss0"]
+        self._loss_par = self.row[l0 : l0 + models.LOSS_WIDTH].copy()
+        kind = int(self.row[COL["jitter_kind"]])
+        self._jitter = list(models.JITTER_MODELS.values())[kind - 1].draw if kind else None
+        j0 = COL["jitter0"]
+        self._jitter_par = self.row[j0 : j0 + models.JITTER_WIDTH].copy()
+
+    def lost(self, counter: int, distance: float) -> bool:
+        """Is packet ``counter`` lost, sent over ``distance`` [m]? Moves the link's state."""
+        return bool(self._loss(self._loss_par, self.state, self.seed, self.link, counter, distance))
+
+    def delay(self, counter: int) -> float:
+        """The total delay of packet ``counter`` [s]: Δ plus its jitter, kept >= 0."""
+        extra = 0.0
+        if self._jitter is not None:
+            extra = float(self._jitter(self._jitter_par, self.seed, self.link, counter))
+        return max(0.0, float(self.params.delay) + extra)

@@ -1,76 +1,56 @@
-"""The channel models inside the compiled engine: loss, jitter, delayed samples, staleness.
+"""The channel inside the compiled engine: packet loss and delay, delayed samples, staleness.
 
-All functions are Numba kernels on one link of one run; random draws come from
+All functions are Numba kernels on one link of one run. Loss and jitter are the registered
+models' draws (:mod:`platoonlab.comms.models`); random draws come from
 :mod:`platoonlab.comms.rng` keyed by the run's seed, the link and the packet (or step).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from platoonlab.comms import rng
+from platoonlab.comms import models, rng
 from platoonlab.jit import njit
 
 # Column indices of a link row (see platoonlab.comms.channel.COLUMNS).
-DELAY, BEACON, PERIOD, JKIND, JPAR, LMODEL, LOSS, P_GB, P_BG, L_GOOD, L_BAD = range(11)
+DELAY, BEACON, PERIOD, JKIND = range(4)
+J0 = 4  # the jitter's parameter vector
+LMODEL = J0 + models.JITTER_WIDTH
+L0 = LMODEL + 1  # the loss model's parameter vector
+LOSS = L0  # Bernoulli's p
+JW, LW = models.JITTER_WIDTH, models.LOSS_WIDTH
 
 
-@njit(cache=True)
-def draw_loss(row: Any, bad: Any, link: int, seed: np.uint64, counter: int) -> bool:
-    """Is packet ``counter`` of ``link`` lost? Updates the Gilbert–Elliott state ``bad[link]``.
-
-    Gilbert–Elliott (Gilbert 1960, Elliott 1963): the packet is lost with ``loss_bad`` or
-    ``loss_good`` according to the current state, then the state moves good→bad with
-    ``p_gb`` or bad→good with ``p_bg``.
-    """
-    return loss_at(
-        row[LMODEL],
-        row[LOSS],
-        row[P_GB],
-        row[P_BG],
-        row[L_GOOD],
-        row[L_BAD],
-        bad,
-        link,
-        seed,
-        counter,
-    )
-
-
-@njit(cache=True)
-def loss_at(
-    model: float,
-    p_loss: float,
-    p_gb: float,
-    p_bg: float,
-    loss_good: float,
-    loss_bad: float,
-    bad: Any,
-    link: int,
-    seed: np.uint64,
-    counter: int,
+@njit(cache=True, inline="always")
+def packet_lost(
+    draws: Any, row: Any, lstate: Any, link: int, seed: np.uint64, counter: int, distance: float
 ) -> bool:
-    """:func:`draw_loss` on the row's values as scalars."""
-    if model == 0.0:
-        return bernoulli_loss(p_loss, link, seed, counter)
-    stream = rng.LOSS * rng.STREAM_STRIDE + link
-    p = loss_bad if bad[link] else loss_good
-    lost = rng.uniform(seed, stream, counter) < p
-    w = rng.uniform(seed, rng.LOSS_STATE * rng.STREAM_STRIDE + link, counter)
-    if bad[link]:
-        if w < p_bg:
-            bad[link] = False
-    elif w < p_gb:
-        bad[link] = True
-    return bool(lost)
+    """Is packet ``counter`` of ``link`` (parameter row ``row``) lost, sent over
+    ``distance`` [m]? Bernoulli inline (the common case), every other model through its
+    registered draw in ``draws`` (:func:`platoonlab.comms.models.loss_draws`), which may
+    move the link's state ``lstate[link]``."""
+    code = int(row[LMODEL])
+    if code == 0:
+        return bernoulli_loss(row[LOSS], link, seed, counter)
+    return bool(draws[code](row[L0 : L0 + LW], lstate[link], seed, link, counter, distance))
+
+
+@njit(cache=True, inline="always")
+def packet_delay(draws: Any, row: Any, link: int, seed: np.uint64, counter: int) -> float:
+    """Total delay of packet ``counter`` [s]: Δ plus the extra its jitter distribution
+    (``draws``: :func:`platoonlab.comms.models.jitter_draws`) draws, kept >= 0."""
+    kind = int(row[JKIND])
+    if kind == 0:
+        return float(row[DELAY])
+    return float(max(0.0, row[DELAY] + draws[kind - 1](row[J0 : J0 + JW], seed, link, counter)))
 
 
 @njit(cache=True, inline="always")
 def bernoulli_loss(p_loss: float, link: int, seed: np.uint64, counter: int) -> bool:
-    """Bernoulli loss of packet ``counter`` of ``link`` (no array: the hot path)."""
+    """Bernoulli loss of packet ``counter`` of ``link`` (no array: the hot path; the same
+    draw as :func:`platoonlab.comms.bernoulli.bernoulli`)."""
     if p_loss <= 0.0:
         return False
     return bool(rng.uniform(seed, rng.LOSS * rng.STREAM_STRIDE + link, counter) < p_loss)
@@ -91,22 +71,6 @@ def bernoulli_loss_keyed(p_loss: float, key: np.uint64, counter: int) -> bool:
     if p_loss <= 0.0:
         return False
     return bool(rng.uniform_keyed(key, counter) < p_loss)
-
-
-@njit(cache=True)
-def draw_delay(row: Any, link: int, seed: np.uint64, counter: int) -> float:
-    """Total delay of packet ``counter`` [s]: Δ plus its jitter, kept >= 0."""
-    kind = row[JKIND]
-    if kind == 0.0:
-        return float(row[DELAY])
-    stream = rng.JITTER * rng.STREAM_STRIDE + link
-    if kind == 1.0:
-        extra = row[JPAR] * rng.uniform(seed, stream, counter)
-    elif kind == 2.0:
-        extra = row[JPAR] * rng.normal(seed, stream, counter)
-    else:
-        extra = -row[JPAR] * math.log(1.0 - rng.uniform(seed, stream, counter))
-    return float(max(0.0, row[DELAY] + extra))
 
 
 @njit(cache=True)

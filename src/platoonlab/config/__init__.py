@@ -61,11 +61,16 @@ from platoonlab.config.base import (
 )
 from platoonlab.config.comms import (
     JITTER_KINDS,
+    JITTER_SCHEMAS,
+    LOSS_SCHEMAS,
     CommsSection,
+    DistanceLoss,
     ExponentialJitter,
     GilbertElliott,
     Jitter,
+    JitterSection,
     LinkSection,
+    LossParams,
     NormalJitter,
     UniformJitter,
 )
@@ -101,6 +106,8 @@ from platoonlab.config.vehicle import (
 
 __all__ = [
     "JITTER_KINDS",
+    "JITTER_SCHEMAS",
+    "LOSS_SCHEMAS",
     "OPTIONAL_TABLES",
     "SEGMENT_KINDS",
     "Accel",
@@ -111,6 +118,7 @@ __all__ = [
     "ControllerSection",
     "Delay",
     "Distance",
+    "DistanceLoss",
     "ExperimentSection",
     "ExponentialJitter",
     "FallbackSection",
@@ -119,9 +127,11 @@ __all__ = [
     "Headway",
     "InitialSection",
     "Jitter",
+    "JitterSection",
     "LeaderSection",
     "LeaderSegment",
     "LinkSection",
+    "LossParams",
     "LowlevelSection",
     "NonNegAccel",
     "NonNegSpeed",

@@ -12,9 +12,9 @@ nan in any table, the controller's gains and the ``[[vehicles]]`` overrides incl
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from platoonlab import bounds as lim
 
@@ -56,3 +56,10 @@ class OpenSection(BaseModel):
     to validate: the controller's and the fallback's gains, a vehicle's gain overrides."""
 
     model_config = ConfigDict(extra="allow", frozen=True, strict=True, allow_inf_nan=False)
+
+
+def located(exc: ValidationError, prefix: tuple[int | str, ...]) -> ValidationError:
+    """``exc`` with ``prefix`` before every error location (the entry a registry's schema
+    validated: a leader segment, a jitter, a loss model's table)."""
+    errors: list[Any] = [{**e, "loc": (*prefix, *e["loc"])} for e in exc.errors(include_url=False)]
+    return ValidationError.from_exception_data(exc.title, errors)

@@ -17,7 +17,6 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from platoonlab.config.comms import JITTER_KINDS
 from platoonlab.config.leader import SEGMENT_KINDS
 from platoonlab.errors import ConfigError
 from platoonlab.redact import REDACTED, SECRET_FIELDS
@@ -31,15 +30,13 @@ def key_text(key: str) -> str:
 
 def format_location(loc: Sequence[int | str]) -> str:
     """A pydantic error location as a dotted path (``leader.segments[0].value``), without
-    the tags pydantic adds for a discriminated union (a segment's kind, a jitter's dist)."""
+    the tags pydantic adds for a discriminated union (a segment's kind)."""
     out = ""
     for k, part in enumerate(loc):
         if isinstance(part, int):
             out += f"[{part}]"
         elif k > 0 and isinstance(loc[k - 1], int) and part in SEGMENT_KINDS:
             continue  # the tag of a discriminated union, not a field
-        elif part in JITTER_KINDS and k > 0 and loc[k - 1] == "jitter":
-            continue
         else:
             out += ("." if out else "") + key_text(part)
     return out

@@ -23,7 +23,7 @@ from pydantic import (
 
 from platoonlab import bounds as lim
 from platoonlab import plugins
-from platoonlab.config.base import Accel, Omega, Phase, Section, Time
+from platoonlab.config.base import Accel, Omega, Phase, Section, Time, located
 from platoonlab.errors import ConfigError
 
 
@@ -137,12 +137,6 @@ def segment_name(kind: str) -> str:
     return kind.rpartition(":")[2]
 
 
-def _located(exc: ValidationError, prefix: tuple[int | str, ...]) -> ValidationError:
-    """``exc`` with ``prefix`` before every error location (an entry's index)."""
-    errors: list[Any] = [{**e, "loc": (*prefix, *e["loc"])} for e in exc.errors(include_url=False)]
-    return ValidationError.from_exception_data(exc.title, errors)
-
-
 def _validate_segments(data: Any, context: Any) -> Any:
     """Each entry of ``[[leader.segments]]`` validated by the schema its ``kind`` names.
 
@@ -171,7 +165,7 @@ def _validate_segments(data: Any, context: Any) -> Any:
         try:
             seg = schema.model_validate({**entry, "kind": name}, context=context)
         except ValidationError as exc:
-            raise _located(exc, ("segments", k)) from None
+            raise located(exc, ("segments", k)) from None
         out.append(seg if name == kind else seg.model_copy(update={"kind": kind}))
     return tuple(out)
 

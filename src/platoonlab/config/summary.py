@@ -11,6 +11,7 @@ import json
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from platoonlab.config.comms import loss_table, model_name
 from platoonlab.config.model import Config
 
 
@@ -56,9 +57,10 @@ class Summary:
             params = comms.jitter.model_dump(exclude={"dist"})
             jitter = comms.jitter.dist + " " + ", ".join(f"{k} {v:g} s" for k, v in params.items())
         loss = None
-        if comms.loss_model == "gilbert-elliott" and comms.gilbert_elliott is not None:
-            ge = comms.gilbert_elliott
-            loss = f"gilbert-elliott (p_gb {ge.p_gb:g}, p_bg {ge.p_bg:g})"
+        table = getattr(comms, loss_table(model_name(comms.loss_model)))
+        if table is not None:
+            values = ", ".join(f"{k} {v:g}" for k, v in table.model_dump().items())
+            loss = f"{comms.loss_model} ({values})"
         elif comms.loss > 0:
             loss = f"bernoulli {comms.loss:g}"
         first = config.vehicles[1].gains

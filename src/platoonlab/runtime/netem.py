@@ -3,10 +3,13 @@
 For the link ``sender -> receiver`` the effective parameters are ``[comms]`` with its
 ``[[comms.links]]`` override, merged as the simulator merges them
 (:class:`platoonlab.comms.channel.LinkParams`). A beacon sent at platform time ``t_s`` is
-dropped with the link's loss model (Bernoulli ``loss``, or Gilbert-Elliott per packet)
-and otherwise held until ``t_s + delay + jitter`` (platform time), so the controller sees
-the configured communication delay Δ (eq. ``control_input_with_uniform_delay``) on top
-of which the real network adds its own, measured, delay. Pure code: the caller passes times in.
+dropped by the link's registered loss model and otherwise held until ``t_s + Δ + jitter``
+(platform time), so the controller sees the configured communication delay Δ (eq.
+``control_input_with_uniform_delay``) on top of which the real network adds its own,
+measured, delay. Loss and jitter are the simulator's compiled draws on the same seed, link
+index and packet counter (:class:`platoonlab.comms.channel.LinkChannel`): the n-th beacon
+that arrives on a link meets the fate of the n-th packet of that link in a simulation.
+Pure code: the caller passes times and distances in.
 """
 
 from __future__ import annotations
@@ -16,9 +19,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-from platoonlab.comms.channel import LinkParams
+from platoonlab.comms.channel import LinkChannel
 
 MAX_HELD = 100_000
 """Beacons held on one link at most (a 10 Hz link with 10^4 s of delay); beyond, dropped."""
@@ -26,49 +27,31 @@ MAX_SEQ_GAP = 100_000
 """A sequence number this far from the previous one is a restart, not a loss."""
 
 
-def _jitter(jitter: Any, rng: np.random.Generator) -> float:
-    if jitter is None:
-        return 0.0
-    if jitter.dist == "uniform":
-        return float(rng.uniform(0.0, jitter.max))
-    if jitter.dist == "normal":
-        return float(rng.normal(0.0, jitter.std))
-    return float(rng.exponential(jitter.mean))
-
-
 @dataclass
 class Netem:
     """Loss decisions and release times of the beacons arriving on one link."""
 
-    model: LinkParams  # the link's effective channel (LinkParams.between)
-    rng: np.random.Generator
-    bad: bool = False
+    channel: LinkChannel  # the link's effective channel and its registered draws
     _held: list[tuple[float, int, Any]] = field(default_factory=list)
-    _n: int = 0
+    _n: int = 0  # beacons offered: the packet counter of the draws
 
-    def lost(self) -> bool:
-        """Draw whether the next packet is lost."""
-        m = self.model
-        if m.loss_model == "gilbert-elliott" and m.gilbert_elliott is not None:
-            ge = m.gilbert_elliott
-            flip = self.rng.random() < (ge.p_bg if self.bad else ge.p_gb)
-            self.bad = self.bad != flip
-            return bool(self.rng.random() < (ge.loss_bad if self.bad else ge.loss_good))
-        return bool(self.rng.random() < m.loss)
+    def offer(self, t_sent: float, item: Any, distance: float = 0.0) -> bool:
+        """Take a beacon sent at platform time ``t_sent`` over ``distance`` [m] (sender to
+        receiver); False when it is dropped.
 
-    def offer(self, t_sent: float, item: Any) -> bool:
-        """Take a beacon sent at platform time ``t_sent``; False when it is dropped.
-
-        A non-finite ``t_sent`` is dropped too: its release time would never come, and a
-        NaN in the heap would hold every later beacon back.
+        A non-finite ``t_sent`` or ``distance`` is dropped too: its release time would
+        never come, and a NaN in the heap would hold every later beacon back.
         """
-        if not math.isfinite(t_sent) or self.lost() or len(self._held) >= MAX_HELD:
+        if not (math.isfinite(t_sent) and math.isfinite(distance)):
             return False
-        release = t_sent + max(0.0, self.model.delay + _jitter(self.model.jitter, self.rng))
+        counter = self._n
+        self._n += 1
+        if self.channel.lost(counter, distance) or len(self._held) >= MAX_HELD:
+            return False
+        release = t_sent + self.channel.delay(counter)
         if not math.isfinite(release):
             return False
-        heapq.heappush(self._held, (release, self._n, item))
-        self._n += 1
+        heapq.heappush(self._held, (release, counter, item))
         return True
 
     def release(self, t: float) -> list[Any]:

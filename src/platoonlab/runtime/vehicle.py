@@ -58,9 +58,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from platoonlab.comms.channel import LinkParams
+from platoonlab.comms.channel import LinkChannel, LinkParams
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.io import msgs
@@ -147,9 +145,18 @@ class Vehicle:
         self.nbrs = self.ctrl.nbrs
         self.timeout = self.ctrl.timeout
         # V2V.
-        rng = np.random.default_rng([config.comms.seed, 104729, index])
+        # The simulator's link index of j -> index, the stream of the link's draws.
+        link_index = {lk: k for k, lk in enumerate(config.topology.links())}
         self.netem = {
-            int(j): Netem(LinkParams.between(config.comms, int(j), index), rng) for j in self.nbrs
+            int(j): Netem(
+                LinkChannel(
+                    LinkParams.between(config.comms, int(j), index),
+                    config.comms.seed,
+                    link_index[int(j), index],
+                    config.sim.dt,
+                )
+            )
+            for j in self.nbrs
         }
         self.monitors = {int(j): LinkMonitor(int(j)) for j in self.nbrs}
         self.checks = {int(j): StateCheck(Bounds.of(config, int(j))) for j in self.nbrs}
@@ -224,7 +231,7 @@ class Vehicle:
         if not self.clock.running():
             # Before platform time 0 nothing moves: no emulated channel, newest state wins.
             self.newest[j] = beacon
-        elif not self.netem[j].offer(beacon.t, beacon):
+        elif not self.netem[j].offer(beacon.t, beacon, beacon.p - self.estimate.p):
             self.monitors[j].dropped()
 
     def _command(self, m: Any) -> None:

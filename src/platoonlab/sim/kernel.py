@@ -30,6 +30,7 @@ from numba import typeof
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
+from platoonlab.comms.models import LOSS_STATE
 from platoonlab.control.linear import linear_law
 from platoonlab.jit import njit
 from platoonlab.model.limits import advance_c, limit_command
@@ -64,6 +65,7 @@ class KernelPlan(NamedTuple):
     """Everything the kernel reads; shapes with R runs, N vehicles, Lk links, T + 1 samples."""
 
     link_src: Ints  # (Lk,) sender of each link, links sorted by receiver
+    link_dst: Ints  # (Lk,) receiver of each link
     rx_start: Ints  # (N+1,) links of receiver i: rx_start[i]:rx_start[i+1]
     nbr_idx: Ints  # (Lk,) same as link_src: neighbours of i in that order
     fb_nbr: Ints  # (N,) the fallback's neighbour (predecessor)
@@ -71,7 +73,9 @@ class KernelPlan(NamedTuple):
     own_delay: F  # (R,) delay of the own states Δ [s] (when delay_own)
     own_q: Ints  # (R,) Δ = q dt - s
     own_coef: F  # (R, N, 7) coefficients over s
-    links: F  # (R, Lk, 11) channel rows (platoonlab.comms.channel.COLUMNS)
+    links: F  # (R, Lk, C) channel rows (platoonlab.comms.channel.COLUMNS)
+    loss_draws: tuple[Any, ...]  # the loss models' draws by code (comms.models.loss_draws)
+    jitter_draws: tuple[Any, ...]  # the jitter draws by code - 1 (comms.models.jitter_draws)
     l_q: Ints  # (R, Lk)
     l_coef: F  # (R, Lk, 7)
     params: F  # (R, N, P) controller parameter vectors
@@ -159,6 +163,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     l_q = kp.l_q[r]
     l_coef = kp.l_coef[r]
     link_src = kp.link_src
+    link_dst = kp.link_dst
     rx_start = kp.rx_start
     nbr_idx = kp.nbr_idx
     fb_nbr = kp.fb_nbr
@@ -181,14 +186,14 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
 
     beacon = np.zeros(n_links, dtype=np.bool_)
     lossy = np.zeros(n_links, dtype=np.bool_)
-    ge = np.zeros(n_links, dtype=np.bool_)
+    generic = np.zeros(n_links, dtype=np.bool_)  # a loss model other than Bernoulli
     l_delay = np.zeros(n_links)
     l_loss = np.zeros(n_links)
     l_key = np.zeros(n_links, dtype=np.uint64)  # the run's and link's loss stream, keyed once
     for lk in range(n_links):
         beacon[lk] = rows[lk, ch.BEACON] != 0.0
-        ge[lk] = rows[lk, ch.LMODEL] != 0.0
-        lossy[lk] = ge[lk] or rows[lk, ch.LOSS] > 0.0
+        generic[lk] = rows[lk, ch.LMODEL] != 0.0
+        lossy[lk] = generic[lk] or rows[lk, ch.LOSS] > 0.0
         l_delay[lk] = rows[lk, ch.DELAY]
         l_loss[lk] = rows[lk, ch.LOSS]
         l_key[lk] = ch.loss_key(seed, lk)
@@ -216,7 +221,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         j = link_src[lk]
         rx[lk, 0] = p[j]
         rx[lk, 1] = v[j]
-    bad = np.zeros(n_links, dtype=np.bool_)
+    lstate = np.zeros((n_links, LOSS_STATE))  # the loss models' state per link
     next_send = np.zeros(n_links)
     sent = np.zeros(n_links, dtype=np.int64)
     fly = np.zeros((n_links, cap, 4))
@@ -284,18 +289,9 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
             j = link_src[lk]
             if not beacon[lk]:
                 if lossy[lk]:
-                    if ge[lk]:
-                        lost = ch.loss_at(
-                            1.0,
-                            0.0,
-                            rows[lk, ch.P_GB],
-                            rows[lk, ch.P_BG],
-                            rows[lk, ch.L_GOOD],
-                            rows[lk, ch.L_BAD],
-                            bad,
-                            lk,
-                            seed,
-                            k,
+                    if generic[lk]:
+                        lost = ch.packet_lost(
+                            kp.loss_draws, rows[lk], lstate, lk, seed, k, p[j] - p[link_dst[lk]]
                         )
                     else:
                         lost = ch.bernoulli_loss_keyed(l_loss[lk], l_key[lk], k)
@@ -325,17 +321,8 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 seq = sent[lk]
                 sent[lk] += 1
                 next_send[lk] += rows[lk, ch.PERIOD]
-                if not ch.loss_at(
-                    rows[lk, ch.LMODEL],
-                    rows[lk, ch.LOSS],
-                    rows[lk, ch.P_GB],
-                    rows[lk, ch.P_BG],
-                    rows[lk, ch.L_GOOD],
-                    rows[lk, ch.L_BAD],
-                    bad,
-                    lk,
-                    seed,
-                    seq,
+                if not ch.packet_lost(
+                    kp.loss_draws, rows[lk], lstate, lk, seed, seq, p[j] - p[link_dst[lk]]
                 ):
                     s = seq % cap
                     fly[lk, s, 0] = p[j]
@@ -343,7 +330,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     fly[lk, s, 2] = ma[j]
                     fly[lk, s, 3] = u_ll[j]
                     fly_ts[lk, s] = t
-                    fly_arr[lk, s] = t + ch.draw_delay(rows[lk], lk, seed, seq)
+                    fly_arr[lk, s] = t + ch.packet_delay(kp.jitter_draws, rows[lk], lk, seed, seq)
                     fly_seq[lk, s] = seq
                     fly_live[lk, s] = True
             for s in range(cap):

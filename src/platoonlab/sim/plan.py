@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab import bounds, sensors
-from platoonlab.comms import channel
+from platoonlab.comms import channel, models
 from platoonlab.comms.rng import run_seed
 from platoonlab.config import Config
 from platoonlab.control.base import pack_vehicles
@@ -173,6 +173,7 @@ def build(
     plan = KernelPlan(
         link_src=src,
         rx_start=rx_start,
+        link_dst=dst,
         nbr_idx=src.copy(),
         fb_nbr=np.maximum(np.arange(n, dtype=np.int64) - 1, 0),
         coef=coef,
@@ -180,6 +181,8 @@ def build(
         own_q=own_q,
         own_coef=own_coef,
         links=rows,
+        loss_draws=models.loss_draws(),
+        jitter_draws=models.jitter_draws(),
         l_q=l_q.astype(np.int64),
         l_coef=l_coef.reshape(r_count, n_links, 7),
         params=params,
@@ -311,13 +314,16 @@ def memory_estimate(
 
 
 def _jitter_span(comms: Any) -> float:
-    """A generous bound on the extra delay of ``comms.jitter`` [s]: its max, 10 std or
-    11 means."""
-    jit = comms.jitter
-    if jit is None:
-        return 0.0
-    return float(
-        getattr(jit, "max", 0.0) + 10 * getattr(jit, "std", 0.0) + 11 * getattr(jit, "mean", 0.0)
+    """A high quantile of the extra delay of ``comms.jitter`` and of every link's [s]
+    (:func:`platoonlab.comms.channel.jitter_span`)."""
+    jits = [comms.jitter] + [ln.jitter for ln in comms.links]
+    return max(
+        (
+            float(models.jitter(j.dist).span(models.jitter(j.dist).pack(j)))
+            for j in jits
+            if j is not None
+        ),
+        default=0.0,
     )
 
 

@@ -14,6 +14,8 @@ from typing import Any
 from numba import types
 from numba.core.types import FunctionType
 
+from platoonlab.jit import FunctionAddress
+
 _f = types.float64
 LAW_SIGNATURE = _f(
     types.int64,
@@ -36,18 +38,10 @@ LAW_SIGNATURE = _f(
 LAW_TYPE = FunctionType(LAW_SIGNATURE)
 
 
-class LawAddress:
-    """A controller law as a first-class function whose machine-code address is resolved
-    once (Numba's wrapper address protocol). Handing the law's dispatcher to a compiled
-    step called from Python instead makes Numba look its compiled version up at every
-    call, which costs more than the step itself (a SUMO step, a vehicle's control tick)."""
+class LawAddress(FunctionAddress):
+    """A controller law as a first-class function of :data:`LAW_SIGNATURE`, its address
+    resolved once (:class:`platoonlab.jit.FunctionAddress`)."""
 
     def __init__(self, law: Any) -> None:
-        cres = law.get_compile_result(LAW_SIGNATURE)  # compiles (or loads) it if needed
-        self.law = law  # keeps the machine code alive
-        self._address = int(
-            cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
-        )
-
-    def __wrapper_address__(self) -> int:
-        return self._address
+        super().__init__(law, LAW_SIGNATURE)
+        self.law = law

@@ -33,6 +33,7 @@ from numba import typeof, types
 
 from platoonlab import sensors
 from platoonlab.comms import kernel as ch
+from platoonlab.comms.models import LOSS_STATE
 from platoonlab.jit import njit
 from platoonlab.step import stages
 from platoonlab.step.laws import LAW_TYPE
@@ -61,7 +62,7 @@ class StepState(NamedTuple):
     rx: F  # (Lk, 4) held received state per link
     rx_ts: F  # (Lk,) its sample time [s]
     rx_seq: I64  # (Lk,) its packet number (beacon links)
-    bad: B  # (Lk,) Gilbert-Elliott state
+    lstate: F  # (Lk, LOSS_STATE) the loss models' state
     next_send: F  # (Lk,) next beacon [s]
     sent: I64  # (Lk,) beacons sent
     fly: F  # (Lk, cap, 4) packets in flight
@@ -73,7 +74,7 @@ class StepState(NamedTuple):
     # constants of the run, unpacked once
     beacon: B  # (Lk,) beacon link (else continuous)
     lossy: B  # (Lk,) loses samples
-    ge: B  # (Lk,) Gilbert-Elliott loss
+    generic: B  # (Lk,) a loss model other than Bernoulli
     l_delay: F  # (Lk,) [s]
     l_loss: F  # (Lk,) Bernoulli p
     l_key: npt.NDArray[np.uint64]  # (Lk,) the run's and link's loss stream, keyed once
@@ -108,15 +109,15 @@ def fresh_state(kp: Any, r: int) -> StepState:
     seed = kp.seeds[r]
     beacon = np.zeros(n_links, dtype=np.bool_)
     lossy = np.zeros(n_links, dtype=np.bool_)
-    ge = np.zeros(n_links, dtype=np.bool_)
+    generic = np.zeros(n_links, dtype=np.bool_)
     l_delay = np.zeros(n_links)
     l_loss = np.zeros(n_links)
     l_key = np.zeros(n_links, dtype=np.uint64)
     rx = np.zeros((n_links, 4))
     for lk in range(n_links):
         beacon[lk] = rows[lk, ch.BEACON] != 0.0
-        ge[lk] = rows[lk, ch.LMODEL] != 0.0
-        lossy[lk] = ge[lk] or rows[lk, ch.LOSS] > 0.0
+        generic[lk] = rows[lk, ch.LMODEL] != 0.0
+        lossy[lk] = generic[lk] or rows[lk, ch.LOSS] > 0.0
         l_delay[lk] = rows[lk, ch.DELAY]
         l_loss[lk] = rows[lk, ch.LOSS]
         l_key[lk] = ch.loss_key(seed, lk)
@@ -138,7 +139,7 @@ def fresh_state(kp: Any, r: int) -> StepState:
         rx=rx,
         rx_ts=np.zeros(n_links),
         rx_seq=np.full(n_links, -1, dtype=np.int64),
-        bad=np.zeros(n_links, dtype=np.bool_),
+        lstate=np.zeros((n_links, LOSS_STATE)),
         next_send=np.zeros(n_links),
         sent=np.zeros(n_links, dtype=np.int64),
         fly=np.zeros((n_links, cap, 4)),
@@ -149,7 +150,7 @@ def fresh_state(kp: Any, r: int) -> StepState:
         clock=np.zeros(3),
         beacon=beacon,
         lossy=lossy,
-        ge=ge,
+        generic=generic,
         l_delay=l_delay,
         l_loss=l_loss,
         l_key=l_key,
@@ -203,11 +204,10 @@ def communicate(kp: Any, r: int, k: int, slot: int, p: Any, st: StepState) -> No
         j = kp.link_src[lk]
         if not st.beacon[lk]:
             if st.lossy[lk]:
-                if st.ge[lk]:
-                    lost = ch.loss_at(
-                        1.0, 0.0, kp.links[r, lk, ch.P_GB], kp.links[r, lk, ch.P_BG],
-                        kp.links[r, lk, ch.L_GOOD], kp.links[r, lk, ch.L_BAD],
-                        st.bad, lk, seed, k,
+                if st.generic[lk]:
+                    lost = ch.packet_lost(
+                        kp.loss_draws, kp.links[r, lk], st.lstate, lk, seed, k,
+                        p[j] - p[kp.link_dst[lk]],
                     )  # fmt: skip
                 else:
                     lost = ch.bernoulli_loss_keyed(st.l_loss[lk], st.l_key[lk], k)
@@ -226,17 +226,16 @@ def communicate(kp: Any, r: int, k: int, slot: int, p: Any, st: StepState) -> No
             st.sent[lk] += 1
             st.next_send[lk] += kp.links[r, lk, ch.PERIOD]
             row = kp.links[r, lk]
-            if not ch.loss_at(
-                row[ch.LMODEL], row[ch.LOSS], row[ch.P_GB], row[ch.P_BG], row[ch.L_GOOD],
-                row[ch.L_BAD], st.bad, lk, seed, seq,
-            ):  # fmt: skip
+            if not ch.packet_lost(
+                kp.loss_draws, row, st.lstate, lk, seed, seq, p[j] - p[kp.link_dst[lk]]
+            ):
                 s = seq % cap
                 st.fly[lk, s, 0] = p[j]
                 st.fly[lk, s, 1] = st.mv[j]
                 st.fly[lk, s, 2] = st.ma[j]
                 st.fly[lk, s, 3] = st.u_ll[j]
                 st.fly_ts[lk, s] = t
-                st.fly_arr[lk, s] = t + ch.draw_delay(row, lk, seed, seq)
+                st.fly_arr[lk, s] = t + ch.packet_delay(kp.jitter_draws, row, lk, seed, seq)
                 st.fly_seq[lk, s] = seq
                 st.fly_live[lk, s] = True
         for s in range(cap):
