@@ -239,14 +239,22 @@ class Timing:
         return self.steps * self.base
 
 
-def timing(spec: SampledSpec, *, fine_links: bool = False) -> Timing:
+def timing(spec: SampledSpec, *, fine_links: bool = False, followers: bool = False) -> Timing:
     """The tick patterns of ``spec``; ``fine_links`` forces the base step to dt when a
-    continuous link is lossy (its loss is drawn at every dt step)."""
+    continuous link is lossy (its loss is drawn at every dt step).
+
+    ``followers``: the pattern for the followers' block only (internal stability). When
+    every controller tick is a low-level tick (a controller period that is a multiple of
+    the low-level one), a follower's ``u_ll`` takes its new command at the controller tick
+    and holds it until the next one, so the low-level ticks in between change nothing the
+    followers' block sees and the base step can be the controller's (fewer history states).
+    """
     dt = spec.dt
-    loops = [
-        (_steps(spec.ctrl_period, dt, "controller.rate"), "ctrl"),
-        (_steps(spec.ll_period, dt, "lowlevel.rate"), "ll"),
-    ]
+    ctrl_steps = _steps(spec.ctrl_period, dt, "controller.rate")
+    ll_steps = _steps(spec.ll_period, dt, "lowlevel.rate")
+    if followers and (ctrl_steps / ll_steps).denominator == 1:
+        ll_steps = ctrl_steps
+    loops = [(ctrl_steps, "ctrl"), (ll_steps, "ll")]
     for m, lk in enumerate(spec.links):
         if lk.beacon:
             loops.append(
@@ -492,9 +500,10 @@ def step_matrices(
     return nxt[:, :nx].copy(), nxt[:, nx].copy()
 
 
-def lift(spec: SampledSpec, *, fine_links: bool = False) -> Lifted:
-    """The periodic system of ``spec`` over one hyperperiod (see the module docstring)."""
-    t = timing(spec, fine_links=fine_links)
+def lift(spec: SampledSpec, *, fine_links: bool = False, followers: bool = False) -> Lifted:
+    """The periodic system of ``spec`` over one hyperperiod (see the module docstring);
+    ``followers``: on the followers' coarser grid (:func:`timing`), for stability only."""
+    t = timing(spec, fine_links=fine_links, followers=followers)
     lay = Layout(n=spec.n, links=len(spec.links), hist=history_needed(spec, t))
     if lay.size > MAX_STATES:
         raise AnalysisError(
