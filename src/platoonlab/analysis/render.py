@@ -11,10 +11,12 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from platoonlab.analysis.criteria import StringCriterion
 from platoonlab.analysis.laws import paper_law
 
 if TYPE_CHECKING:
     from platoonlab.analysis.report import AnalysisReport, VehicleReport
+    from platoonlab.analysis.sampled import SampledAnalysis
 
 
 def _yes(flag: bool | None) -> str:
@@ -206,6 +208,73 @@ def _conditions(v: VehicleReport) -> Table:
     return t
 
 
+def _norm(x: float) -> str:
+    return "inf" if math.isinf(x) else f"{x:.4f}"
+
+
+def _sampled(rep: AnalysisReport, s: SampledAnalysis) -> Table:
+    """The sampled loop ``s`` of ``rep`` beside the continuous answer."""
+    t = Table(
+        title=f"Sampled loop as simulated (EXACT, grid {s.base_step:g} s, hyperperiod"
+        f" {s.hyperperiod:g} s, ω <= {s.nyquist:.4g} rad/s) beside the continuous answer",
+        box=box.SIMPLE_HEAD,
+        title_justify="left",
+    )
+    for name in ("question", "sampled", "continuous", "why (sampled)"):
+        t.add_column(name)
+    t.add_row(
+        "internally stable",
+        _yes(s.internally_stable),
+        _yes(rep.internally_stable),
+        f"spectral radius of the followers' monodromy {s.spectral_radius:.6f} vs 1",
+    )
+    t.add_row(
+        "delay margin (uniform Δ)",
+        _sec(s.delay_margin),
+        _sec(rep.delay_margin),
+        "none found"
+        if math.isinf(s.delay_margin)
+        else "first Δ with spectral radius 1" + f" (searched to {s.delay_searched_to:.4g} s)",
+    )
+    upper = "inf" if math.isinf(s.gain_margin_upper) else f"{s.gain_margin_upper:.4g}"
+    t.add_row(
+        "gain margins (all laws x g)",
+        f"{s.gain_margin_lower:.4g} < g < {upper}",
+        "n/a",
+        "stable for every factor g between them",
+    )
+    err = s.criterion("error")
+    pos = s.criterion("position")
+    t.add_row(
+        "string stable (error)", _yes(err["holds"]), _yes(rep.string_stable), escape(err["worst"])
+    )
+    cont_pos = rep.criteria[StringCriterion.POSITION].holds
+    t.add_row("string stable (position)", _yes(pos["holds"]), _yes(cont_pos), escape(pos["worst"]))
+    cont = {v.index: v for v in rep.vehicles}
+    for v in s.vehicles:
+        c = cont[v.index]
+        t.add_row(
+            f"veh {v.index} ||P_i/P_(i-1)||",
+            _norm(v.position_ratio.norm),
+            f"{c.position_ratio.norm:.4f}",
+            _omega(v.position_ratio.omega),
+        )
+        if v.spacing_ratio is not None and c.spacing_ratio is not None:
+            t.add_row(
+                f"veh {v.index} ||E_i/E_(i-1)||",
+                _norm(v.spacing_ratio.norm),
+                f"{c.spacing_ratio.norm:.4f}",
+                _omega(v.spacing_ratio.omega),
+            )
+    return t
+
+
+def _omega(w: float) -> str:
+    if math.isnan(w):
+        return "unbounded"
+    return "at ω -> 0" if w == 0 else f"at {w:.4g} rad/s"
+
+
 def render(rep: AnalysisReport, width: int = 110) -> str:
     """Render ``rep`` as plain text (no colour codes)."""
     buf = io.StringIO()
@@ -224,7 +293,13 @@ def render(rep: AnalysisReport, width: int = 110) -> str:
     for v in rep.vehicles:
         if v.conditions:
             con.print(_conditions(v))
+    sampled_notes: tuple[str, ...] = ()
+    if isinstance(rep.sampled, str):
+        con.print(f"Sampled loop: not analysed: {escape(rep.sampled)}")
+    elif rep.sampled is not None:
+        con.print(_sampled(rep, rep.sampled))
+        sampled_notes = rep.sampled.notes
     con.print("Notes:")
-    for note in rep.notes:
+    for note in rep.notes + sampled_notes:
         con.print(f"  - {escape(note)}")
     return buf.getvalue()

@@ -38,6 +38,7 @@ from platoonlab.analysis.frequency import h_l
 from platoonlab.analysis.params import loop_params
 from platoonlab.analysis.peaks import FloatArray
 from platoonlab.analysis.platoon_stability import PlatoonStability
+from platoonlab.analysis.sampled import SampledAnalysis
 from platoonlab.config import Config
 
 if TYPE_CHECKING:
@@ -200,6 +201,9 @@ class AnalysisReport:
     platoon: PlatoonStability
     notes: tuple[str, ...]
     criterion: StringCriterion = DEFAULT  # the one ``--strict`` and the headline use
+    # the sampled loop the simulator runs (platoonlab.analysis.sampled.with_sampled): its
+    # analysis, the reason it was not made, or None when not asked for
+    sampled: SampledAnalysis | str | None = field(default=None, compare=False)
 
     # --------------------------------------------------------------- verdicts
     @property
@@ -298,7 +302,31 @@ class AnalysisReport:
             "string_criteria": {c.value: v.to_dict() for c, v in self.criteria.items()},
             "verdict_kinds": VERDICT_KINDS,
             "notes": list(self.notes),
+            **self._sampled_dict(),
         }
+
+    def _sampled_dict(self) -> dict[str, Any]:
+        """The ``sampled`` block, each answer beside the continuous one; absent when the
+        sampled analysis was not asked for."""
+        s = self.sampled
+        if s is None:
+            return {}
+        if isinstance(s, str):
+            return {"sampled": {"applies": False, "reason": s}}
+        cont = {v.index: v for v in self.vehicles}
+        block = s.to_dict()
+        for veh in block["vehicles"]:
+            c = cont[veh["index"]]
+            veh["continuous"] = {
+                "position_ratio": c.position_ratio.to_dict(),
+                "spacing_ratio": None if c.spacing_ratio is None else c.spacing_ratio.to_dict(),
+            }
+        block["continuous"] = {
+            "internally_stable": self.internally_stable,
+            "delay_margin": _finite(self.delay_margin),
+            "string_stable": self.string_stable,
+        }
+        return {"sampled": {"applies": True, **block}}
 
     def render(self, width: int = 110) -> str:
         """The readable report (rich tables rendered to text)."""
@@ -336,6 +364,10 @@ class AnalysisReport:
     def plot(self) -> Figure:
         """The magnitude-frequency figure (|H_l| with 1/r_i, and the per-vehicle ratios with
         1); nothing is written: ``platoonlab.plot.save(report.plot(), path)`` does."""
+        if isinstance(self.sampled, SampledAnalysis):
+            from platoonlab.plot.sampled import plot_report_sampled
+
+            return plot_report_sampled(self)
         from platoonlab.plot.frequency import plot_report
 
         return plot_report(self)

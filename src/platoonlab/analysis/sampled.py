@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -49,6 +49,9 @@ from platoonlab.analysis.sampled_model import (
 )
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
+
+if TYPE_CHECKING:
+    from platoonlab.analysis.report import AnalysisReport
 
 STABLE_TOL = 1e-9  # ρ <= 1 - STABLE_TOL counts as stable [-]
 STRING_TOL = 1e-9  # relative slack of a norm against 1, as the continuous report [-]
@@ -346,3 +349,19 @@ def sampled_or_reason(config: Config, continuous_margin: float | None) -> Sample
         return sampled(config, continuous_margin)
     except AnalysisError as exc:
         return str(exc)
+
+
+def position_curves(config: Config, omega: np.ndarray) -> np.ndarray:
+    """|P_i/P_{i-1}| of the sampled loop at ``omega`` [rad/s] (≤ π/T_H), shape (N-1, W)."""
+    harm = sr.Harmonic.of(lift(spec_of(config)))
+    out: np.ndarray = np.abs(sr.ratios(harm, omega).position).T
+    return out
+
+
+def with_sampled(report: AnalysisReport) -> AnalysisReport:
+    """``report`` with its ``sampled`` block: the analysis of the sampled loop when the
+    config has rates, else the reason it does not apply."""
+    from dataclasses import replace
+
+    block = sampled_or_reason(report.config, report.delay_margin)
+    return replace(report, sampled=block)

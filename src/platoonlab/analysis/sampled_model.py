@@ -480,12 +480,12 @@ def step_matrices(
 
     nxt = np.zeros((nx, nx + 1))
     for i in range(n):
-        c = coefficient_vector(spec.tau[i], base)
+        zoh = coefficient_vector(spec.tau[i], base)
         p, v, a = (unit(lay.plant(i, k)) for k in range(3))
         u = ull_new[i]
-        nxt[lay.plant(i, 0)] = p + c[4] * v + c[5] * a + c[6] * u
-        nxt[lay.plant(i, 1)] = v + c[2] * a + c[3] * u
-        nxt[lay.plant(i, 2)] = c[0] * a + c[1] * u
+        nxt[lay.plant(i, 0)] = p + zoh[4] * v + zoh[5] * a + zoh[6] * u
+        nxt[lay.plant(i, 1)] = v + zoh[2] * a + zoh[3] * u
+        nxt[lay.plant(i, 2)] = zoh[0] * a + zoh[1] * u
         nxt[lay.ull(i)] = u
         if i >= 1:
             nxt[lay.uhl(i)] = uhl_new[i]

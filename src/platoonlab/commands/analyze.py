@@ -24,6 +24,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="exit 1 unless exactly internally stable and string stable under --criterion",
     )
     parser.add_argument(
+        "--continuous-only",
+        action="store_true",
+        help="skip the sampled-loop analysis of controller.rate / comms.rate configs",
+    )
+    parser.add_argument(
         "--criterion",
         default="error",
         metavar="NAME",
@@ -52,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
     progress = DelayedProgress(total=3, description="analysing")
     with progress.shown():
         report = analyze(config, criterion, progress=progress.update)
+        if not args.continuous_only:
+            from platoonlab.analysis.sampled import with_sampled
+
+            report = with_sampled(report)
     if args.plot is not None:
         from platoonlab.plot import save
 
