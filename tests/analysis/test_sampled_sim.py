@@ -78,8 +78,8 @@ def _growth(cfg_updates: dict[str, object], rho: float) -> float:
 
 
 @pytest.mark.xfail(
-    strict=False,
-    reason="OPEN: at 0.99 g* (rho = 0.995) the simulator grows 184x; at 0.99 Δ*"
+    strict=True,
+    reason="OPEN (issue 16): at 0.99 g* (rho = 0.995) the simulator grows 184x; at 0.99 Δ*"
     " (rho = 0.9994) it grows 1.13x: the analysis and the kernel disagree near the boundary",
 )
 def test_gain_boundary_agrees_with_the_simulator_within_1_percent() -> None:
@@ -95,8 +95,8 @@ def test_gain_boundary_agrees_with_the_simulator_within_1_percent() -> None:
 
 
 @pytest.mark.xfail(
-    strict=False,
-    reason="OPEN: at 0.99 g* (rho = 0.995) the simulator grows 184x; at 0.99 Δ*"
+    strict=True,
+    reason="OPEN (issue 16): at 0.99 g* (rho = 0.995) the simulator grows 184x; at 0.99 Δ*"
     " (rho = 0.9994) it grows 1.13x: the analysis and the kernel disagree near the boundary",
 )
 def test_delay_boundary_agrees_with_the_simulator_within_1_percent() -> None:
