@@ -9,6 +9,7 @@ from figcheck import legend_labels
 from matplotlib.lines import Line2D
 
 from platoonlab import load_config
+from platoonlab.analysis.criteria import StringCriterion
 from platoonlab.analysis.maps import parse_axis, stability_map
 from platoonlab.plot.maps import plot_map
 
@@ -16,7 +17,9 @@ PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"
 
 
 def _map(x: str, y: str) -> tuple[object, list[str]]:
-    smap = stability_map(load_config(PAPER), parse_axis(x), parse_axis(y, "--y"))
+    smap = stability_map(
+        load_config(PAPER), parse_axis(x), parse_axis(y, "--y"), criterion=StringCriterion.PAPER
+    )
     fig = plot_map(smap)
     return fig, legend_labels(fig.axes[0])
 
@@ -34,6 +37,22 @@ def test_design_point_and_criterion_in_the_legend() -> None:
     assert "Design point (kp = 0.1, kv = 0.61)" in labels
     assert any(label.startswith("paper's spec. met: ‖H_l‖∞ ≤ 1/r_i, r_i = 2") for label in labels)
     assert not any("string stable" in label for label in labels)  # analyze's word, not this
+    # the other criteria stay visible, each with its definition
+    assert any(label.startswith("error holds inside (‖E_i/E_(i−1)‖∞ ≤ 1") for label in labels)
+    assert any(label.startswith("position holds inside (‖P_i/P_(i−1)‖∞ ≤ 1") for label in labels)
+
+
+def test_the_default_shading_is_analyzes_criterion() -> None:
+    smap = stability_map(
+        load_config(PAPER),
+        parse_axis("controller.kp=0.01:0.5:11"),
+        parse_axis("controller.kv=0:2:11", "--y"),
+    )
+    assert smap.criterion is StringCriterion.ERROR
+    labels = legend_labels(plot_map(smap).axes[0])
+    assert any(label.startswith("error holds: ‖E_i/E_(i−1)‖∞ ≤ 1") for label in labels)
+    assert any(label.startswith("paper holds inside (‖H_l‖∞ ≤ 1/r_i") for label in labels)
+    assert "criterion error" in plot_map(smap).axes[0].get_title()
 
 
 def test_classes_absent_from_the_map_have_no_legend_entry() -> None:

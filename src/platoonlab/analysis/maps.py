@@ -1,41 +1,42 @@
-"""Stability maps: exact string- and internal-stability margins over a grid of two parameters.
+"""Stability maps: exact string- and internal-stability verdicts over a grid of two parameters.
+
+``map --criterion error|position|paper|all`` (:mod:`platoonlab.analysis.criteria`; the
+default is ``analyze``'s, ``error``) names the string-stability criterion the map shades;
+every other criterion is computed too (its relative margin ``1 - norm/bound`` at every
+point) and drawn as its boundary, so the criteria stay visible side by side. A point's
+verdict under a criterion is ``analyze``'s verdict of the config at that point.
 
 For a homogeneous MPF platoon of the linear law (every follower with the same tau, h and
-gains), each grid point is evaluated in closed form, vectorised over the whole grid:
+gains) the grid is evaluated in closed form, vectorised
+(:mod:`platoonlab.analysis.map_grid`): internal stability of every distinct ``r_i``
+(:func:`platoonlab.analysis.margins.loop_stability`), every ratio norm of the platoon
+(:mod:`platoonlab.analysis.mpf_batch`), and the region where the paper's sufficient
+conditions hold (Theorem 1 with its delay bound and Theorem 2 with h >= h_min, eqs.
+``internal_stability_conditions``, ``internal_stability_specification``,
+``string_stability_conditions``, ``hmin_criteria``).
 
-- internal stability: :func:`platoonlab.analysis.margins.loop_stability` for every distinct
-  ``r_i`` of the platoon (``r_i = min(r, i)``);
-- the exact string-stability margin ``min_{r_i} (1/r_i - max_l ||H_l||∞)`` (eq.
-  ``string_stability_specification`` with the true delay), NaN where the loop is unstable;
-- the region where the paper's sufficient conditions hold (Theorem 1 with its delay bound and
-  Theorem 2 with h >= h_min, eqs. ``internal_stability_conditions``,
-  ``internal_stability_specification``, ``string_stability_conditions``, ``hmin_criteria``).
-
-Any other platoon (heterogeneous vehicles, other topologies) is evaluated point by point with
-the general interconnection analysis (:func:`platoonlab.analysis.analyze`), which is exact too
-but much slower. A controller other than the paper's law is mapped through its
-linearisation; its string margin is the exact spacing-error criterion
-``1 - max_i ||E_i/E_(i-1)||∞`` (``criterion = "error"``), as it has no ``H_l``.
+Any other platoon (heterogeneous vehicles, other topologies, another law through its
+linearisation) is evaluated point by point with the general interconnection analysis
+(:func:`platoonlab.analysis.analyze`), which is exact too but much slower. A law other than
+the paper's has no ``H_l``: the ``paper`` criterion does not apply to it.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from platoonlab import bounds
 from platoonlab.analysis import conditions as cond
-from platoonlab.analysis.frequency import hinf_h_l
+from platoonlab.analysis.criteria import DEFAULT, DEFINITIONS, StringCriterion
 from platoonlab.analysis.laws import paper_law, require_linearization
-from platoonlab.analysis.margins import loop_stability
-from platoonlab.analysis.params import LoopParams, loop_params
-from platoonlab.analysis.peaks import log_grid
+from platoonlab.analysis.map_grid import STRING_TOL, Progress, closed_form, point_wise
+from platoonlab.analysis.params import loop_params
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
 
@@ -106,24 +107,46 @@ def parse_axis(text: str, option: str = "--x") -> Axis:
 
 @dataclass(frozen=True)
 class StabilityMap:
-    """Exact margins over ``x`` × ``y`` (arrays of shape ``(len(y), len(x))``)."""
+    """Exact verdicts over ``x`` × ``y`` (arrays of shape ``(len(y), len(x))``).
+
+    ``string_margin`` is the shaded criterion's relative margin ``1 - norm/bound``
+    (:mod:`platoonlab.analysis.criteria`), ``margins`` every criterion's (``error``,
+    ``position``, ``paper``, ``all``; for the whole platoon, as ``analyze``); NaN where
+    internally unstable (or, for ``paper``, where it does not apply).
+    """
 
     x: Axis
     y: Axis
-    internally_stable: BoolArray
-    string_margin: FloatArray  # criterion's margin, NaN where internally unstable [-]
+    internally_stable: BoolArray  # every loop of the vehicles ``r`` covers
+    string_margin: FloatArray  # the criterion's relative margin, NaN where unstable [-]
+    margins: dict[str, FloatArray]  # every criterion's relative margin [-]
     delay_margin: FloatArray  # exact delay margin [s]
     sufficient: BoolArray  # Theorem 1 (+ delay bound) and Theorem 2 (+ h_min) hold
     method: str  # "closed-form" or "interconnection"
-    r: tuple[int, ...]  # the r_i the map covers
+    r: tuple[int, ...]  # the r_i the shading covers
     config: Config = field(repr=False)
-    criterion: str = "paper"  # "paper": 1/r - max ||H_l||∞; "error": 1 - max ||E_i/E_(i-1)||∞
+    criterion: StringCriterion = DEFAULT
 
     @property
     def string_stable(self) -> BoolArray:
-        margin = np.nan_to_num(self.string_margin, nan=-1.0)
-        out: BoolArray = self.internally_stable & (margin >= -SPEC_TOL)
+        """Where the shaded criterion holds (and the platoon is internally stable)."""
+        return self._holds(self.string_margin)
+
+    def holds(self, criterion: StringCriterion) -> BoolArray:
+        """Where ``criterion`` holds, with ``analyze``'s definition (the whole platoon)."""
+        return self._holds(self.margins[criterion.value])
+
+    def _holds(self, margin: FloatArray) -> BoolArray:
+        ok = np.nan_to_num(margin, nan=-1.0, posinf=1.0) >= -STRING_TOL
+        out: BoolArray = self.internally_stable & ok
         return out
+
+    @property
+    def applicable(self) -> tuple[StringCriterion, ...]:
+        """The criteria that apply somewhere on the map (``paper`` needs the paper's law)."""
+        return tuple(
+            c for c in StringCriterion if c is not StringCriterion.PAPER or paper_law(self.config)
+        )
 
     def h_min_curve(self) -> tuple[FloatArray, FloatArray] | None:
         """For a headway × delay map: the h_min(Δ) curve (eq. ``hmin_criteria``) to draw."""
@@ -140,13 +163,21 @@ class StabilityMap:
             "x": {"path": self.x.path, "values": self.x.values.tolist()},
             "y": {"path": self.y.path, "values": self.y.values.tolist()},
             "method": self.method,
-            "criterion": self.criterion,
+            "criterion": self.criterion.value,
+            "criterion_definition": DEFINITIONS[self.criterion],
+            "margin_definition": "1 - norm/bound, minimised over the ratios the criterion"
+            " covers (>= 0 where it holds); null where internally unstable",
             "r": list(self.r),
             "internally_stable": self.internally_stable.tolist(),
+            "string_stable": self.string_stable.tolist(),
             "string_margin": _json_floats(self.string_margin),
+            "margins": {c.value: _json_floats(self.margins[c.value]) for c in self.applicable},
             "delay_margin": _json_floats(self.delay_margin),
             "sufficient": self.sufficient.tolist(),
             "fraction_string_stable": float(self.string_stable.mean()),
+            "fraction_by_criterion": {
+                c.value: float(self.holds(c).mean()) for c in self.applicable
+            },
             "fraction_sufficient": float(self.sufficient.mean()),
         }
 
@@ -175,118 +206,6 @@ def homogeneous_mpf(config: Config) -> bool:
     return all(
         (v.tau, v.headway, v.gains) == (first.tau, first.headway, first.gains) for v in followers
     )
-
-
-COARSE_GRID = log_grid(1e-3, 1e2, 30)  # [rad/s]: first pass over the whole map
-SPEC_TOL = 1e-9  # ||H_l||∞ <= 1/r + SPEC_TOL counts as meeting the specification
-
-
-def _hinf_two_pass(
-    b: dict[str, FloatArray],
-    r: int,
-    l: int,  # noqa: E741 - the paper's index l
-    own: bool,
-    stable: BoolArray,
-) -> FloatArray:
-    """||H_l||∞ over the map: a coarse grid everywhere, the full grid where it could pass.
-
-    A peak above 1/r found on the coarse grid is a true lower bound of the norm, so those
-    points fail the specification whatever a finer grid says; only the points the coarse
-    pass lets through are recomputed on the full grid of
-    :func:`platoonlab.analysis.frequency.hinf_h_l`, so every verdict is the exact one.
-    """
-    norm = hinf_h_l(**b, r=r, l=l, delay_own_state=own, grid=COARSE_GRID).norm
-    again = stable & (norm <= 1.0 / r + SPEC_TOL)
-    if again.any():
-        sub = {k: v[again] for k, v in b.items()}
-        norm = norm.copy()
-        norm[again] = hinf_h_l(**sub, r=r, l=l, delay_own_state=own).norm
-    return norm
-
-
-def _r_values(config: Config, every_vehicle: bool) -> tuple[int, ...]:
-    """The distinct r_i of the followers; only the design r (the largest) unless asked."""
-    rs = sorted({len(config.topology.predecessors(i)) for i in range(1, config.n)})
-    return tuple(rs) if every_vehicle else tuple(rs[-1:])
-
-
-def _closed_form(
-    config: Config, grid: dict[str, FloatArray], every_vehicle: bool
-) -> dict[str, Any]:
-    base = loop_params(config, config.n - 1)
-    values: dict[str, Any] = {
-        "tau": base.tau,
-        "kp": base.kp,
-        "kv": base.kv,
-        "ka": base.ka,
-        "h": base.h,
-        "delay": base.delay,
-    }
-    values.update(grid)
-    shape = np.broadcast_shapes(*(np.shape(v) for v in values.values()))
-    b = {k: np.broadcast_to(np.asarray(v, dtype=np.float64), shape) for k, v in values.items()}
-    own = config.controller.delay_own_state
-    rs = _r_values(config, every_vehicle)
-    stable = np.ones(shape, dtype=bool)
-    margin = np.full(shape, np.inf)
-    dmargin = np.full(shape, np.inf)
-    sufficient = np.ones(shape, dtype=bool)
-    for r in rs:
-        loop = loop_stability(**b, r=r, delay_own_state=own)
-        stable &= loop.stable
-        dmargin = np.minimum(dmargin, loop.delay_margin)
-        worst = np.zeros(shape)
-        for l in range(1, r + 1):  # noqa: E741 - the paper's index l
-            worst = np.maximum(worst, _hinf_two_pass(b, r, l, own, loop.stable))
-        margin = np.minimum(margin, 1.0 / r - worst)
-        # The conditions are plain arithmetic, so they evaluate elementwise on arrays.
-        params = LoopParams(**cast(dict[str, Any], b), r=r, delay_own_state=own)
-        for c in cond.all_conditions(params):
-            sufficient &= np.asarray(c.holds, dtype=bool)
-    margin = np.where(stable, margin, np.nan)
-    return {
-        "internally_stable": stable,
-        "string_margin": margin,
-        "delay_margin": dmargin,
-        "sufficient": sufficient,
-    }
-
-
-def _general(
-    config: Config, x: Axis, y: Axis, progress: Callable[[int, int], None] | None
-) -> dict[str, Any]:
-    from platoonlab.analysis import analyze
-
-    paper = paper_law(config)
-    shape = (y.values.size, x.values.size)
-    stable = np.zeros(shape, dtype=bool)
-    margin = np.full(shape, np.nan)
-    dmargin = np.full(shape, np.nan)
-    sufficient = np.zeros(shape, dtype=bool)
-    total = stable.size
-    for k, (iy, ix) in enumerate(np.ndindex(shape)):
-        point = config.replace({x.path: float(x.values[ix]), y.path: float(y.values[iy])})
-        rep = analyze(point)
-        report = rep.to_dict()
-        stable[iy, ix] = bool(report["internally_stable"])
-        hinf = [np.inf if e["norm"] is None else e["norm"] for e in report.get("hinf", [])]
-        r = max(len(hinf), 1)
-        if stable[iy, ix] and hinf:
-            margin[iy, ix] = 1.0 / r - max(hinf)
-        elif stable[iy, ix] and not paper:
-            ratios = [v.spacing_ratio.norm for v in rep.vehicles if v.spacing_ratio is not None]
-            margin[iy, ix] = 1.0 - max(ratios, default=1.0)
-        dm = report.get("delay_margin")
-        dmargin[iy, ix] = np.inf if dm is None else float(dm)
-        sufficient[iy, ix] = bool(report["sufficient_conditions_hold"])
-        if progress is not None:
-            progress(k + 1, total)
-    return {
-        "internally_stable": stable,
-        "string_margin": margin,
-        "delay_margin": dmargin,
-        "sufficient": sufficient,
-    }
 
 
 def check_grid(config: Config, x: Axis, y: Axis) -> str:
@@ -333,18 +252,25 @@ def stability_map(
     x: Axis,
     y: Axis,
     *,
+    criterion: StringCriterion = DEFAULT,
     every_vehicle: bool = False,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress | None = None,
 ) -> StabilityMap:
-    """The exact stability map of ``config`` over ``x`` × ``y``.
+    """The exact stability map of ``config`` over ``x`` × ``y``, shading ``criterion``.
 
-    By default the closed form is evaluated for the platoon's design ``r`` (the vehicles with
-    ``r_i = r``, as in the paper's analysis); ``every_vehicle`` includes the first followers,
-    which listen to ``r_i = i < r`` predecessors and need a larger headway.
+    ``every_vehicle`` matters to the ``paper`` criterion only: by default it covers the
+    platoon's design ``r`` (the vehicles with ``r_i = r``, as in the paper's analysis);
+    with it, the first followers too, which listen to ``r_i = i < r`` predecessors and need
+    a larger headway. The other criteria always cover every follower, as ``analyze``.
     """
     require_linearization(config)
     if x.path == y.path:
         raise ConfigError(f"--y: must differ from --x, both are {x.path!r}")
+    if criterion is StringCriterion.PAPER and not paper_law(config):
+        raise ConfigError(
+            f"--criterion paper: ||H_l||∞ <= 1/r_i is the paper's linear law's criterion;"
+            f" controller {config.controller.kind!r} has no H_l (use error, position or all)"
+        )
     if np.any(x.values <= 0) and x.symbol in ("kp", "tau"):
         raise ConfigError(f"--x: {x.path} must be > 0 on the whole axis")
     if np.any(y.values <= 0) and y.symbol in ("kp", "tau"):
@@ -352,16 +278,17 @@ def stability_map(
     for axis, opt in ((x, "--x"), (y, "--y")):
         if np.any(axis.values < 0):
             raise ConfigError(f"{opt}: {axis.path} must be >= 0 on the whole axis")
+    shape = (y.values.size, x.values.size)
     if homogeneous_mpf(config):
         xx, yy = np.meshgrid(x.values, y.values)
-        out = _closed_form(config, {x.symbol: xx, y.symbol: yy}, every_vehicle)
+        grid = {x.symbol: xx, y.symbol: yy}
+        out = closed_form(config, grid, criterion, every_vehicle, progress)
         method = "closed-form"
-        covered = _r_values(config, every_vehicle)
     else:
-        covered = _r_values(config, every_vehicle=True)
-        out = _general(config, x, y, progress)
+        points = [
+            {x.path: float(x.values[ix]), y.path: float(y.values[iy])}
+            for iy, ix in np.ndindex(shape)
+        ]
+        out = point_wise(config, points, shape, criterion, progress)
         method = "interconnection"
-    criterion = "paper" if paper_law(config) else "error"
-    return StabilityMap(
-        x=x, y=y, method=method, r=covered, config=config, criterion=criterion, **out
-    )
+    return StabilityMap(x=x, y=y, method=method, config=config, criterion=criterion, **out)

@@ -18,9 +18,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--y", required=True, help="y axis, PATH=START:STOP:NUM (e.g. controller.kv=0:2:101)"
     )
     parser.add_argument(
+        "--criterion",
+        default="error",
+        metavar="NAME",
+        help="string-stability criterion the map shades, as analyze's: error (default,"
+        " ||E_i/E_(i-1)||∞ <= 1, i >= 2), position (||P_i/P_(i-1)||∞ <= 1, i >= 1),"
+        " paper (||H_l||∞ <= 1/r_i) or all; the others are drawn as boundaries",
+    )
+    parser.add_argument(
         "--every-vehicle",
         action="store_true",
-        help="also the first followers, whose r_i = i < r (default: the design r only)",
+        help="--criterion paper: also the first followers, whose r_i = i < r (default: the"
+        " design r only, as the paper); the other criteria always cover every follower",
     )
     parser.add_argument(
         "-o", "--out", type=Path, default=Path("out/map.png"), help="figure (PNG); JSON beside it"
@@ -28,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from platoonlab.analysis.criteria import parse_criterion
+    from platoonlab.analysis.laws import paper_law
     from platoonlab.analysis.maps import check_grid, parse_axis, stability_map
     from platoonlab.commands.progress import DelayedProgress
     from platoonlab.config import load_config
@@ -35,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from platoonlab.plot import save
 
     config = load_config(args.config)
+    criterion = parse_criterion(args.criterion)
     x = parse_axis(args.x, "--x")
     y = parse_axis(args.y, "--y")
     json_path = args.out.with_suffix(".json")
@@ -43,14 +55,15 @@ def run(args: argparse.Namespace) -> int:
     method = check_grid(config, x, y)
     points = x.values.size * y.values.size
     what = f"mapping {points} points ({method})"
-    progress = DelayedProgress(total=points if method == "interconnection" else 1, description=what)
+    progress = DelayedProgress(total=points, description=what)
     with progress.shown():
         smap = stability_map(
             config,
             x,
             y,
+            criterion=criterion,
             every_vehicle=args.every_vehicle,
-            progress=lambda done, total: progress.update(what, done, total),
+            progress=lambda stage, done, total: progress.update(f"{what}: {stage}", done, total),
         )
         progress.update("drawing the figure", points, points)
         fig = smap.plot()
@@ -58,17 +71,20 @@ def run(args: argparse.Namespace) -> int:
         with atomic_dir(args.out.parent) as out:
             save({args.out.name: fig}, out, format="png")  # PNG whatever -o's suffix
             out.path(json_path.name).write_text(json.dumps(data) + "\n", encoding="utf-8")
-    if smap.criterion == "error":
-        print(
-            f"{points} points ({smap.method}, linearised {config.controller.kind!r}): "
-            f"{100 * data['fraction_string_stable']:.1f}% exactly string stable"
-            " (||E_i/E_(i-1)||∞ <= 1); Theorem 1 + 2 are the paper's law's"
-        )
+    law = "" if config.controller.kind == "linear" else f", linearised {config.controller.kind!r}"
+    others = ", ".join(
+        f"{name} {100 * share:.1f}%"
+        for name, share in data["fraction_by_criterion"].items()
+        if name != criterion.value
+    )
+    print(
+        f"{points} points ({smap.method}{law}): {100 * data['fraction_string_stable']:.1f}%"
+        f" string stable under {criterion.value} ({data['criterion_definition']});"
+        f" the others: {others}"
+    )
+    if paper_law(config):
+        print(f"{100 * data['fraction_sufficient']:.1f}% inside Theorem 1 + 2's sufficient region")
     else:
-        print(
-            f"{points} points ({smap.method}): "
-            f"{100 * data['fraction_string_stable']:.1f}% exactly string stable, "
-            f"{100 * data['fraction_sufficient']:.1f}% inside Theorem 1 + 2's sufficient region"
-        )
+        print("Theorem 1 + 2 are the paper's law's: not applicable")
     print(f"figure: {args.out}\ndata:   {json_path}")
     return 0

@@ -1,11 +1,12 @@
-"""The stability-map figure: where the paper's specification holds, the internal-stability
-boundary, the sufficient-condition region, for headway × delay the h_min curve, and the
-config's own design point.
+"""The stability-map figure: where the chosen string criterion holds, the boundaries of the
+other criteria, the internal-stability boundary, the sufficient-condition region, for
+headway × delay the h_min curve, and the config's own design point.
 
-The shading is the paper's specification (eq. ``string_stability_specification``) with
-exact norms, ``‖H_l‖∞ ≤ 1/r_i`` for the r_i the map covers: a per-vehicle criterion, not
-``analyze``'s ``string_stable`` (the exact ``‖E_i/E_{i-1}‖∞ ≤ 1`` of the whole platoon),
-and the legend says so. Legend entries appear only for the classes present on the map.
+The shading is the map's criterion (``map --criterion``, :mod:`platoonlab.analysis.criteria`),
+named in the title, the legend and the colour bar; each other criterion that applies is a
+boundary line whose legend entry gives its definition and the share of the map where it
+holds, so the definitions that disagree are seen side by side. Legend entries for the
+shading appear only for the classes present on the map.
 """
 
 from __future__ import annotations
@@ -40,17 +41,64 @@ def design_value(smap: StabilityMap, axis: Axis) -> float | None:
     return float(node) if isinstance(node, int | float) and not isinstance(node, bool) else None
 
 
-def _spec_label(smap: StabilityMap) -> str:
-    if smap.criterion == "error":
-        return "string stable: ‖E_i/E_(i-1)‖∞ ≤ 1 (exact)"
-    rs = ", ".join(str(r) for r in smap.r)
-    return f"paper's spec. met: ‖H_l‖∞ ≤ 1/r_i, r_i = {rs} (exact norms)"
-
-
-_MARGIN_LABEL = {
-    "paper": "margin of the paper's spec. 1/r_i − max_l ‖H_l‖∞",
-    "error": "margin 1 − max_i ‖E_i/E_(i-1)‖∞",
+SHORT: dict[str, str] = {
+    "error": "‖E_i/E_(i−1)‖∞ ≤ 1, i ≥ 2",
+    "position": "‖P_i/P_(i−1)‖∞ ≤ 1, i ≥ 1",
+    "paper": "‖H_l‖∞ ≤ 1/r_i",
+    "all": "error, position and paper together",
 }
+"""Each criterion's definition as the legend writes it (:data:`criteria.DEFINITIONS`)."""
+
+OTHERS: dict[str, tuple[str, str]] = {
+    "error": ("darkorange", "-"),
+    "position": ("navy", "-."),
+    "paper": ("crimson", ":"),
+}
+"""Colour and line style of each other criterion's boundary."""
+
+
+def _spec_label(smap: StabilityMap) -> str:
+    crit = smap.criterion.value
+    if crit == "paper":
+        rs = ", ".join(str(r) for r in smap.r)
+        return f"paper's spec. met: ‖H_l‖∞ ≤ 1/r_i, r_i = {rs} (exact norms)"
+    return f"{crit} holds: {SHORT[crit]} (exact)"
+
+
+def _fails_label(smap: StabilityMap) -> str:
+    if smap.criterion.value == "paper":
+        return "paper's spec. fails (colour: excess over 1/r_i)"
+    return f"{smap.criterion.value} fails (colour: relative excess of the norm)"
+
+
+def _margin_label(smap: StabilityMap) -> str:
+    return f"margin of {smap.criterion.value}: 1 − norm/bound ({SHORT[smap.criterion.value]})"
+
+
+def _others(ax: Any, smap: StabilityMap) -> list[Line2D | Patch]:
+    """The boundary of every other applicable criterion, with the share where it holds."""
+    x, y = smap.x.values, smap.y.values
+    chosen = smap.criterion.value
+    handles: list[Line2D | Patch] = []
+    for crit in smap.applicable:
+        name = crit.value
+        if name == chosen or name not in OTHERS:
+            continue
+        holds = smap.holds(crit)
+        color, style = OTHERS[name]
+        if holds.any() and not holds.all():
+            ax.contour(
+                x, y, holds.astype(float), levels=[0.5], colors=color, linestyles=style,
+                linewidths=1.6,
+            )  # fmt: skip
+        share = 100 * float(holds.mean())
+        handles.append(
+            Line2D(
+                [], [], color=color, ls=style, lw=1.6,
+                label=f"{name} holds inside ({SHORT[name]}; {share:.0f}% of the map)",
+            )
+        )  # fmt: skip
+    return handles
 
 
 def plot_map(smap: StabilityMap) -> Figure:
@@ -59,12 +107,11 @@ def plot_map(smap: StabilityMap) -> Figure:
     fig = Figure(figsize=(7.5, 5.8), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    # |H_l(0)| = 1/r, so the margin 1/r - max||H_l||∞ is <= 0: 0 means the specification
-    # holds (the peak is at ω = 0), negative values are the excess over the bound.
-    bound = 1.0 / max(smap.r)
+    # Relative margins 1 - norm/bound: >= 0 where the criterion holds (0 for position and
+    # paper, whose ratios are 1 at ω = 0), negative values the relative excess over the bound.
     margin = np.ma.masked_invalid(smap.string_margin)
-    mesh = ax.pcolormesh(x, y, margin, shading="nearest", cmap="magma", vmin=-bound, vmax=0.0)
-    fig.colorbar(mesh, ax=ax, extend="min", label=_MARGIN_LABEL[smap.criterion])
+    mesh = ax.pcolormesh(x, y, margin, shading="nearest", cmap="magma", vmin=-1.0, vmax=0.0)
+    fig.colorbar(mesh, ax=ax, extend="min", label=_margin_label(smap))
     met = smap.string_stable
     stable = np.asarray(smap.internally_stable, dtype=bool)
     ax.pcolormesh(
@@ -79,14 +126,7 @@ def plot_map(smap: StabilityMap) -> Figure:
     if met.any():
         handles.append(Patch(facecolor=SPEC_MET, label=_spec_label(smap)))
     if (stable & ~met).any():
-        handles.append(
-            Patch(
-                facecolor=mesh.cmap(0.7),
-                label="paper's spec. fails (colour: excess over 1/r_i)"
-                if smap.criterion == "paper"
-                else "spacing errors amplify (colour: excess over 1)",
-            )
-        )
+        handles.append(Patch(facecolor=mesh.cmap(0.7), label=_fails_label(smap)))
     if (~stable).any():
         handles.append(Patch(facecolor=UNSTABLE, label="internally unstable (exact)"))
     if smap.sufficient.any():
@@ -104,6 +144,7 @@ def plot_map(smap: StabilityMap) -> Figure:
                 facecolor="none", edgecolor="g", hatch="//", label="Theorem 1 + 2 sufficient region"
             )
         )
+    handles.extend(_others(ax, smap))
     curve = smap.h_min_curve()
     if curve is not None:
         delays, hmin = curve
@@ -136,12 +177,14 @@ def plot_map(smap: StabilityMap) -> Figure:
     ax.set_xlabel(smap.x.label)
     ax.set_ylabel(smap.y.label)
     name = smap.config.source.name if smap.config.source else "config"
+    law = "" if smap.config.controller.kind == "linear" else " (its linearisation)"
+    scope = (
+        f", r_i = {', '.join(str(r) for r in smap.r)}"
+        if smap.criterion.value == "paper"
+        else ", every follower"
+    )
     shading = (
-        "shading: the paper's per-vehicle specification, not analyze's string_stable"
-        " (‖E_i/E_(i−1)‖∞ ≤ 1)"
-        if smap.criterion == "paper"
-        else f"shading: analyze's string_stable (‖E_i/E_(i−1)‖∞ ≤ 1) of the linearised"
-        f" {smap.config.controller.kind}"
+        f"shading: criterion {smap.criterion.value}{law}: {SHORT[smap.criterion.value]}{scope}"
     )
     ax.set_title(
         f"Stability map of {name} ({smap.method}, {x.size}×{y.size})\n{shading}",
