@@ -11,7 +11,7 @@ for one vehicle). The recursion is the heterogeneous form of
 vehicle's H_l from eq. ``transfer_function_H`` with its own gains (shared τ and h).
 
 Greedy front to back is a heuristic for the joint problem: a vehicle's choice can make a later
-one infeasible; the headway bisection of :mod:`platoonlab.analysis.design` runs on top of it,
+one infeasible; the headway bisection of :mod:`platoonlab.analysis.design_search` runs on top of it,
 and every design is verified by the full ``analyze``.
 """
 
@@ -24,7 +24,9 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize
 
+from platoonlab.analysis.design_box import free_gains, from_unit, grid_axes, to_unit
 from platoonlab.analysis.design_problem import GAINS, DesignProblem
+from platoonlab.analysis.design_score import FEASIBLE_TOL
 from platoonlab.analysis.frequency import hinf_h_l, magnitude_h_l
 from platoonlab.analysis.interconnection import LIMIT_PHASES, OMEGA_LIMIT
 from platoonlab.analysis.margins import loop_stability
@@ -35,7 +37,6 @@ ComplexArray = npt.NDArray[np.complex128]
 Gains = tuple[float, float, float]
 GainArrays = tuple[FloatArray, FloatArray, FloatArray]
 
-FEASIBLE_TOL = 1e-10  # as in platoonlab.analysis.design [-]
 TOP_EXACT = 12  # screened candidates evaluated exactly per vehicle
 ALTERNATIVES = 2  # further feasible candidates per vehicle kept for backtracking
 NODE_BUDGET = 7  # vehicle searches per headway (3 followers: 1 + 2 + 4 at most)
@@ -170,18 +171,10 @@ def _step_scores(
     return value, worst, slack, loop.delay_margin
 
 
-def _unit_axes(problem: DesignProblem) -> list[FloatArray]:
-    from platoonlab.analysis.design import _axes
-
-    return _axes(problem)
-
-
 def _vehicle(problem: DesignProblem, ctx: _Ctx, prefix: list[Gains]) -> list[tuple[Gains, float]]:
     """Ranked gains for the next vehicle with their exact slack: the Nelder-Mead-refined best
     first, then up to ``ALTERNATIVES`` other feasible screened candidates (for backtracking)."""
-    from platoonlab.analysis.design import _free, _from_unit, _to_unit
-
-    axes = _unit_axes(problem)
+    axes = grid_axes(problem)
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     coarse, _, _, _ = _step_scores(problem, ctx, prefix, grid, exact=False)
     top = grid[np.argsort(-coarse, kind="stable")[:TOP_EXACT]]
@@ -189,14 +182,14 @@ def _vehicle(problem: DesignProblem, ctx: _Ctx, prefix: list[Gains]) -> list[tup
     order = np.argsort(-val, kind="stable")
     k = int(order[0])
     g0, v0, s0 = top[k], float(val[k]), float(slack[k])
-    free = _free(problem)
+    free = free_gains(problem)
     if free and math.isfinite(v0):
-        u0 = _to_unit(problem, g0)
+        u0 = to_unit(problem, g0)
 
         def gains_of(x: FloatArray) -> FloatArray:
             u = u0.copy()
             u[free] = x
-            return _from_unit(problem, u)
+            return from_unit(problem, u)
 
         def cost(x: FloatArray) -> float:
             v = float(_step_scores(problem, ctx, prefix, gains_of(x)[None, :], True)[0][0])

@@ -11,7 +11,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 if TYPE_CHECKING:
-    from platoonlab.analysis.design import RegionSlice
+    from platoonlab.analysis.design_region import RegionSlice
 
 DPI = 150
 """Resolution of the figure when saved [dots per inch]."""
