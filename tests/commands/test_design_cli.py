@@ -122,19 +122,25 @@ def test_the_design_is_simulated_and_a_spacing_error_limit_binds(
 ) -> None:
     # Issue 17: every design is also simulated with the config's leader profile (here the
     # example's -0.2 m/s^2 brake-to-stop); a limit on the spacing error it reaches is a
-    # constraint. 1 mm is far below what any loop reaches under that brake.
+    # constraint of the search. 1 mm is far below what any loop reaches under that brake:
+    # no candidate meets it, and the report names the simulated limit as what binds.
     out_file = tmp_path / "designed.toml"
     argv = ["design", str(PAPER), "-o", str(out_file), "--json", *FAST]
     code, out, err = run([*argv, "--max-spacing-error", "0.001"], capsys)
     assert code == 1, err
     doc = json.loads(out)
-    sim = doc["simulation"]
-    assert sim["max_spacing_error"] > 0.001
-    assert sim["holds"] is False
-    assert "spacing-error limit" in doc["reason"]
+    assert doc["feasible"] is False
+    assert "--max-spacing-error 0.001 m" in doc["reason"]
+    assert doc["closest"]["max_spacing_error"] > 0.001
+    assert doc["max_spacing_error"] == 0.001
+    assert doc["simulated_candidates"] > 0
     assert doc["written"] is None
     assert not out_file.exists()
     code, out, err = run([*argv, "--max-spacing-error", "50"], capsys)
     assert code == 0, err
-    assert json.loads(out)["simulation"]["holds"] is True
+    doc = json.loads(out)
+    assert doc["simulation"]["holds"] is True
+    assert doc["design"]["max_spacing_error"] == pytest.approx(
+        doc["simulation"]["max_spacing_error"]
+    )  # the search's simulation is the final check's
     assert out_file.exists()

@@ -78,6 +78,7 @@ class Evaluation:
     objective: float  # J of the margin objective
     worst: Scenario  # where the slack is smallest
     binding: str  # what limits the slack there
+    max_spacing_error: float | None = None  # simulated under the leader profile [m]
 
     @property
     def feasible(self) -> bool:
@@ -94,7 +95,11 @@ class Evaluation:
             "objective": finite(self.objective),
             "worst_case": self.worst.to_dict(),
             "binding": self.binding,
-        }
+        } | (
+            {}
+            if self.max_spacing_error is None
+            else {"max_spacing_error": finite(self.max_spacing_error)}
+        )
 
 
 def finite(x: float) -> float | None:

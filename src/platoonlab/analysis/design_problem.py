@@ -10,6 +10,8 @@ import math
 import re
 from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +19,9 @@ from platoonlab.analysis.criteria import StringCriterion
 from platoonlab.analysis.mpf_batch import FloatArray
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
+
+if TYPE_CHECKING:
+    from platoonlab.analysis.design_spacing import SpacingLimit
 
 GAINS = ("kp", "kv", "ka")
 UNKNOWNS = (*GAINS, "h")
@@ -143,6 +148,16 @@ class DesignProblem:
     h_tol: float = 2e-3  # headway bisection tolerance [s]
     refine_iterations: int = 80  # Nelder-Mead evaluations per local refinement
     gains: GainMode = GainMode.SHARED  # shared, per follower (front to back), or auto
+    max_spacing_error: float | None = None  # simulated |e_i(t)| limit under the leader [m]
+
+    @cached_property
+    def spacing(self) -> SpacingLimit | None:
+        """The simulated spacing-error constraint (one cache per problem), if requested."""
+        if self.max_spacing_error is None:
+            return None
+        from platoonlab.analysis.design_spacing import SpacingLimit
+
+        return SpacingLimit(self.config, self.max_spacing_error)
 
     @property
     def per_vehicle(self) -> bool:

@@ -36,7 +36,15 @@ def to_dict(res: DesignResult) -> dict[str, Any]:
         "gains": "per-vehicle" if res.design.point.vehicles else "shared",
         "verification": [v.to_dict() for v in res.verifications],
         "notes": list(res.notes),
-    }
+    } | _spacing_dict(res)
+
+
+def _spacing_dict(res: DesignResult) -> dict[str, Any]:
+    """The spacing-error constraint's entries, only when ``--max-spacing-error`` was given."""
+    limit = res.problem.spacing
+    if limit is None:
+        return {}
+    return {"max_spacing_error": limit.limit, "simulated_candidates": limit.runs}
 
 
 def _row(name: str, e: Evaluation) -> str:
@@ -53,7 +61,13 @@ def _row(name: str, e: Evaluation) -> str:
         f"  {'':<9} delay margin {_num(e.delay_margin, ' s')}, ||P_(N-1)/P_0||∞ ="
         f" {_num(e.peak)}, J = {_num(e.objective)}\n"
         f"  {'':<9} worst case τ = {e.worst.tau:g} s, Δ = {e.worst.delay:g} s,"
-        f" N = {e.worst.vehicles}: {e.binding}" + per
+        f" N = {e.worst.vehicles}: {e.binding}"
+        + (
+            ""
+            if e.max_spacing_error is None
+            else f"\n  {'':<9} simulated largest spacing error {_num(e.max_spacing_error, ' m')}"
+        )
+        + per
     )
 
 
@@ -67,6 +81,11 @@ def render(res: DesignResult) -> str:
     if p.robust:
         lines.append(
             "robust over: " + ", ".join(f"{r.name} in [{r.lo:g}, {r.hi:g}]" for r in p.robust)
+        )
+    if p.spacing is not None:
+        lines.append(
+            f"constraint: every |spacing error| <= {p.spacing.limit:g} m in the simulation of the"
+            f" config's leader profile ({p.spacing.runs} candidates simulated in the search)"
         )
     lines.extend(f"note: {n}" for n in res.notes)
     if res.feasible:

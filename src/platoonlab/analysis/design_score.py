@@ -19,6 +19,7 @@ import numpy as np
 
 from platoonlab.analysis.design_points import Evaluation, Point, Scenario
 from platoonlab.analysis.design_problem import DesignProblem
+from platoonlab.analysis.design_spacing import SpacingLimit
 from platoonlab.analysis.mpf_batch import Batch, BatchVerdicts, FloatArray, evaluate
 from platoonlab.analysis.params import loop_params
 from platoonlab.config import Config
@@ -36,6 +37,7 @@ class Scores:
     objective: FloatArray
     raw: BatchVerdicts
     per_scenario: FloatArray  # (G, M) slack
+    spacing: FloatArray  # (G,) simulated max |e_i(t)| [m]; NaN where not simulated
 
 
 def score(
@@ -64,6 +66,9 @@ def score(
     if problem.min_delay_margin > 0:
         dm = (v.delay_margin - problem.min_delay_margin) / problem.min_delay_margin
         slack = np.minimum(slack, np.where(v.internally_stable, dm, -np.inf))
+    spacing = np.full(gains.shape[0], np.nan)
+    if exact and problem.spacing is not None:
+        spacing = _spacing(problem, problem.spacing, gains, h, scen, slack)
     with np.errstate(divide="ignore"):
         m_delay = np.where(np.isinf(v.delay_margin), 1.0, 1.0 - delay.max() / v.delay_margin)
     w = problem.weights
@@ -74,7 +79,41 @@ def score(
         - w.peak * (v.leader_to_last.max(axis=1) - 1.0)
     )
     objective = np.where(np.isfinite(objective), objective, -np.inf)
-    return Scores(slack=slack.min(axis=1), objective=objective, raw=v, per_scenario=slack)
+    return Scores(
+        slack=slack.min(axis=1), objective=objective, raw=v, per_scenario=slack, spacing=spacing
+    )
+
+
+def nominal_column(problem: DesignProblem, scen: tuple[FloatArray, FloatArray]) -> int | None:
+    """The scenario of the config's own τ and Δ (where its leader profile is simulated)."""
+    p = loop_params(problem.config, problem.config.n - 1)
+    hit = np.flatnonzero((scen[0] == p.tau) & (scen[1] == p.delay))
+    return int(hit[0]) if hit.size else None
+
+
+def _spacing(
+    problem: DesignProblem,
+    limit: SpacingLimit,
+    gains: FloatArray,
+    h: FloatArray,
+    scen: tuple[FloatArray, FloatArray],
+    slack: FloatArray,  # (G, M), updated in place
+) -> FloatArray:
+    """Simulate the internally stable points (one batch) and fold the spacing term
+    ``(M - e)/M`` into their slack at the nominal scenario; returns e [m] (NaN where not
+    simulated). Infeasible points get the term too, so that the search ranks them by their
+    true distance to the feasible set, not only by the exact verdicts'."""
+    out = np.full(gains.shape[0], np.nan)
+    ok = np.flatnonzero(np.isfinite(slack.min(axis=1)))
+    if ok.size == 0:
+        return out
+    points = [Point.of(gains[k], float(h[k])) for k in ok]
+    out[ok] = limit.errors(points)
+    term = limit.slack(points)
+    col = nominal_column(problem, scen)
+    cols = slice(None) if col is None else slice(col, col + 1)
+    slack[ok, cols] = np.minimum(slack[ok, cols], term[:, None])
+    return out
 
 
 def design_r(config: Config) -> int:
@@ -115,6 +154,11 @@ def evaluate_point(
     m = int(np.argmin(s.per_scenario[0]))
     margins = {k: float(v[0].min()) for k, v in s.raw.margins().items()}
     worst = Scenario(float(scen[0][m]), float(scen[1][m]), problem.vehicles)
+    error = float(s.spacing[0])
+    binding = ""
+    if problem.spacing is not None and not math.isnan(error):
+        term = float(problem.spacing.slack([point])[0])
+        binding = spacing_binding(problem, error, term, float(s.per_scenario[0, m]))
     return Evaluation(
         point=point,
         slack=float(s.slack[0]),
@@ -123,7 +167,18 @@ def evaluate_point(
         peak=float(s.raw.leader_to_last[0].max()),
         objective=float(s.objective[0]),
         worst=worst,
-        binding=binding_of(problem, s.raw, m),
+        binding=binding or binding_of(problem, s.raw, m),
+        max_spacing_error=None if math.isnan(error) else error,
+    )
+
+
+def spacing_binding(problem: DesignProblem, error: float, term: float, slack: float) -> str:
+    """The binding constraint's name when the simulated spacing term sets ``slack``."""
+    if problem.max_spacing_error is None or term > slack:
+        return ""
+    what = "a collision" if math.isinf(error) else f"largest spacing error {error:.4g} m"
+    return (
+        f"simulated leader profile: {what} vs --max-spacing-error {problem.max_spacing_error:g} m"
     )
 
 
@@ -136,18 +191,32 @@ def evaluate_chain(
     slack, dmargin, margin = chain(
         problem, list(point.vehicles), point.h, scen, design_r(problem.config)
     )
-    v, m = np.unravel_index(int(np.argmin(slack)), slack.shape)
+    vi, mi = np.unravel_index(int(np.argmin(slack)), slack.shape)
+    v, m = int(vi), int(mi)
     crit = problem.criterion.value
+    worst = float(slack.min())
+    binding = f"vehicle {v + 1}: {crit} margin {float(margin[v, m]):+.3g}" + (
+        "" if slack[v, m] >= 0 else " (fails)"
+    )
+    error = math.nan
+    if problem.spacing is not None and math.isfinite(worst):  # internally stable: simulate
+        error = float(problem.spacing.errors([point])[0])
+        term = float(problem.spacing.slack([point])[0])
+        sim = spacing_binding(problem, error, term, worst)
+        if sim:
+            binding, worst = sim, term
+            col = nominal_column(problem, scen)
+            m = m if col is None else col
     return Evaluation(
         point=point,
-        slack=float(slack.min()),
+        slack=worst,
         margins={crit: float(margin.min())},
         delay_margin=float(dmargin.min()),
         peak=math.nan,
         objective=math.nan,
         worst=Scenario(float(scen[0][m]), float(scen[1][m]), problem.config.n),
-        binding=f"vehicle {int(v) + 1}: {crit} margin {float(margin[v, m]):+.3g}"
-        + ("" if slack[v, m] >= 0 else " (fails)"),
+        binding=binding,
+        max_spacing_error=None if math.isnan(error) else error,
     )
 
 

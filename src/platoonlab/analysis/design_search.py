@@ -17,6 +17,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from platoonlab.analysis.design_box import free_gains, from_unit, grid_axes, to_unit
+from platoonlab.analysis.design_points import Point
 from platoonlab.analysis.design_problem import DesignProblem
 from platoonlab.analysis.design_score import design_r, score, search_value
 from platoonlab.analysis.mpf_batch import FloatArray
@@ -26,6 +27,7 @@ Progress = Callable[[str], None]
 
 SCAN_POINTS = 8  # log-spaced headways of the first scan
 TOP_EXACT = 16  # screened candidates evaluated exactly
+SPACING_SCREEN = 128  # best screened candidates simulated for --max-spacing-error
 
 
 def best_at(
@@ -38,7 +40,7 @@ def best_at(
     axes = grid_axes(problem)
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     hh = np.full(grid.shape[0], h)
-    coarse = search_value(score(problem, grid, hh, scen, exact=False))
+    coarse = _spacing_filter(problem, grid, search_value(score(problem, grid, hh, scen, False)), h)
     # Finer grids around the best coarse cells (one coarse step either side).
     step = 1.0 / max(problem.resolution - 1, 1)
     free = free_gains(problem)
@@ -54,6 +56,7 @@ def best_at(
         local.append(from_unit(problem, u))
     fine = np.concatenate(local)
     fine_v = search_value(score(problem, fine, np.full(fine.shape[0], h), scen, exact=False))
+    fine_v = _spacing_filter(problem, fine, fine_v, h)
     cand = np.concatenate([grid, fine])
     vals = np.concatenate([coarse, fine_v])
     top = cand[np.argsort(-vals, kind="stable")[:TOP_EXACT]]
@@ -63,6 +66,23 @@ def best_at(
     if refine and free and np.isfinite(val):
         g, val = nelder_mead(problem, g, val, h, scen)
     return g, val, float(vals.max())
+
+
+def _spacing_filter(
+    problem: DesignProblem, cand: FloatArray, vals: FloatArray, h: float
+) -> FloatArray:
+    """Screened values with the spacing-error limit (:mod:`~platoonlab.analysis.design_spacing`):
+    the best ``SPACING_SCREEN`` candidates the screen lets through are simulated in one batch,
+    and those that break the limit score their (negative) spacing slack instead."""
+    if problem.spacing is None:
+        return vals
+    pick = [int(k) for k in np.argsort(-vals, kind="stable")[:SPACING_SCREEN] if vals[k] >= 0]
+    if not pick:
+        return vals
+    term = problem.spacing.slack([Point.of(cand[k], h) for k in pick])
+    out = vals.copy()
+    out[pick] = np.where(term < 0, term, vals[pick])
+    return out
 
 
 def nelder_mead(
@@ -136,6 +156,9 @@ def per_vehicle_probe(
 
     def probe(h: float) -> tuple[FloatArray, float]:
         gains, slack, _ = sequential(problem, h, scen, n, r)
+        if problem.spacing is not None and slack >= 0:  # the whole chain, simulated
+            point = Point.of(np.array(gains), h, n - 1)
+            slack = min(slack, float(problem.spacing.slack([point])[0]))
         return np.array(gains), slack
 
     return probe, lambda _g, h: probe(h)

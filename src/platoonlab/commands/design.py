@@ -80,8 +80,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--max-spacing-error",
         type=float,
         metavar="M",
-        help="the designed config, simulated with its own leader profile (e.g. a braking),"
-        " must keep every |spacing error| <= M metres (it is simulated either way)",
+        help="a constraint of the search: the designed config, simulated with its own leader"
+        " profile (e.g. a braking), must keep every |spacing error| <= M metres; every"
+        " candidate that meets the exact verdicts is simulated (one batch per search stage)",
     )
     parser.add_argument("--plot", type=Path, metavar="FILE", help="figure of the feasible region")
     parser.add_argument("--json", action="store_true", help="print only the JSON document")
@@ -167,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
         weights=Weights(**_weights(args.weights)),
         resolution=args.resolution,
         gains=GainMode(args.gains),
+        max_spacing_error=limit,
     )
     out = args.out or Path("out") / f"{args.config.stem}.designed.toml"
     _check_writable(out, "-o")
