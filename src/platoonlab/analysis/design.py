@@ -57,7 +57,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from platoonlab.analysis.design_points import Evaluation, Point, Scenario
+from platoonlab.analysis.design_points import Evaluation, Point, Scenario, designed_config
 from platoonlab.analysis.design_problem import DesignProblem, GainMode, Objective
 from platoonlab.analysis.design_region import RegionSlice, region_slice
 from platoonlab.analysis.design_robust import robust_check
@@ -65,7 +65,6 @@ from platoonlab.analysis.design_score import START_POINTS, evaluate_point, scena
 from platoonlab.analysis.design_search import Progress, best_at, shortest_headway
 from platoonlab.analysis.design_verify import (
     Verification,
-    designed_config,
     original_gains,
     verification_scenarios,
     verify,
@@ -138,9 +137,6 @@ def _check(problem: DesignProblem) -> None:
                 f"vehicles[index={ov.index}]: design sets tau, headway and gains for every"
                 " vehicle; remove the per-vehicle override"
             )
-    if problem.per_vehicle and problem.range_of("vehicles") is not None:
-        raise AnalysisError("--gains per-vehicle: gains are designed for the config's vehicles;"
-                            " drop --robust platoon.vehicles")  # fmt: skip
     if problem.per_vehicle and problem.objective is not Objective.HEADWAY:
         raise AnalysisError("--gains per-vehicle: only with --objective headway")
     lo, hi = problem.bounds["h"]
@@ -159,7 +155,7 @@ def design(problem: DesignProblem, progress: Progress | None = None) -> DesignRe
     shared = _design(replace(problem, gains=GainMode.SHARED), progress)
     if shared.feasible or problem.objective is not Objective.HEADWAY:
         return shared
-    if problem.range_of("vehicles") is not None or problem.config.n < 3:
+    if problem.vehicles < 3:
         return shared
     if progress is not None:
         progress("no shared design: one gain set per follower")
@@ -182,7 +178,7 @@ def _design(problem: DesignProblem, progress: Progress | None) -> DesignResult:
             g, val, _ = best_at(problem, base_h, scen, refine=True)
             h, ok = base_h, val >= 0
             say(f"margin objective at h = {h:g} s: {'feasible' if ok else 'infeasible'}")
-        point = Point.of(g, h, problem.config.n - 1 if problem.per_vehicle else 0)
+        point = Point.of(g, h, problem.vehicles - 1 if problem.per_vehicle else 0)
         ev, worst = robust_check(problem, point)
         say(f"robust check: worst slack {ev.slack:+.4f} at τ = {worst.tau:g}, Δ = {worst.delay:g}")
         if not ok or ev.feasible:

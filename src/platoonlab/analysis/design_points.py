@@ -4,10 +4,11 @@ a point's exact evaluation over a scenario set (worst cases and what binds)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from platoonlab.analysis.mpf_batch import FloatArray
+from platoonlab.config import Config
 
 
 @dataclass(frozen=True)
@@ -28,11 +29,20 @@ class Point:
             "spacing.headway": self.h,
         }
         if self.vehicles:
+            out["platoon.vehicles"] = len(self.vehicles) + 1
             out["vehicles"] = [
                 {"index": i, "kp": g[0], "kv": g[1], "ka": g[2]}
                 for i, g in enumerate(self.vehicles, start=1)
             ]
         return out
+
+    def truncated(self, vehicles: int) -> Point:
+        """The design of a platoon of ``vehicles`` (leader included): per-follower gains cut
+        to followers 1..vehicles-1. On MPF nobody listens backwards, so that platoon is the
+        prefix of the designed one and keeps its verdicts."""
+        if not self.vehicles:
+            return self
+        return replace(self, vehicles=self.vehicles[: vehicles - 1])
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"kp": self.kp, "kv": self.kv, "ka": self.ka, "h": self.h}
@@ -104,3 +114,13 @@ class Evaluation:
 
 def finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
+
+
+def designed_config(config: Config, point: Point, vehicles: int | None = None) -> Config:
+    """``config`` with the designed gains and headway; ``vehicles``: for a platoon of that
+    many (leader included), per-follower gains truncated to its followers."""
+    pt = point if vehicles is None else point.truncated(vehicles)
+    updates = pt.updates()
+    if vehicles is not None:
+        updates["platoon.vehicles"] = vehicles
+    return config.replace(updates)

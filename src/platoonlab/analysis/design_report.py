@@ -47,6 +47,18 @@ def _spacing_dict(res: DesignResult) -> dict[str, Any]:
     return {"max_spacing_error": limit.limit, "simulated_candidates": limit.runs}
 
 
+def _prefixes(res: DesignResult) -> str:
+    """For per-follower gains over a robust platoon size: how a smaller platoon uses them."""
+    rng = res.problem.range_of("vehicles")
+    n = len(res.design.point.vehicles) + 1
+    if rng is None or not res.design.point.vehicles:
+        return ""
+    return (
+        f"per-follower gains for N = {n}; a platoon of n vehicles ({int(rng.lo)} <= n <= {n})"
+        f" uses followers 1..n-1 (its prefix: nobody listens backwards, so every n holds)"
+    )
+
+
 def _row(name: str, e: Evaluation) -> str:
     pt = e.point
     per = "".join(
@@ -88,6 +100,8 @@ def render(res: DesignResult) -> str:
             f" config's leader profile ({p.spacing.runs} candidates simulated in the search)"
         )
     lines.extend(f"note: {n}" for n in res.notes)
+    if _prefixes(res):
+        lines.append(_prefixes(res))
     if res.feasible:
         pt = res.design.point
         head = (
@@ -144,6 +158,8 @@ def toml_text(res: DesignResult) -> str:
             + ", ".join(f"{r.name} in [{r.lo:g}, {r.hi:g}]" for r in p.robust)
             + f"; worst case τ = {res.design.worst.tau:g} s, Δ = {res.design.worst.delay:g} s"
         )
+    if _prefixes(res):
+        header.append(_prefixes(res))
     for v in res.verifications:
         sc = v.scenario
         held = [c.value for c, x in v.verdicts.items() if x.holds]

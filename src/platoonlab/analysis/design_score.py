@@ -214,7 +214,7 @@ def evaluate_chain(
         delay_margin=float(dmargin.min()),
         peak=math.nan,
         objective=math.nan,
-        worst=Scenario(float(scen[0][m]), float(scen[1][m]), problem.config.n),
+        worst=Scenario(float(scen[0][m]), float(scen[1][m]), problem.vehicles),
         binding=binding,
         max_spacing_error=None if math.isnan(error) else error,
     )

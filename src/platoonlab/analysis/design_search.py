@@ -152,7 +152,7 @@ def per_vehicle_probe(
 ) -> tuple[Probe, Callable[[FloatArray, float], tuple[FloatArray, float]]]:
     from platoonlab.analysis.design_vehicles import sequential
 
-    n, r = problem.config.n, design_r(problem.config)
+    n, r = problem.vehicles, design_r(problem.config)  # the largest platoon: every prefix
 
     def probe(h: float) -> tuple[FloatArray, float]:
         gains, slack, _ = sequential(problem, h, scen, n, r)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from platoonlab.analysis.design_points import Point
+from platoonlab.analysis.design_points import Point, designed_config
 from platoonlab.analysis.mpf_batch import FloatArray
 from platoonlab.config import Config
 
@@ -60,7 +60,7 @@ class SpacingLimit:
         if todo:
             from platoonlab.sim import run_batch
 
-            configs = [self.config.replace(p.updates()) for p in todo.values()]
+            configs = [designed_config(self.config, p) for p in todo.values()]
             batch = run_batch(configs)
             emax = batch.metric("max_abs_spacing_error")[:, 1:].max(axis=1)
             hit = batch.collision_vehicle >= 0

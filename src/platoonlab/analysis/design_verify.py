@@ -1,6 +1,7 @@
 """The verification of a design by the full :func:`platoonlab.analysis.analyze` (general
-interconnection, every vehicle) at the nominal scenario, both platoon sizes, and the worst
-case of the robust ranges."""
+interconnection, every vehicle) at the nominal scenario, the config's platoon size, the
+largest and smallest of a robust size range (per-follower gains truncated to each), and the
+worst case of the robust ranges."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 from platoonlab.analysis.assess import analyze
 from platoonlab.analysis.criteria import CriterionVerdict, StringCriterion, verdicts
-from platoonlab.analysis.design_points import Point, Scenario, finite
+from platoonlab.analysis.design_points import Point, Scenario, designed_config, finite
 from platoonlab.analysis.design_problem import DesignProblem
 from platoonlab.analysis.params import loop_params
 from platoonlab.config import Config
@@ -35,17 +36,11 @@ class Verification:
         }
 
 
-def designed_config(config: Config, point: Point) -> Config:
-    """``config`` with the designed gains and headway."""
-    return config.replace(point.updates())
-
-
 def verify(problem: DesignProblem, point: Point, scenario: Scenario) -> Verification:
     """Run the full :func:`analyze` (general interconnection, every vehicle) at ``scenario``."""
-    cfg = designed_config(problem.config, point).replace(
-        {"vehicle.tau": scenario.tau, "comms.delay": scenario.delay,
-         "platoon.vehicles": scenario.vehicles}
-    )  # fmt: skip
+    cfg = designed_config(problem.config, point, scenario.vehicles).replace(
+        {"vehicle.tau": scenario.tau, "comms.delay": scenario.delay}
+    )
     rep = analyze(cfg, problem.criterion)
     vs = verdicts(rep)
     ok = bool(vs[problem.criterion].holds) and rep.internally_stable
@@ -60,8 +55,11 @@ def original_gains(config: Config) -> tuple[float, float, float]:
 
 def verification_scenarios(problem: DesignProblem, worst: Scenario) -> list[Scenario]:
     p = loop_params(problem.config, problem.config.n - 1)
-    sizes = sorted({problem.config.n, problem.vehicles})
-    out = [Scenario(p.tau, p.delay, n) for n in sizes]
+    sizes = {problem.config.n, problem.vehicles}
+    rng = problem.range_of("vehicles")
+    if rng is not None:  # the smallest platoon of the range too (a prefix of the largest)
+        sizes.add(int(rng.lo))
+    out = [Scenario(p.tau, p.delay, n) for n in sorted(sizes)]
     if (worst.tau, worst.delay) != (p.tau, p.delay):
         out.append(Scenario(worst.tau, worst.delay, problem.vehicles))
     return out
