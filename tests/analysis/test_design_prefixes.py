@@ -40,6 +40,7 @@ def prefixes() -> DesignResult:
     return design(problem)
 
 
+@pytest.mark.slow
 def test_the_design_is_for_the_largest_platoon(prefixes: DesignResult) -> None:
     assert prefixes.feasible, prefixes.reason
     point = prefixes.design.point
@@ -51,6 +52,7 @@ def test_the_design_is_for_the_largest_platoon(prefixes: DesignResult) -> None:
     assert all(v.holds for v in prefixes.verifications)
 
 
+@pytest.mark.slow
 def test_every_prefix_holds_at_random_sizes(prefixes: DesignResult) -> None:
     point = prefixes.design.point
     rng = np.random.default_rng(2026)

@@ -60,6 +60,7 @@ def test_the_limit_moves_the_optimum_and_an_independent_simulation_agrees() -> N
     assert all(v.holds for v in held.verifications)
 
 
+@pytest.mark.slow
 def test_an_unreachable_limit_is_infeasible_and_named() -> None:
     res = design(_problem(0.001))
     assert not res.feasible
