@@ -228,3 +228,12 @@ def test_a_rejected_runtime_key_is_not_echoed(value: str) -> None:
     with pytest.raises(ConfigError, match=r"runtime\.key") as err:
         platoonlab.loads(text)
     assert value.strip('"') not in str(err.value)
+
+
+def test_truth_rate_must_sample_faster_than_the_range_sensor_times_out(paper_text: str) -> None:
+    # A simulated range sensor extrapolates the predecessor's truth for at most gap_timeout:
+    # a truth period of 0.5 s or more would lose the gap between two samples.
+    ok = platoonlab.loads(paper_text + "\n[runtime]\ntruth_rate = 2.5\n")
+    assert ok.runtime.truth_rate == 2.5
+    with pytest.raises(ConfigError, match=r"^runtime\.truth_rate: its period \(0\.5 s\) must be"):
+        platoonlab.loads(paper_text + "\n[runtime]\ntruth_rate = 2.0\n")

@@ -16,8 +16,10 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Protocol
 
 INTERRUPTED = 130
 """Exit status after SIGINT: 128 + signal number 2."""
@@ -114,3 +116,39 @@ def sigint_deferred() -> Iterator[None]:
             old(signal.SIGINT, came[0])  # type: ignore[arg-type]
         elif came and old == signal.SIG_DFL:
             signal.raise_signal(signal.SIGINT)  # the default action, now that it is back
+
+
+class StopRequest(Protocol):
+    """What a loop that runs until asked to stop polls: a ``threading.Event`` or a
+    :class:`SignalStop`."""
+
+    def is_set(self) -> bool: ...
+
+    def set(self) -> None: ...
+
+    def wait(self, timeout: float) -> bool: ...
+
+
+class SignalStop:
+    """A stop request set from a signal handler: the handler only appends to a list (no
+    lock), so a second Ctrl-C or SIGTERM arriving while the first is handled, or while the
+    main thread waits, cannot deadlock it (``threading.Event.set`` from a handler can: it
+    takes the lock the interrupted ``Event.wait`` of the same thread holds)."""
+
+    def __init__(self) -> None:
+        self.signals: list[int] = []
+
+    def handler(self, signum: int, _frame: object) -> None:
+        self.signals.append(signum)
+
+    def set(self) -> None:
+        """Request the stop from code (not a signal)."""
+        self.signals.append(0)
+
+    def is_set(self) -> bool:
+        return bool(self.signals)
+
+    def wait(self, timeout: float) -> bool:
+        if not self.signals:
+            time.sleep(timeout)
+        return self.is_set()

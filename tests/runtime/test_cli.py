@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from platoonlab.io import bags
 
 PAPER = Path(__file__).resolve().parents[2] / "examples" / "paper_tpf.toml"
@@ -22,7 +24,10 @@ def _launch(*args: str) -> subprocess.Popen[str]:
     )
 
 
-def test_sigterm_stops_the_launch_and_every_vehicle_cleanly(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signals", [1, 3], ids=["once", "three-times"])
+def test_sigterm_stops_the_launch_and_every_vehicle_cleanly(tmp_path: Path, signals: int) -> None:
+    # Three signals in a row (an impatient user, a supervisor's retry) must not deadlock
+    # the launcher's signal handling or its wait.
     cfg = tmp_path / "p.toml"
     cfg.write_text(PAPER.read_text() + "\n[runtime]\ntime_scale = 2.0\n")
     bag = tmp_path / "bag"
@@ -30,7 +35,8 @@ def test_sigterm_stops_the_launch_and_every_vehicle_cleanly(tmp_path: Path) -> N
     deadline = time.monotonic() + 60
     while not bags.segments(bag / "vehicle3") and time.monotonic() < deadline:
         time.sleep(0.2)
-    proc.send_signal(signal.SIGTERM)
+    for _ in range(signals):
+        proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert "vehicle exit status 0: 0, 1: 0, 2: 0, 3: 0" in out

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from platoonlab import bounds as lim
-from platoonlab.config.base import PosAccel, PosDelay, PosDistance, Section, Wall
+from platoonlab.config.base import PosAccel, PosDelay, PosDistance, Rate, Section, Wall
 
 
 class RuntimeSection(Section):
@@ -64,6 +64,11 @@ class RuntimeSection(Section):
     gap_timeout: PosDelay = Field(
         default=0.5, description="age after which the range sensor counts as lost [s]"
     )
+    truth_rate: Rate = Field(
+        default=10.0,
+        description="rate at which a simulated vehicle publishes its ground truth [Hz, platform"
+        " time]; the follower's simulated range sensor extrapolates it in between",
+    )
     brake_decel: PosAccel = Field(default=1.0, description="deceleration of a safe stop [m/s^2]")
     estop_decel: PosAccel = Field(default=3.0, description="deceleration of an e-stop [m/s^2]")
     bag_segment: Wall = Field(
@@ -73,3 +78,14 @@ class RuntimeSection(Section):
     adapters: dict[str, str] = Field(
         default_factory=dict, description="per-vehicle adapter, keyed by vehicle index"
     )
+
+    @model_validator(mode="after")
+    def _check_truth(self) -> RuntimeSection:
+        period = 1.0 / self.truth_rate
+        if period >= self.gap_timeout:
+            raise ValueError(
+                f"truth_rate: its period ({period:g} s) must be shorter than gap_timeout"
+                f" ({self.gap_timeout:g} s), or the simulated range sensor loses the gap"
+                " between two samples"
+            )
+        return self

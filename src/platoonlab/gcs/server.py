@@ -12,7 +12,6 @@ import signal
 import socket
 import threading
 import time
-from types import FrameType
 
 import uvicorn
 
@@ -20,6 +19,7 @@ from platoonlab.errors import PlatoonlabError
 from platoonlab.gcs.access import Access
 from platoonlab.gcs.app import MAX_CLIENTS, WS_MAX_MESSAGE, create_app
 from platoonlab.gcs.source import SnapshotSource
+from platoonlab.interrupt import SignalStop
 
 STARTUP_TIMEOUT = 10.0  # [s]
 
@@ -114,13 +114,9 @@ class GcsServer:
 
     def wait(self, duration: float | None = None) -> None:
         """Block until Ctrl-C, SIGTERM or ``duration`` [s, wall clock] (main thread only)."""
-        stop = threading.Event()
+        stop = SignalStop()  # its handler takes no lock: a second signal cannot deadlock
         end = None if duration is None else time.monotonic() + duration
-
-        def on_signal(_signum: int, _frame: FrameType | None) -> None:
-            stop.set()
-
-        old = signal.signal(signal.SIGTERM, on_signal)
+        old = signal.signal(signal.SIGTERM, stop.handler)
         try:
             while not stop.wait(0.2):
                 if self._thread is None or not self._thread.is_alive():

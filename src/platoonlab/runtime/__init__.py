@@ -19,7 +19,7 @@ key expression                         type (platoonlab_msgs) sent by, rate
 ``platoon/<id>/vehicle/<i>/cmd``       ControlCommand         controller, ``controller.rate``
 ``platoon/<id>/vehicle/<i>/links``     LinkStats              v2v, 1 Hz (platform time)
 ``platoon/<id>/vehicle/<i>/heartbeat`` Heartbeat              ``runtime.heartbeat_period``
-``platoon/<id>/vehicle/<i>/truth``     VehicleState           sim adapter, ``lowlevel.rate``
+``platoon/<id>/vehicle/<i>/truth``     VehicleState           sim adapter, ``runtime.truth_rate``
 ``platoon/<id>/gcs/command``           GcsCommand             GCS, on demand
 =====================================  =====================  ==============================
 

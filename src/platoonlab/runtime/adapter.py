@@ -121,7 +121,8 @@ def open_adapter(config: Config, index: int, bus: Bus, clock: PlatformClock) -> 
 class SimAdapter:
     """A simulated vehicle: the exact ZOH lag (eq. ``vehicel_model``) stepped in real time.
 
-    Publishes its ground truth on ``vehicle/<i>/truth`` and measures the gap from the
+    Publishes its ground truth on ``vehicle/<i>/truth`` at ``[runtime] truth_rate`` (the
+    plant itself steps at every low-level tick) and measures the gap from the
     predecessor's truth, extrapolated to now with its speed and acceleration; the range is
     lost when that truth is older than ``[runtime] gap_timeout`` or the heartbeat timeout,
     whichever is longer; an implausible truth (:mod:`~.validate`) is ignored. Sensor noise
@@ -148,6 +149,11 @@ class SimAdapter:
         # timeout) vanishes.
         rt = config.runtime
         self.lost_after = max(rt.gap_timeout, rt.heartbeat_timeout * rt.time_scale)
+        # Ground truth every 1 / truth_rate [s] (its first step included): the follower
+        # extrapolates it with v and a, exact to jerk * period^3 / 6 (2e-4 m at 10 Hz and
+        # 1 m/s^3, a hundredth of the paper's 0.02 m LIDAR noise).
+        self.truth_rate = rt.truth_rate
+        self._next_truth = -math.inf
         self._ahead: tuple[float, float, float, float] | None = None  # (t, p, v, a) of i-1
         self._check = StateCheck(Bounds.of(config, index - 1)) if index > 0 else None
         self._lock = threading.Lock()
@@ -169,6 +175,10 @@ class SimAdapter:
             self.p, self.v, self.a = lag_step(self.p, self.v, self.a, self.u, *c)
             self._limits()
             self.t = t
+        if self.t < self._next_truth - 1e-9:
+            return
+        # the next sample on the grid k / truth_rate after this one (a stall skips samples)
+        self._next_truth = (math.floor(self.t * self.truth_rate + 1e-6) + 1) / self.truth_rate
         self.bus.send(
             self.key,
             "VehicleState",

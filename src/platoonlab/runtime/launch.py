@@ -47,6 +47,7 @@ from typing import Any
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.gcs.backend import GcsBackend
+from platoonlab.interrupt import SignalStop, StopRequest
 from platoonlab.modes import VehicleMode
 from platoonlab.runtime import keys
 from platoonlab.runtime.auth import KEYRING_ENV, Keyring, new_key, resolve_key
@@ -239,7 +240,7 @@ class Platform:
         self.backend.command("start")
         self._started = time.monotonic()
 
-    def wait(self, duration: float | None = None, stop: threading.Event | None = None) -> None:
+    def wait(self, duration: float | None = None, stop: StopRequest | None = None) -> None:
         """Run for ``duration`` [s, platform time] (forever if None) or until ``stop``."""
         stop = stop or threading.Event()
         scale = self.config.runtime.time_scale
@@ -304,8 +305,8 @@ def launch(
     ``attach(backend)``, if given, is entered once the backend exists and left before the
     vehicles stop (the web GCS page: ``platoonlab.gcs.live.serve_backend``).
     """
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop = SignalStop()
+    previous = {s: signal.signal(s, stop.handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with Platform(config_path, bag=bag) as platform:
             with attach(platform.backend) if attach is not None else nullcontext() as page:

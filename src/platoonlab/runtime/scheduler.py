@@ -9,12 +9,13 @@ it, and every grid point skipped after a long stall counts as one more miss.
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from platoonlab.interrupt import StopRequest
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,7 @@ class Scheduler:
         self.tasks.append(task)
         return task
 
-    def run(self, stop: threading.Event) -> None:
+    def run(self, stop: StopRequest) -> None:
         now = time.time_ns()
         for task in self.tasks:
             task.next_ns = now

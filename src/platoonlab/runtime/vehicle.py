@@ -61,6 +61,7 @@ from typing import Any
 from platoonlab.comms.channel import LinkChannel, LinkParams
 from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
+from platoonlab.interrupt import SignalStop, StopRequest
 from platoonlab.io import msgs
 from platoonlab.model.limits import limit_command
 from platoonlab.modes import VehicleMode
@@ -180,7 +181,7 @@ class Vehicle:
         self.alarm = (ALARM["NONE"], "")
         self.lifeline = Lifeline.from_env(config.runtime.gcs_timeout)
         self.failure: str | None = None
-        self._stop = threading.Event()
+        self._stop: StopRequest = threading.Event()
         self.tasks: dict[str, Task] = {}
         self._dropped_before = 0
         self._missed_before = 0
@@ -534,7 +535,7 @@ class Vehicle:
         )
 
     # ------------------------------------------------------------------ run
-    def run(self, stop: threading.Event) -> dict[str, LoopStats]:
+    def run(self, stop: StopRequest) -> dict[str, LoopStats]:
         """Run every node until ``stop`` is set; return the loops' measured periods."""
         scale = self.config.runtime.time_scale
         self._stop = stop
@@ -562,6 +563,13 @@ class Vehicle:
         }
 
 
+def _setter(stop: StopRequest) -> Any:
+    def handler(*_: object) -> None:
+        stop.set()  # a threading.Event the caller gave
+
+    return handler
+
+
 def main(
     config_path: str | Path,
     vehicle_index: int,
@@ -570,7 +578,7 @@ def main(
     connect: Sequence[str],
     bag: str | Path | None = None,
     record: bool = False,
-    stop: threading.Event | None = None,
+    stop: StopRequest | None = None,
 ) -> int:
     """Run vehicle ``vehicle_index`` until SIGINT/SIGTERM (or ``stop``); 0 on a clean exit.
 
@@ -587,17 +595,21 @@ def main(
     keyring = resolve_keyring(rt.key, rt.key_env, keys.principal(vehicle_index), config.n)
     root = Path(bag) / f"vehicle{vehicle_index}" if bag is not None else None
     recorder = Recorder(root, rt.bag_segment)
-    stop = stop or threading.Event()
     holder: list[Vehicle] = []
     if threading.current_thread() is threading.main_thread():
+        # A handler that only appends (SignalStop): SIGINT from the terminal and SIGTERM
+        # from the launcher arriving together cannot deadlock the scheduler's wait.
+        signals = SignalStop()
+        stop = stop or signals
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
+            signal.signal(sig, signals.handler if stop is signals else _setter(stop))
 
         def orphaned(*_: object) -> None:  # the parent-death signal: stop safely, then exit
             if holder:
                 holder[0].lifeline.lost("launcher died (SIGHUP)")
 
         signal.signal(signal.SIGHUP, orphaned)
+    stop = stop or threading.Event()
     bus = Bus(listen, connect, keyring, multicast=rt.multicast_scouting, record=recorder.write)
     with bus:
         vehicle = Vehicle(config, vehicle_index, bus, recorder)

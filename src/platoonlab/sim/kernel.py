@@ -320,7 +320,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
             if t >= next_send[lk] - stages.EPS * dt:
                 seq = sent[lk]
                 sent[lk] += 1
-                next_send[lk] += rows[lk, ch.PERIOD]
+                next_send[lk] = stages.next_tick(next_send[lk], rows[lk, ch.PERIOD])
                 if not ch.packet_lost(
                     kp.loss_draws, rows[lk], lstate, lk, seed, seq, p[j] - p[link_dst[lk]]
                 ):

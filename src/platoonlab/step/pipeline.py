@@ -224,7 +224,7 @@ def communicate(kp: Any, r: int, k: int, slot: int, p: Any, st: StepState) -> No
         if t >= st.next_send[lk] - stages.EPS * dt:
             seq = st.sent[lk]
             st.sent[lk] += 1
-            st.next_send[lk] += kp.links[r, lk, ch.PERIOD]
+            st.next_send[lk] = stages.next_tick(st.next_send[lk], kp.links[r, lk, ch.PERIOD])
             row = kp.links[r, lk]
             if not ch.packet_lost(
                 kp.loss_draws, row, st.lstate, lk, seed, seq, p[j] - p[kp.link_dst[lk]]

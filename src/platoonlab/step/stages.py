@@ -9,6 +9,7 @@ m/s, m/s^2.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from platoonlab.control.linear import linear_law
@@ -28,11 +29,19 @@ LEADER = int(VehicleMode.LEADER)
 
 
 @njit(cache=True, inline="always")
+def next_tick(tick_t: float, period: float) -> float:
+    """The grid point after the tick at ``tick_t`` on the grid ``n period`` [s], computed
+    from its index rather than by adding ``period`` (a sum of 8000 additions of 0.02 drifts
+    by more than the ``EPS dt`` tolerance and would slip a tick by one step after ~160 s)."""
+    return (math.floor(tick_t / period + 0.5) + 1.0) * period
+
+
+@njit(cache=True, inline="always")
 def due(t: float, next_t: float, period: float, dt: float) -> tuple[bool, float]:
     """Is a loop of ``period`` (0: every step) due at ``t``? Returns it and the next tick."""
     tick = period == 0.0 or t >= next_t - EPS * dt
     if tick and period > 0.0:
-        next_t += period
+        next_t = next_tick(next_t, period)
     return tick, next_t
 
 
