@@ -7,15 +7,17 @@ made linear (tests/analysis/sampled_cases.py), the system the lifted model write
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 from sampled_cases import platform
 
 from platoonlab.analysis import sampled_response as sr
-from platoonlab.analysis.sampled import gain_margins, radius
+from platoonlab.analysis.sampled import delay_margin, gain_margins, radius
 from platoonlab.analysis.sampled_model import lift, spec_of
 from platoonlab.sim import simulate
+from platoonlab.step import stages
 
 pytestmark = pytest.mark.slow
 
@@ -62,52 +64,95 @@ def test_sampled_ratios_match_steady_sinusoids_within_1_percent(omega: float) ->
     np.testing.assert_allclose(measured, predicted, rtol=0.01)
 
 
-def _growth(cfg_updates: dict[str, object], rho: float) -> float:
-    """max |e| over the last fifth of a run against the fifth before it (a run long
-    enough for rho^(periods) to be far from 1), after a short leader step."""
-    hyper = 0.1  # [s]
-    periods = min(40_000, max(2_000, math.ceil(8.0 / max(abs(math.log(rho)), 1e-6))))
+# The boundary checks. Two things made the first version of these checks disagree with the
+# analysis, neither of them in the analysis (issue 16; numbers from runs of this config):
+# 1. The simulator's tick clocks accumulate ``next_t += period`` in floating point
+#    (platoonlab.step.stages.due): at dt = 0.01 s the 50 Hz low-level tick slips one dt
+#    step behind the controller tick at t = 163.88 s (0.1 s ticks at 345.5 s), which adds
+#    10 ms to the command path; at 0.99 g* (rho = 0.995) the run decayed as rho^t until
+#    then (|u_3| 85 -> 1.2 m/s^2 over 0-160 s, 0.67 per 10 s = 0.996 per 0.1 s) and grew
+#    ~230x per 10 s after. The runs here end before the first slip (checked below).
+# 2. In the paper's MPF (r = 2) vehicles 2 and 3 have the same local loop; the loop is
+#    block-triangular, so that repeated mode couples into a t rho^t response, which grows
+#    for t < T_H / |ln rho| (170 s at 0.99 Δ*, rho = 0.9994): four vehicles grew 1.12x there.
+#    Three vehicles have the same margins (the block-triangular loop's modes are each
+#    vehicle's) and one copy of the critical mode.
+# The growth metric is the transient alone: e(t) - e(t - T_H) removes the T_H-periodic
+# steady state (the speed-proportional spacing offset of the delayed law) exactly.
+HYPER = 0.1  # T_H of the platform [s]
+DURATION = 150.0  # [s], before the first tick slip
+THREE = {"platoon.vehicles": 3, "sim.initial": {"speeds": [10.0] * 3}}
+GAINS = {"kp": 0.1, "kv": 0.61, "ka": 0.41}  # table two_pf_parameters
+
+
+def first_slip(period: float, dt: float, span: float) -> float:
+    """First time [s] the simulator's tick clock of ``period`` (stages.due, run as Python)
+    misses the exact tick ``n period`` of the analysis; inf when none within ``span``."""
+    due = stages.due.py_func
+    every = round(period / dt)
+    nxt = 0.0
+    for k in range(math.ceil(span / dt) + 1):
+        tick, nxt = due(k * dt, nxt, period, dt)
+        if tick != (k % every == 0):
+            return k * dt
+    return math.inf
+
+
+def transient_growth(cfg_updates: dict[str, object]) -> float:
+    """max |e(t) - e(t - T_H)| over the followers in the last fifth of a run against the
+    fifth before it, after a short leader step (>1: the transient grows)."""
     cfg = platform(
-        {"sim.duration": periods * hyper, **cfg_updates},
+        {"sim.duration": DURATION, "sim.stop_on_collision": False, **THREE, **cfg_updates},
         segments=[{"kind": "step", "start": 1.0, "end": 2.0, "value": 0.1}],
     )
     res = simulate(cfg)
-    e = np.abs(res.spacing_error[:, 1:]).max(axis=1)
-    n = e.size
-    return float(e[4 * n // 5 :].max() / e[3 * n // 5 : 4 * n // 5].max())
+    lag = round(HYPER / cfg.sim.dt)
+    e = res.spacing_error[:, 1:]
+    d = np.abs(e[lag:] - e[:-lag]).max(axis=1)
+    n = d.size
+    return float(d[4 * n // 5 :].max() / d[3 * n // 5 : 4 * n // 5].max())
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="OPEN (issue 16): at 0.99 g* (rho = 0.995) the simulator grows 184x; at 0.99 Δ*"
-    " (rho = 0.9994) it grows 1.13x: the analysis and the kernel disagree near the boundary",
-)
+def simulated_boundary(grows: Callable[[float], bool], lo: float, hi: float) -> float:
+    """Bisect the factor at which the simulated transient starts to grow to 0.1 %."""
+    assert not grows(lo)
+    assert grows(hi)
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        if grows(mid):
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def test_runs_end_before_the_simulators_ticks_slip() -> None:
+    cfg = platform()
+    for period in (1.0 / cfg.lowlevel.rate, 1.0 / (cfg.controller.rate or 1.0)):
+        assert first_slip(period, cfg.sim.dt, 2 * DURATION) > DURATION
+
+
 def test_gain_boundary_agrees_with_the_simulator_within_1_percent() -> None:
-    spec = spec_of(platform())
+    spec = spec_of(platform(THREE))
     _, g_star = gain_margins(spec)
-    base = {"kp": 0.1, "kv": 0.61, "ka": 0.41}
-    for factor, grows in ((0.99, False), (1.01, True)):
-        g = g_star * factor
-        rho = radius(spec.with_gain(g))
-        assert (rho > 1) is grows
-        growth = _growth({f"controller.{k}": v * g for k, v in base.items()}, rho)
-        assert (growth > 1.0) is grows, (factor, rho, growth)
+    assert radius(spec.with_gain(0.99 * g_star)) < 1 < radius(spec.with_gain(1.01 * g_star))
+
+    def grows(f: float) -> bool:
+        g = f * g_star
+        return transient_growth({f"controller.{k}": v * g for k, v in GAINS.items()}) > 1.0
+
+    f_sim = simulated_boundary(grows, 0.95, 1.05)
+    assert abs(f_sim - 1.0) < 0.01, (g_star, f_sim)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="OPEN (issue 16): at 0.99 g* (rho = 0.995) the simulator grows 184x; at 0.99 Δ*"
-    " (rho = 0.9994) it grows 1.13x: the analysis and the kernel disagree near the boundary",
-)
 def test_delay_boundary_agrees_with_the_simulator_within_1_percent() -> None:
-    from platoonlab.analysis.sampled import delay_margin
-
-    spec = spec_of(platform())
+    spec = spec_of(platform(THREE))
     d_star, _ = delay_margin(spec, 2.5)
     assert math.isfinite(d_star)
-    for factor, grows in ((0.99, False), (1.01, True)):
-        d = d_star * factor
-        rho = radius(spec.with_delay(d))
-        assert (rho > 1) is grows
-        growth = _growth({"comms.delay": d}, rho)
-        assert (growth > 1.0) is grows, (factor, rho, growth)
+    assert radius(spec.with_delay(0.99 * d_star)) < 1 < radius(spec.with_delay(1.01 * d_star))
+
+    def grows(f: float) -> bool:
+        return transient_growth({"comms.delay": f * d_star}) > 1.0
+
+    f_sim = simulated_boundary(grows, 0.95, 1.05)
+    assert abs(f_sim - 1.0) < 0.01, (d_star, f_sim)
