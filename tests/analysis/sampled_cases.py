@@ -16,9 +16,12 @@ CRUISE = 10.0  # [m/s]
 
 
 def platform(
-    updates: dict[str, Any] | None = None, segments: list[dict[str, Any]] | None = None
+    updates: dict[str, Any] | None = None,
+    segments: list[dict[str, Any]] | None = None,
+    topology: str | None = None,
 ) -> Config:
-    """The paper's platform with the nonlinear and random parts removed, then ``updates``."""
+    """The paper's platform with the nonlinear and random parts removed, then ``updates``
+    (``topology``: another named topology than the paper's MPF with r = 2)."""
     data = tomllib.loads(PLATFORM.read_text(encoding="utf-8"))
     vehicles = data["platoon"]["vehicles"]
     data["vehicle"].pop("accel_limits", None)
@@ -28,6 +31,9 @@ def platform(
     for key in ("loss", "jitter", "timeout"):
         data["comms"].pop(key, None)
     data["sim"]["initial"] = {"speeds": [CRUISE] * vehicles}
+    if topology is not None:
+        data["platoon"]["topology"] = topology
+        data["platoon"].pop("predecessors", None)
     if segments is not None:
         data["leader"] = {"segments": segments}
     for path, value in (updates or {}).items():

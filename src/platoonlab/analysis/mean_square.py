@@ -1,0 +1,271 @@
+"""Mean-square stability of the sampled loop under Bernoulli packet loss with hold.
+
+The kernel draws every packet's loss independently (Bernoulli with probability ``q_l``
+per packet on link l, :mod:`platoonlab.comms.kernel`); a lost packet leaves the receiver
+holding its previous copy (``comms.stale = "hold"``). On the lifted grid of
+:mod:`~platoonlab.analysis.sampled_model` a loss drops the update of that link's held copy
+at its arrival step, so the followers' block is a Markov jump linear system with i.i.d.
+modes ``σ_k = (σ_{k,l})``, ``σ_{k,l} = 1`` when the packet due at step k on link l arrives::
+
+    x_{k+1} = A_k(σ_k) x_k,      A_k(σ) = A_k(0) + Σ_l σ_l D_{k,l}
+
+``A_k`` is affine in each ``σ_l`` (a held copy is ``σ new + (1 - σ) old`` and the law is
+linear in the copies) with no products between links, so with ``σ̄_l = 1 - q_l`` and
+independent links the second moment ``X_k = E[x_k x_k^T]`` obeys (Costa, Fragoso and
+Marques, "Discrete-Time Markov Jump Linear Systems", Springer 2005, ch. 3, for i.i.d. modes)::
+
+    X_{k+1} = Ā_k X_k Ā_k^T + Σ_l q_l (1 - q_l) D_{k,l} X_k D_{k,l}^T,   Ā_k = A_k(σ̄)
+
+The loop is mean-square stable iff the spectral radius ρ₂ of that operator composed over
+one hyperperiod is below 1 (ibid., Theorem 3.9). The operator maps the cone of positive
+semidefinite matrices into itself, so ρ₂ is its dominant eigenvalue (Krein-Rutman), found
+with ARPACK on the matrix-to-matrix map. Without loss ρ₂ = ρ² (ρ: the sampled block's
+radius). A held copy that is never refreshed keeps its value: ρ₂ >= max q_l on beacon
+links, so ρ₂ -> 1 as q -> 1 whatever the topology.
+
+Structure (issue 16): with predecessors only (PF, MPF, TPF, PLF with the leader ahead) the
+followers' block is block-triangular in the vehicle order for every σ, and so is the
+second-moment operator: its spectrum is that of the diagonal blocks, each vehicle's own
+loop, which loss does not reach: ρ₂ = max(ρ², q) and loss cannot destabilise it in mean
+square. A bidirectional topology (BD, BDL) couples the vehicles through the held copies,
+and loss can.
+
+``loss_margin`` is the largest uniform loss probability q (on every link) with ρ₂ < 1:
+a scan, then bisection to :data:`LOSS_TOL`; 1 when every q < 1 is stable.
+
+Left out: Gilbert-Elliott (Markov) loss, prediction of stale data (its horizon depends on
+the loss history) and the timeout fallback; each is named in the reason when the config
+has it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.sparse.linalg import LinearOperator, eigs
+
+from platoonlab.analysis.sampled_model import (
+    Layout,
+    SampledSpec,
+    Timing,
+    arrivals,
+    history_needed,
+    spec_of,
+    step_matrices,
+    timing,
+)
+from platoonlab.comms import channel
+from platoonlab.config import Config
+from platoonlab.errors import AnalysisError
+
+F = npt.NDArray[np.float64]
+
+STABLE_TOL = 1e-9  # ρ₂ <= 1 - STABLE_TOL counts as stable [-]
+LOSS_TOL = 1e-3  # bisection tolerance of the loss margin [-]
+LOSS_SCAN = 20  # grid points of the loss scan on [0, 1) [-]
+LOSS_TOP = 0.999  # the largest loss probability the scan tries [-]
+NCV = 40  # Arnoldi vectors of the eigenvalue search [-]
+EIG_K = 6  # eigenvalues sought: ρ² e^{±2jφ} share the modulus of ρ² = |λ|², so k = 1 stalls
+EIG_TOL = 1e-9  # relative tolerance of ρ₂ [-]
+
+
+@dataclass(frozen=True)
+class JumpStep:
+    """One base step of the jump system on the followers' block: ``A(0)`` and the
+    per-link increments ``D_l`` of the links whose packet is due at that step."""
+
+    a0: F  # (nf, nf)
+    links: tuple[int, ...]
+    d: tuple[F, ...]  # (nf, nf) each
+
+
+@dataclass(frozen=True)
+class JumpSystem:
+    """The followers' block of the lifted loop as a jump system over one hyperperiod."""
+
+    spec: SampledSpec
+    timing: Timing
+    steps: tuple[JumpStep, ...]
+
+    @property
+    def size(self) -> int:
+        return int(self.steps[0].a0.shape[0])
+
+
+def jump_system(spec: SampledSpec) -> JumpSystem:
+    """Build :class:`JumpSystem` of ``spec`` on the followers' grid (continuous lossy
+    links force the dt grid: their loss is drawn at every dt step)."""
+    t = timing(spec, fine_links=True, followers=True)
+    lay = Layout(n=spec.n, links=len(spec.links), hist=history_needed(spec, t))
+    fol = lay.follower_block()
+    ix = np.ix_(fol, fol)
+    none = np.zeros(len(spec.links), dtype=np.bool_)
+    out = []
+    for phase in range(t.steps):
+        a0 = step_matrices(spec, t, lay, phase, received=none)[0][ix]
+        due = arrivals(spec, t, phase)
+        links, ds = [], []
+        for m in np.flatnonzero(due):
+            only = none.copy()
+            only[m] = True
+            d = step_matrices(spec, t, lay, phase, received=only)[0][ix] - a0
+            links.append(int(m))
+            ds.append(d)
+        out.append(JumpStep(a0=a0, links=tuple(links), d=tuple(ds)))
+    return JumpSystem(spec=spec, timing=t, steps=tuple(out))
+
+
+def second_moment_map(js: JumpSystem, loss: npt.ArrayLike) -> LinearOperator:
+    """``vec X_0 -> vec X_L``: the second-moment operator over one hyperperiod with loss
+    probability ``loss[l]`` per packet on link l."""
+    q = np.asarray(loss, dtype=np.float64)
+    nf = js.size
+    steps = []
+    for st in js.steps:
+        abar = st.a0.copy()
+        terms = []
+        for m, d in zip(st.links, st.d, strict=True):
+            abar += (1.0 - q[m]) * d
+            var = q[m] * (1.0 - q[m])
+            if var > 0.0:
+                terms.append((var, d))
+        steps.append((abar, terms))
+
+    def apply(vec: npt.NDArray[Any]) -> npt.NDArray[Any]:
+        x = np.asarray(vec).reshape(nf, nf)
+        for abar, terms in steps:
+            nxt = abar @ x @ abar.T
+            for var, d in terms:
+                nxt = nxt + var * (d @ x @ d.T)
+            x = nxt
+        return x.reshape(-1)
+
+    return LinearOperator((nf * nf, nf * nf), matvec=apply, dtype=np.float64)
+
+
+def second_moment_radius(js: JumpSystem, loss: npt.ArrayLike) -> float:
+    """ρ₂: the spectral radius of :func:`second_moment_map` (per hyperperiod)."""
+    op = second_moment_map(js, loss)
+    nf = js.size
+    start = np.eye(nf).reshape(-1)  # inside the cone: the dominant mode is reached
+    vals = eigs(
+        op,
+        k=min(EIG_K, nf * nf - 2),
+        which="LM",
+        v0=start,
+        ncv=min(nf * nf - 1, NCV),
+        return_eigenvectors=False,
+        tol=EIG_TOL,
+        maxiter=20_000,
+    )
+    return float(np.max(np.abs(vals)))
+
+
+def uniform(js: JumpSystem, q: float) -> F:
+    """Loss ``q`` on every link."""
+    return np.full(len(js.spec.links), q)
+
+
+def loss_margin(js: JumpSystem) -> float:
+    """The largest uniform loss probability with ρ₂ < 1 (1: every one up to LOSS_TOP)."""
+
+    def ok(q: float) -> bool:
+        return second_moment_radius(js, uniform(js, q)) <= 1.0 - STABLE_TOL
+
+    if not ok(0.0):
+        return 0.0
+    prev = 0.0
+    for q in np.linspace(0.0, LOSS_TOP, LOSS_SCAN + 1)[1:]:
+        if not ok(float(q)):
+            good, bad = prev, float(q)
+            while bad - good > LOSS_TOL:
+                mid = 0.5 * (good + bad)
+                good, bad = (mid, bad) if ok(mid) else (good, mid)
+            return good
+        prev = float(q)
+    return 1.0
+
+
+@dataclass(frozen=True)
+class MeanSquare:
+    """Mean-square verdicts of the sampled loop under its configured Bernoulli loss."""
+
+    loss: tuple[float, ...]  # per link, in the kernel's link order
+    second_moment_radius: float  # ρ₂ at the configured loss, per hyperperiod
+    loss_free_radius: float  # ρ₂ without loss (= ρ²)
+    loss_margin: float  # largest uniform q with ρ₂ < 1 (1: all q < 1)
+    notes: tuple[str, ...]
+
+    @property
+    def stable(self) -> bool:
+        return self.second_moment_radius <= 1.0 - STABLE_TOL
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "applies": True,
+            "mean_square_stable": self.stable,
+            "second_moment_radius": self.second_moment_radius,
+            "loss_free_radius": self.loss_free_radius,
+            "loss": max(self.loss, default=0.0),
+            "loss_per_link": list(self.loss),
+            "loss_margin": self.loss_margin,
+            "notes": list(self.notes),
+        }
+
+
+def _reason(config: Config) -> str | None:
+    topo = config.topology
+    links_ij = tuple((j, i) for i in range(topo.vehicles) for j in topo.neighbors[i])
+    rows = channel.link_table(config.comms, links_ij, config.sim.dt)
+    if np.any(rows[:, channel.COL["loss_model"]] != 0.0):
+        return "a loss model other than Bernoulli: the jump system here has i.i.d. modes"
+    if config.comms.stale == "predict":
+        return (
+            'comms.stale = "predict": the extrapolation horizon depends on the loss history,'
+            " which the i.i.d. jump system does not carry"
+        )
+    return None
+
+
+def mean_square(config: Config) -> MeanSquare:
+    """The :class:`MeanSquare` verdicts of ``config`` (raises :class:`AnalysisError` when
+    they do not apply)."""
+    reason = _reason(config)
+    if reason is not None:
+        raise AnalysisError(reason)
+    spec = spec_of(config)
+    js = jump_system(spec)
+    loss = tuple(lk.loss for lk in spec.links)
+    rho2 = second_moment_radius(js, loss)
+    rho0 = second_moment_radius(js, uniform(js, 0.0))
+    margin = loss_margin(js)
+    notes = [
+        "Mean square: Bernoulli loss per packet with hold of the last one, as a Markov jump"
+        " linear system on the sampled grid; exact for the linear loop (Costa, Fragoso and"
+        " Marques 2005, Theorem 3.9).",
+    ]
+    if config.comms.timeout is not None:
+        notes.append(
+            "comms.timeout is set: a run of losses longer than it switches to the fallback,"
+            " which the mean-square verdict (CACC at every tick) does not model."
+        )
+    if not any(lk.loss > 0 for lk in spec.links):
+        notes.append("No loss configured: ρ₂ is the loss-free ρ².")
+    return MeanSquare(
+        loss=loss,
+        second_moment_radius=rho2,
+        loss_free_radius=rho0,
+        loss_margin=margin,
+        notes=tuple(notes),
+    )
+
+
+def mean_square_or_reason(config: Config) -> MeanSquare | str:
+    """:func:`mean_square`, or the one-line reason it does not apply."""
+    try:
+        return mean_square(config)
+    except AnalysisError as exc:
+        return str(exc)
