@@ -102,3 +102,19 @@ def test_mpf_under_heavy_loss_decays_in_monte_carlo() -> None:
     )
     assert mean_square(cfg).stable
     assert mc_growth(cfg) < 1.0
+
+
+def test_report_json_and_text_carry_the_mean_square_block() -> None:
+    from platoonlab.analysis import analyze
+    from platoonlab.analysis.sampled import with_sampled
+
+    rep = with_sampled(analyze(platform({"comms.loss": 0.05})))
+    block = rep.to_dict()["mean_square"]
+    assert block["applies"] is True
+    assert block["mean_square_stable"] is True
+    assert block["loss"] == 0.05
+    assert block["loss_margin"] == 1.0
+    assert "Mean square under Bernoulli loss" in rep.render()
+    other = with_sampled(analyze(platform({"comms.stale": "predict"})))
+    assert other.to_dict()["mean_square"]["applies"] is False
+    assert "predict" in other.to_dict()["mean_square"]["reason"]

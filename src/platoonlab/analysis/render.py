@@ -15,6 +15,7 @@ from platoonlab.analysis.criteria import StringCriterion
 from platoonlab.analysis.laws import paper_law
 
 if TYPE_CHECKING:
+    from platoonlab.analysis.mean_square import MeanSquare
     from platoonlab.analysis.report import AnalysisReport, VehicleReport
     from platoonlab.analysis.sampled import SampledAnalysis
 
@@ -269,6 +270,27 @@ def _sampled(rep: AnalysisReport, s: SampledAnalysis) -> Table:
     return t
 
 
+def _mean_square(m: MeanSquare) -> Table:
+    """The mean-square verdicts ``m`` under the configured Bernoulli loss."""
+    t = Table(
+        title="Mean square under Bernoulli loss with hold (EXACT for the linear sampled loop)",
+        box=box.SIMPLE_HEAD,
+        title_justify="left",
+    )
+    for name in ("question", "answer", "why"):
+        t.add_column(name)
+    loss = max(m.loss, default=0.0)
+    t.add_row(
+        f"mean-square stable at loss {loss:g}",
+        _yes(m.stable),
+        f"second-moment radius {m.second_moment_radius:.6f} vs 1"
+        f" (loss-free {m.loss_free_radius:.6f} = ρ²)",
+    )
+    margin = "every q < 1" if m.loss_margin >= 1.0 else f"q < {m.loss_margin:.4g}"
+    t.add_row("largest uniform loss, MS stable", margin, "scan and bisection of ρ₂ = 1")
+    return t
+
+
 def _omega(w: float) -> str:
     if math.isnan(w):
         return "unbounded"
@@ -299,6 +321,11 @@ def render(rep: AnalysisReport, width: int = 110) -> str:
     elif rep.sampled is not None:
         con.print(_sampled(rep, rep.sampled))
         sampled_notes = rep.sampled.notes
+    if isinstance(rep.mean_square, str):
+        con.print(f"Mean square: not analysed: {escape(rep.mean_square)}")
+    elif rep.mean_square is not None:
+        con.print(_mean_square(rep.mean_square))
+        sampled_notes = sampled_notes + rep.mean_square.notes
     con.print("Notes:")
     for note in rep.notes + sampled_notes:
         con.print(f"  - {escape(note)}")

@@ -35,6 +35,7 @@ from platoonlab.analysis import conditions as cond
 from platoonlab.analysis import interconnection as ic_
 from platoonlab.analysis.criteria import DEFAULT, CriterionVerdict, StringCriterion, verdicts
 from platoonlab.analysis.frequency import h_l
+from platoonlab.analysis.mean_square import MeanSquare
 from platoonlab.analysis.params import loop_params
 from platoonlab.analysis.peaks import FloatArray
 from platoonlab.analysis.platoon_stability import PlatoonStability
@@ -204,6 +205,9 @@ class AnalysisReport:
     # the sampled loop the simulator runs (platoonlab.analysis.sampled.with_sampled): its
     # analysis, the reason it was not made, or None when not asked for
     sampled: SampledAnalysis | str | None = field(default=None, compare=False)
+    # its mean-square verdicts under Bernoulli loss (platoonlab.analysis.mean_square), the
+    # reason they were not made, or None when not asked for
+    mean_square: MeanSquare | str | None = field(default=None, compare=False)
 
     # --------------------------------------------------------------- verdicts
     @property
@@ -303,7 +307,17 @@ class AnalysisReport:
             "verdict_kinds": VERDICT_KINDS,
             "notes": list(self.notes),
             **self._sampled_dict(),
+            **self._mean_square_dict(),
         }
+
+    def _mean_square_dict(self) -> dict[str, Any]:
+        """The ``mean_square`` block; absent when not asked for."""
+        m = self.mean_square
+        if m is None:
+            return {}
+        if isinstance(m, str):
+            return {"mean_square": {"applies": False, "reason": m}}
+        return {"mean_square": m.to_dict()}
 
     def _sampled_dict(self) -> dict[str, Any]:
         """The ``sampled`` block, each answer beside the continuous one; absent when the

@@ -359,9 +359,13 @@ def position_curves(config: Config, omega: np.ndarray) -> np.ndarray:
 
 
 def with_sampled(report: AnalysisReport) -> AnalysisReport:
-    """``report`` with its ``sampled`` block: the analysis of the sampled loop when the
-    config has rates, else the reason it does not apply."""
+    """``report`` with its ``sampled`` and ``mean_square`` blocks: the analysis of the
+    sampled loop when the config has rates, else the reason it does not apply."""
     from dataclasses import replace
 
+    from platoonlab.analysis.mean_square import mean_square_or_reason
+
     block = sampled_or_reason(report.config, report.delay_margin)
-    return replace(report, sampled=block)
+    if isinstance(block, str):
+        return replace(report, sampled=block, mean_square=f"no sampled loop: {block}")
+    return replace(report, sampled=block, mean_square=mean_square_or_reason(report.config))
