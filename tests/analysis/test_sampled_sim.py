@@ -66,12 +66,12 @@ def test_sampled_ratios_match_steady_sinusoids_within_1_percent(omega: float) ->
 
 # The boundary checks. Two things made the first version of these checks disagree with the
 # analysis, neither of them in the analysis (issue 16; numbers from runs of this config):
-# 1. The simulator's tick clocks accumulate ``next_t += period`` in floating point
-#    (platoonlab.step.stages.due): at dt = 0.01 s the 50 Hz low-level tick slips one dt
-#    step behind the controller tick at t = 163.88 s (0.1 s ticks at 345.5 s), which adds
-#    10 ms to the command path; at 0.99 g* (rho = 0.995) the run decayed as rho^t until
-#    then (|u_3| 85 -> 1.2 m/s^2 over 0-160 s, 0.67 per 10 s = 0.996 per 0.1 s) and grew
-#    ~230x per 10 s after. The runs here end before the first slip (checked below).
+# 1. The simulator's tick clocks accumulated ``next_t += period`` in floating point: at
+#    dt = 0.01 s the 50 Hz low-level tick slipped one dt step behind the controller tick at
+#    t = 163.88 s (0.1 s ticks at 345.5 s), which added 10 ms to the command path; at 0.99
+#    g* (rho = 0.995) the run decayed as rho^t until then (|u_3| 85 -> 1.2 m/s^2 over 0-160
+#    s, 0.996 per 0.1 s) and grew ~230x per 10 s after. Fixed (stages.next_tick computes
+#    the tick from its index; tests/sim/test_ticks.py); the check below keeps it so.
 # 2. In the paper's MPF (r = 2) vehicles 2 and 3 have the same local loop; the loop is
 #    block-triangular, so that repeated mode couples into a t rho^t response, which grows
 #    for t < T_H / |ln rho| (170 s at 0.99 Δ*, rho = 0.9994): four vehicles grew 1.12x there.
@@ -80,7 +80,7 @@ def test_sampled_ratios_match_steady_sinusoids_within_1_percent(omega: float) ->
 # The growth metric is the transient alone: e(t) - e(t - T_H) removes the T_H-periodic
 # steady state (the speed-proportional spacing offset of the delayed law) exactly.
 HYPER = 0.1  # T_H of the platform [s]
-DURATION = 150.0  # [s], before the first tick slip
+DURATION = 150.0  # [s]
 THREE = {"platoon.vehicles": 3, "sim.initial": {"speeds": [10.0] * 3}}
 GAINS = {"kp": 0.1, "kv": 0.61, "ka": 0.41}  # table two_pf_parameters
 
