@@ -30,21 +30,7 @@ def steady_amplitude(t: np.ndarray, x: np.ndarray, omega: float) -> float:
 
 
 # Five frequencies up to half the hyperperiod's Nyquist frequency (π / 0.1 s / 2 = 15.7 rad/s).
-OMEGAS = (
-    0.2,
-    0.6,
-    1.5,
-    5.0,
-    pytest.param(
-        15.0,
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="the analysis takes the forcing-frequency component on its 0.02 s base"
-            " grid, where the low level's stair harmonics at ω ± 2π/0.02 fold onto ω; on the"
-            " simulator's 0.01 s grid they do not: 4 % on vehicle 3's small P3/P2 = 0.07 here",
-        ),
-    ),
-)
+OMEGAS = (0.2, 0.6, 1.5, 5.0, 15.0)
 
 
 @pytest.mark.parametrize("omega", OMEGAS)
