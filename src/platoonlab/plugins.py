@@ -1,7 +1,7 @@
 """Loading a user's extension named in a config: ``"package.module:Name"`` or ``"file.py:Name"``.
 
-Every extension point (controllers, leader segments, topologies) accepts, besides its
-registered names, a reference to an object outside platoonlab. A relative file path is
+Every extension point (controllers, leader segments, topologies, channel models) accepts,
+besides its registered names, a reference to an object outside platoonlab. A relative file path is
 taken from the config file's folder. A file is imported under a stable module name derived
 from its absolute path (not ``hash()``, which changes per process), so that Numba's on-disk
 cache of a user's compiled law finds its module again in a later process, and so that a
@@ -15,6 +15,7 @@ import hashlib
 import importlib
 import importlib.util
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -69,3 +70,34 @@ def load_object(reference: str, base_dir: Path | None, field: str) -> Any:
     if obj is None:
         raise ConfigError(f"{field}: {target!r} has no {name!r}")
     return obj
+
+
+def resolve(
+    registry: Mapping[str, Any],
+    name: str,
+    base_dir: Path | None,
+    field: str,
+    *,
+    what: str,
+    how: str,
+) -> str:
+    """The registered name of ``name`` in ``registry``: a known one, or the module a
+    ``"file.py:name"`` reference names is imported (it registers ``name``). ``what`` names
+    the kind of thing in the errors (``"segment kind"``), ``how`` says how to register one.
+    :class:`ConfigError` names ``field``."""
+    if name in registry:
+        return name
+    if not is_reference(name):
+        known = ", ".join(sorted(registry))
+        raise ConfigError(
+            f"{field}: unknown {what} {name!r} (known: {known}, or 'module:name' / 'file.py:name')"
+        )
+    target, _, short = name.rpartition(":")
+    if not target or not short:
+        raise ConfigError(f"{field}: {name!r} must read 'module:name' or 'file.py:name'")
+    load_module(target, base_dir, field)
+    if short not in registry:
+        raise ConfigError(
+            f"{field}: {target!r} registers no {what} {short!r} (register it with {how})"
+        )
+    return short

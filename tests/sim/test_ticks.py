@@ -8,7 +8,9 @@ import pytest
 from platoonlab.step import stages
 
 
-@pytest.mark.parametrize(("period", "dt"), [(0.02, 0.01), (0.1, 0.01), (0.1, 0.001), (1 / 30, 0.001)])
+@pytest.mark.parametrize(
+    ("period", "dt"), [(0.02, 0.01), (0.1, 0.01), (0.1, 0.001), (1 / 30, 0.001)]
+)
 def test_a_loop_ticks_every_period_for_an_hour(period: float, dt: float) -> None:
     # A tick at every step k with k dt on the grid n period, and nowhere else, for 3600 s:
     # adding `period` to the next tick instead drifted by more than the EPS dt tolerance and

@@ -134,26 +134,9 @@ def model_name(name: str) -> str:
 
 
 def resolve(registry: dict[str, Any], name: str, base_dir: Path | None, field: str) -> str:
-    """The registered name of ``name``: a known one, or the module a ``"file.py:name"``
-    reference names is imported (it registers ``name``). :class:`ConfigError` names
-    ``field``."""
-    if name in registry:
-        return name
-    known = ", ".join(sorted(registry))
-    if not plugins.is_reference(name):
-        raise ConfigError(
-            f"{field}: unknown model {name!r} (known: {known}, or 'module:name' / 'file.py:name')"
-        )
-    target, _, short = name.rpartition(":")
-    if not target or not short:
-        raise ConfigError(f"{field}: {name!r} must read 'module:name' or 'file.py:name'")
-    plugins.load_module(target, base_dir, field)
-    if short not in registry:
-        raise ConfigError(
-            f"{field}: {target!r} registers no model {short!r}"
-            " (register it with platoonlab.comms.models.loss_model / jitter_model)"
-        )
-    return short
+    """The registered name of the channel model ``name`` (:func:`platoonlab.plugins.resolve`)."""
+    how = "platoonlab.comms.loss_model / jitter_model"
+    return plugins.resolve(registry, name, base_dir, field, what="model", how=how)
 
 
 def _base_dir(info: ValidationInfo) -> Path | None:

@@ -107,28 +107,12 @@ def register_segment_schema(kind: str, schema: type[LeaderSegment]) -> None:
     SEGMENT_SCHEMAS[kind] = schema
 
 
-def _unknown_kind(kind: object) -> str:
-    known = ", ".join(sorted(SEGMENT_SCHEMAS))
-    return f"unknown segment kind {kind!r} (known: {known}, or 'module:Name' / 'file.py:Name')"
-
-
 def segment_schema(kind: str, base_dir: Path | None, field: str) -> type[LeaderSegment]:
     """The schema of ``kind``: a registered one, or the module a ``"file.py:name"``
     reference names is imported (its :func:`platoonlab.scenario.segment` registers
     ``name``) and ``name``'s schema returned. :class:`ConfigError` names ``field``."""
-    if kind in SEGMENT_SCHEMAS:
-        return SEGMENT_SCHEMAS[kind]
-    if not plugins.is_reference(kind):
-        raise ConfigError(f"{field}: {_unknown_kind(kind)}")
-    target, _, name = kind.rpartition(":")
-    if not target or not name:
-        raise ConfigError(f"{field}: {kind!r} must read 'module:name' or 'file.py:name'")
-    plugins.load_module(target, base_dir, field)
-    if name not in SEGMENT_SCHEMAS:
-        raise ConfigError(
-            f"{field}: {target!r} registers no segment kind {name!r}"
-            " (register it with @platoonlab.scenario.segment(kind, Schema))"
-        )
+    how = "@platoonlab.scenario.segment(kind, Schema)"
+    name = plugins.resolve(SEGMENT_SCHEMAS, kind, base_dir, field, what="segment kind", how=how)
     return SEGMENT_SCHEMAS[name]
 
 
