@@ -70,13 +70,13 @@ def test_acc_law_is_the_cth_acc() -> None:
 
 
 def test_ploeg_law_integrates_its_state() -> None:
-    # h u' = -u + kp e + kd e' + u_{i-1}, e = gap - (h v + d), e' = v_{i-1} - v - h a
-    # (Ploeg et al. 2011, eq. 9); one forward-Euler step of dt from u = 0.1.
+    # h u' = -u + kp e + kd e' + u_{i-1}, e = gap - (h v + d), e' = gap_rate - h a
+    # (Ploeg et al. 2011, eq. 9, e and e' from the radar); one forward-Euler step of dt.
     params = np.array([0.2, 0.7, 0.8])
     mem = np.array([0.1])
     got = call(PloegController.law, params, gap=7.0, gap_rate=0.9, mem=mem, dt=0.1)
     e = 7.0 - (0.8 * 3.0 + 2.0)
-    e_rate = 4.0 - 3.0 - 0.8 * 0.2
+    e_rate = 0.9 - 0.8 * 0.2
     expected = 0.1 + 0.1 / 0.8 * (-0.1 + 0.2 * e + 0.7 * e_rate + 0.3)
     assert got == pytest.approx(expected)
     assert mem[0] == got

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from platoonlab import simulate as native
-from platoonlab.errors import SimulationError
+from platoonlab.errors import ConfigError
 from platoonlab.sumo import SumoOptions, simulate
 from platoonlab.sumo.crossval import (
     LAW_ATOL,
@@ -57,15 +57,13 @@ def test_plant_tolerance_catches_a_wrong_lag() -> None:
 
 def test_plexe_needs_its_standstill_gap() -> None:
     cfg = scenario("ploeg", vehicles=3, duration=1.0).replace({"spacing.standstill": 1.0})
-    with pytest.raises(SimulationError, match=r"spacing.standstill: Plexe's ploeg uses 2 m, got 1"):
+    with pytest.raises(ConfigError, match=r"spacing.standstill: Plexe's ploeg uses 2 m, got 1"):
         simulate(cfg, SumoOptions(driver="plexe"))
 
 
 def test_plexe_acc_needs_kv_one_over_h() -> None:
     cfg = scenario("acc", vehicles=3, duration=1.0).replace({"controller.kv": 0.5})
-    with pytest.raises(
-        SimulationError, match=r"controller.kv: Plexe's ACC has kv = 1/h = 0.833333"
-    ):
+    with pytest.raises(ConfigError, match=r"controller.kv: Plexe's ACC has kv = 1/h = 0.833333"):
         simulate(cfg, SumoOptions(driver="plexe"))
 
 
@@ -74,6 +72,6 @@ def test_plexe_runs_only_its_controllers() -> None:
         {"controller": {"kind": "linear", "kp": 0.1, "kv": 0.6, "ka": 0.4}}
     )
     with pytest.raises(
-        SimulationError, match="the plexe driver runs 'ploeg' or 'acc', got 'linear'"
+        ConfigError, match=r"controller\.kind: Plexe runs 'ploeg' or 'acc', got 'linear'"
     ):
         simulate(cfg, SumoOptions(driver="plexe"))

@@ -9,6 +9,14 @@ adaptive cruise control", IEEE T-ITS 16(1), 2015::
 on the range sensor (``gap``, ``gap_rate``) and the own speed only: no communication.
 ``h`` is ``AccGains.headway`` (default: the vehicle's ``spacing.headway``), ``d`` the
 vehicle's standstill gap.
+
+Plexe's ACC (SUMO ``MSCFModel_CC::_acc``, Rajamani eq. 6.18, checked against its source)
+reads the same signals, SUMO's leader gap and the leader's speed (its radar) and the own
+speed: ``u = -(1/h) (v_i - v_{i-1} + λ (h v_i + 2 - gap))``, which is this law with
+``kp = λ/h``, ``kv = 1/h`` and ``d = 2`` m. Deliberate differences: Plexe hands over to
+its cruise control when the gap exceeds 250 m (its radar range) or when the cruise
+control asks for less, and it records the command SUMO realised (0 for a vehicle held at
+rest); this law has no cruise mode.
 """
 
 from __future__ import annotations

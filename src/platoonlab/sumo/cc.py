@@ -120,11 +120,32 @@ def arm(ls: ModuleType, vid: str, vehicle: VehicleParams, controller: str = "acc
     ls.vehicle.setLaneChangeMode(vid, 0)
 
 
-def feed_preceding(ls: ModuleType, vid: str, pred: str, time: float) -> None:
-    """Give ``vid`` its predecessor's speed, acceleration and controller acceleration, as
-    Plexe's applications do over V2V at every beacon (``ccpsa``, read from ``ccsa``)."""
-    speed, acc, u, x, y, _t, vx, vy, angle = get_param(ls, pred, SPEED_AND_ACCELERATION)
-    set_param(ls, vid, PRECEDING_DATA, speed, acc, x, y, time, u, vx, vy, angle)
+RECORD_U = 2
+"""Index of the controller acceleration in a ``ccsa`` record (speed, acceleration, u, x, y,
+time, vx, vy, angle)."""
+
+
+def vehicle_record(ls: ModuleType, vid: str) -> list[str]:
+    """``vid``'s ``ccsa`` record as SUMO formats it (9 fields: speed, acceleration,
+    controller acceleration, x, y, time, vx, vy, angle)."""
+    text: str = ls.vehicle.getParameter(vid, PREFIX + SPEED_AND_ACCELERATION)
+    return text.split(":")
+
+
+def cruise_record(speed: float) -> list[str]:
+    """A ``ccsa`` record of a vehicle cruising at ``speed`` [m/s] with zero acceleration
+    and command (what our channel holds before the start)."""
+    return [_fmt(speed), "0", "0", "0", "0", "0", _fmt(speed), "0", "0"]
+
+
+def feed_preceding(ls: ModuleType, vid: str, record: list[str]) -> None:
+    """Give ``vid`` a predecessor's ``ccsa`` ``record`` through ``ccpsa`` (speed,
+    acceleration, x, y, time, controller acceleration, vx, vy, angle), as Plexe's
+    applications do over V2V at every beacon. The fields pass as SUMO wrote them."""
+    speed, acc, u, x, y, t, vx, vy, angle = record
+    ls.vehicle.setParameter(
+        vid, PREFIX + PRECEDING_DATA, ":".join((speed, acc, x, y, t, u, vx, vy, angle))
+    )
 
 
 def _fmt(v: Any) -> str:

@@ -8,7 +8,7 @@ SUMO's CC model, with our controller's gains, for the cross-validation of
 
 from __future__ import annotations
 
-import math
+from collections import deque
 from collections.abc import Callable
 from types import ModuleType
 
@@ -16,8 +16,9 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.config import Config
-from platoonlab.errors import SimulationError
+from platoonlab.scenario import initial_state
 from platoonlab.sumo import cc
+from platoonlab.sumo.plexe import check_expressible, feed_lag
 
 F = npt.NDArray[np.float64]
 
@@ -69,35 +70,27 @@ class Driver:
 class PlexeDriver(Driver):
     """Plexe's PLOEG or ACC inside SUMO's CC model computes every follower's command, with
     our controller's gains (``ploeg``: ``kp, kd``, h = the vehicle's headway; ``acc``:
-    λ = kp h and 1/h = kv, Plexe's form ``-(1/h)(v - v_{i-1} + λ(h v + 2 - gap))``). Plexe's
-    laws hard-code a standstill gap of 2 m, so the config must use ``spacing.standstill = 2``.
-    PLOEG gets its predecessor's speed, acceleration and command every step (no delay)."""
+    λ = kp h and 1/h = kv, Plexe's form ``-(1/h)(v - v_{i-1} + λ(h v + 2 - gap))``). The
+    config must be one Plexe can run (:func:`platoonlab.sumo.plexe.check_expressible`).
+
+    Feeding (PLOEG): at step ``k`` every follower gets its predecessor's ``ccsa`` record
+    (speed, acceleration, controller acceleration) as read ``q = Δ/dt`` steps earlier,
+    through ``ccpsa``; before the start (``k < q``) the record of a vehicle that had been
+    cruising at its initial speed with zero command, as our channel assumes
+    (:func:`platoonlab.step.stages.delayed_into`). PLOEG uses only the command of that
+    record (the speed is its radar's); ACC needs no feeding."""
 
     name = "plexe"
     u_lag = 1  # Plexe reports the command of the previous step
 
     def __init__(self, config: Config) -> None:
         super().__init__(config)
-        kind = config.controller_cls.kind
-        if kind not in ("ploeg", "acc"):
-            raise SimulationError(
-                f"controller.kind: the plexe driver runs 'ploeg' or 'acc', got {kind!r}"
-            )
-        self.kind = kind
-        for veh in config.vehicles[1:]:
-            if abs(veh.standstill - cc.PLEXE_STANDSTILL) > 1e-12:
-                raise SimulationError(
-                    f"spacing.standstill: Plexe's {kind} uses {cc.PLEXE_STANDSTILL:g} m,"
-                    f" got {veh.standstill:g} (vehicle {veh.index})"
-                )
-            if kind == "acc":
-                g = veh.gains
-                h = g.headway if g.headway is not None else veh.headway  # type: ignore[attr-defined]
-                if h <= 0 or abs(g.kv * h - 1.0) > 1e-9:  # type: ignore[attr-defined]
-                    raise SimulationError(
-                        f"controller.kv: Plexe's ACC has kv = 1/h = {1 / h if h else math.inf:g},"
-                        f" got {g.kv:g} (vehicle {veh.index})"  # type: ignore[attr-defined]
-                    )
+        check_expressible(config)
+        self.kind = config.controller_cls.kind
+        self.lag = feed_lag(config)
+        self._sent: deque[list[list[str]]] = deque(maxlen=self.lag + 1)
+        _p0, v0 = initial_state(config)
+        self._before_start = [cc.cruise_record(float(x)) for x in v0]
 
     def _headway(self, i: int) -> float:
         veh = self.config.vehicles[i]
@@ -124,12 +117,17 @@ class PlexeDriver(Driver):
             else:
                 cc.set_param(ls, vid, cc.USE_CONTROLLER_ACCELERATION, 1)
 
-    def commands(self, ls: ModuleType, ids: list[str], u: F, time: float) -> F:
+    def commands(self, ls: ModuleType, ids: list[str], u: F, time: float) -> F:  # noqa: ARG002
         out = u.copy()
-        for i, vid in enumerate(ids[1:], start=1):
-            out[i] = cc.get_param(ls, vid, cc.SPEED_AND_ACCELERATION)[2]
-            if self.kind == "ploeg":
-                cc.feed_preceding(ls, vid, ids[i - 1], time)
+        records = [cc.vehicle_record(ls, vid) for vid in ids]
+        for i in range(1, len(ids)):
+            out[i] = float(records[i][cc.RECORD_U])
+        if self.kind == "ploeg":
+            self._sent.append(records)
+            full = len(self._sent) > self.lag
+            for i, vid in enumerate(ids[1:], start=1):
+                record = self._sent[0][i - 1] if full else self._before_start[i - 1]
+                cc.feed_preceding(ls, vid, record)
         return out
 
     def actuate(self, ls: ModuleType, ids: list[str], u: F, v: F) -> None:
