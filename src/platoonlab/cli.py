@@ -33,6 +33,7 @@ COMMANDS: dict[str, str] = {
     "gcs": "platoonlab.commands.gcs",
     "design": "platoonlab.commands.design",
     "check": "platoonlab.commands.check",
+    "crossval": "platoonlab.commands.crossval",
 }
 """Subcommand name -> module with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``."""
 

@@ -1,26 +1,39 @@
 """Cross-validation: our controllers against Plexe's in SUMO, and the native engine
 against the co-simulation.
 
-Two comparisons, each an :class:`Agreement` of trajectories within stated tolerances:
+Two comparisons, each an :class:`Agreement` of trajectories within stated tolerances, over
+the window in which every vehicle moves or sits still from the start (:func:`window`):
 
 ``law``: our ``ploeg`` / ``acc`` law driving SUMO's CC model (``driver = "platoonlab"``)
     against Plexe's PLOEG / ACC inside the same CC model (``driver = "plexe"``), same
-    gains, same leader profile, same plant. Both laws are the same equations discretised
-    the same way (PLOEG: forward Euler of Ploeg et al. 2011 eq. (9) over dt; ACC:
-    Rajamani 2012 eq. 6.18 as Plexe writes it, with λ = kp h and kv = 1/h), so they agree
-    up to the text interface: Plexe's parameter strings carry 6 significant digits
-    (``ParBuffer``), which rounds the predecessor's command fed to PLOEG and the commands
-    read back by ~5e-6 relative. Tolerance: 1e-5 in each signal's unit + 1e-5 of its peak
-    (observed: ACC identical states, PLOEG ~1e-6).
+    gains, same leader profile, same plant, the predecessor's command fed with the
+    config's delay. Both laws read the same signals (radar gap and gap rate, own speed and
+    acceleration, PLOEG: the received ``u_{i-1}``) and are discretised the same way
+    (PLOEG: forward Euler of Ploeg et al. 2011 eq. (9) over dt; ACC: Rajamani 2012
+    eq. 6.18 as Plexe writes it, with λ = kp h and kv = 1/h), so they differ only by the
+    text interface: Plexe's parameter strings carry 6 significant digits (``ParBuffer``),
+    a relative rounding ε <= 5e-6 of the command read back (the recorded ``u``) and of the
+    ``u_{i-1}`` fed to PLOEG. The first is at most ε·peak(u); the second is an input
+    disturbance δ <= ε·peak(u) per link which a stable follower loop turns into a
+    spacing-error change of δ/kp at low frequency (``E/δ = -1/(τ s^3 + s^2 + kd s + kp)``),
+    i.e. ~1e-5·peak(u) for kp >= 0.1 per link. Tolerance: ``LAW_ATOL + LAW_RTOL·peak`` in
+    each signal (observed on 300 random scenarios: up to 3e-6 relative in u, 1e-6 m of
+    spacing error; ACC identical states).
 ``plant``: the native engine (exact ZOH of ``τ a' + a = u``) against the co-simulation
     with our law (CC's backward-Euler lag ``α = dt / (τ + dt)`` and SUMO's ballistic
     position update). Per step the lag's gain differs by ``(dt/τ)^2 / 2`` and its response
     lags by about dt/2, so speeds, accelerations and commands differ by O(dt/τ) of their
     peak, and positions and spacing errors by at most a time shift of dt times the
-    largest speed change. Tolerance: 3% of each signal's peak + 1e-3 in its unit, plus
-    ``dt max|v - v(0)|`` [m] for p and spacing_error (dt = 0.01 s, τ >= 0.5 s; observed on
-    the paper's config: 1.2 mm of spacing error against 29 mm allowed, 1.8e-3 m/s^2 of
-    acceleration against 7.7e-3).
+    largest speed change. Tolerance: ``max(3%, 1.5 dt/τ_min)`` of each signal's peak +
+    1e-3 in its unit, plus ``dt max|v - v(0)|`` [m] for p and spacing_error.
+
+Where the two laws must differ (documented, excluded by :func:`window`): when a vehicle
+comes to rest, SUMO clips its speed at 0 within the step, and Plexe's record (the command
+it broadcasts and PLOEG's integrator state) becomes the acceleration SUMO realised,
+``-v/dt`` in the last step and 0 at rest, while our law broadcasts and integrates the
+command it sent (the native engine's no-reverse rule holds the vehicle instead). Active
+``accel_limits`` differ the same way (Plexe integrates the clamped command). ACC, being
+static, agrees through stops too.
 """
 
 from __future__ import annotations
@@ -35,10 +48,29 @@ from platoonlab.sim.result import SimulationResult
 
 SIGNALS = ("p", "v", "a", "u", "spacing_error")
 
-LAW_RTOL = 1e-5  # same law, same plant: Plexe's 6-digit parameter strings only [-]
+LAW_RTOL = 1e-5  # same law, same plant: Plexe's 6-digit parameter strings, 2 ε [-]
 LAW_ATOL = 1e-5
 PLANT_RTOL = 0.03  # backward-Euler lag and SUMO's position update vs exact ZOH [-]
 PLANT_ATOL = 1e-3
+
+
+def plant_rtol(config: Config) -> float:
+    """The plant comparison's relative tolerance: ``max(PLANT_RTOL, 1.5 dt/τ_min)``
+    (the lags differ by O(dt/τ), see the module docstring)."""
+    tau = min(veh.tau for veh in config.vehicles)
+    return max(PLANT_RTOL, 1.5 * config.sim.dt / tau)
+
+
+def window(*runs: SimulationResult) -> int:
+    """Samples to compare: up to and excluding the first step at which any vehicle of any
+    run comes to rest after moving (see the module docstring)."""
+    m = min(len(r.t) for r in runs)
+    for r in runs:
+        v = r.v[:m]
+        stops = np.nonzero(np.any((v[1:] <= 0.0) & (v[:-1] > 0.0), axis=1))[0]
+        if stops.size:
+            m = min(m, int(stops[0]) + 1)
+    return m
 
 
 @dataclass(frozen=True)
@@ -82,11 +114,12 @@ def compare(
     rtol: float,
     atol: float,
     shift: float = 0.0,
+    samples: int | None = None,
 ) -> Agreement:
-    """Agreement of ``other`` with ``ref`` over their common samples, followers' spacing
-    errors and every vehicle's p, v, a, u; ``shift`` [s] adds ``shift max|v - v(0)|`` to
-    the tolerance of positions and spacing errors."""
-    m = min(len(ref.t), len(other.t))
+    """Agreement of ``other`` with ``ref`` over their first ``samples`` (default: all
+    common ones), followers' spacing errors and every vehicle's p, v, a, u; ``shift`` [s]
+    adds ``shift max|v - v(0)|`` to the tolerance of positions and spacing errors."""
+    m = min(len(ref.t), len(other.t)) if samples is None else samples
     diff, peak, tol = {}, {}, {}
     dv = float(np.max(np.abs(ref.v[:m] - ref.v[0])))
     for s in SIGNALS:
@@ -139,11 +172,16 @@ def scenario(kind: str, vehicles: int = 5, duration: float = 40.0, dt: float = 0
 def cross_validate_law(config: Config) -> Agreement:
     """Our law in SUMO against Plexe's in SUMO (see the module docstring)."""
     from platoonlab.sumo.engine import SumoOptions, simulate
+    from platoonlab.sumo.plexe import check_expressible
 
+    check_expressible(config)  # before SUMO starts
     ours = simulate(config, SumoOptions(driver="platoonlab"))
     plexe = simulate(config, SumoOptions(driver="plexe"))
     kind = config.controller_cls.kind
-    return compare(f"{kind}: platoonlab law vs Plexe in SUMO CC", plexe, ours, LAW_RTOL, LAW_ATOL)
+    return compare(
+        f"{kind}: platoonlab law vs Plexe in SUMO CC", plexe, ours, LAW_RTOL, LAW_ATOL,
+        samples=window(plexe, ours),
+    )  # fmt: skip
 
 
 def cross_validate_plant(config: Config) -> Agreement:
@@ -151,11 +189,45 @@ def cross_validate_plant(config: Config) -> Agreement:
     from platoonlab.sim import simulate as native
     from platoonlab.sumo.engine import simulate
 
+    ref, cosim = native(config), simulate(config)
     return compare(
-        "native engine vs SUMO co-simulation",
-        native(config),
-        simulate(config),
-        PLANT_RTOL,
-        PLANT_ATOL,
-        shift=config.sim.dt,
+        "native engine vs SUMO co-simulation", ref, cosim, plant_rtol(config), PLANT_ATOL,
+        shift=config.sim.dt, samples=window(ref, cosim),
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """Both comparisons of one config: ``law`` (None when the config's law has no Plexe
+    counterpart) and ``plant``."""
+
+    law: Agreement | None
+    plant: Agreement
+
+    @property
+    def ok(self) -> bool:
+        return self.plant.ok and (self.law is None or self.law.ok)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "ok": self.ok,
+            "law": None if self.law is None else self.law.to_dict(),
+            "plant": self.plant.to_dict(),
+        }
+
+    def __str__(self) -> str:
+        parts = [str(self.plant)] if self.law is None else [str(self.law), str(self.plant)]
+        return "\n".join(parts)
+
+
+def cross_validate(config: Config, law: bool = True) -> CrossValidation:
+    """Both comparisons of ``config`` (``law=False``: the plant only). A config Plexe
+    cannot run raises :class:`~platoonlab.errors.ConfigError` naming the key before any
+    simulation starts."""
+    if law:
+        from platoonlab.sumo.plexe import check_expressible
+
+        check_expressible(config)
+    return CrossValidation(
+        law=cross_validate_law(config) if law else None, plant=cross_validate_plant(config)
     )
