@@ -132,6 +132,11 @@ def vehicle_record(ls: ModuleType, vid: str) -> list[str]:
     return text.split(":")
 
 
+def sumo_number(x: float) -> str:
+    """``x`` as SUMO writes a parameter value (6 significant digits, ``ParBuffer``)."""
+    return f"{x:.6g}"
+
+
 def cruise_record(speed: float) -> list[str]:
     """A ``ccsa`` record of a vehicle cruising at ``speed`` [m/s] with zero acceleration
     and command (what our channel holds before the start)."""

@@ -24,8 +24,16 @@ the window in which every vehicle moves or sits still from the start (:func:`win
     position update). Per step the lag's gain differs by ``(dt/τ)^2 / 2`` and its response
     lags by about dt/2, so speeds, accelerations and commands differ by O(dt/τ) of their
     peak, and positions and spacing errors by at most a time shift of dt times the
-    largest speed change. Tolerance: ``max(3%, 1.5 dt/τ_min)`` of each signal's peak +
-    1e-3 in its unit, plus ``dt max|v - v(0)|`` [m] for p and spacing_error.
+    largest speed change. Vehicle ``i``'s tolerance: ``max(3%, 1.5 dt/τ_min) w_i`` of its
+    own peak + 1e-3 in the signal's unit, plus ``dt max|v_i - v_i(0)|`` [m] for p and
+    spacing_error, where ``w_i`` (:func:`weights`) counts the local differences of the
+    vehicles ahead that reach ``i``, amplified by the string gain ``||Γ||∞`` when it
+    exceeds 1. From rest SUMO starts a vehicle at 1 mm/s at least (:data:`SUMO_V_MIN`),
+    which :func:`standstill_allowance` adds.
+
+The law comparison uses the same weights ``w_i`` (each link adds its rounding). The
+leader's record fed to Plexe carries the command it was given, as our channel does
+(SUMO's record would carry what it realised, see below).
 
 Where the two laws must differ (documented, excluded by :func:`window`): when a vehicle
 comes to rest, SUMO clips its speed at 0 within the step, and Plexe's record (the command
@@ -42,6 +50,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from platoonlab.config import Config, parse
 from platoonlab.sim.result import SimulationResult
@@ -54,11 +63,73 @@ PLANT_RTOL = 0.03  # backward-Euler lag and SUMO's position update vs exact ZOH 
 PLANT_ATOL = 1e-3
 
 
+OMEGA = np.logspace(-3, 2, 2000)  # frequency grid of string_gain [rad/s]
+
+
+def string_gain(config: Config) -> float:
+    """``max_i ||Γ_i||∞`` of a predecessor-following ``ploeg`` or ``acc`` platoon (1 for
+    another law): the transfer ``Γ = P_i / P_{i-1}`` from the linearisations with
+    ``D = τ s^3 + s^2`` (eq. ``vehicel_model``) and the delay θ on ``u_{i-1}``:
+    PLOEG ``[kp + kd s + e^{-θs} D] / [(1 + h s)(D + kp + kd s)]``, ACC
+    ``(kp + kv s) / (D + kp + (kv + kp h) s)``."""
+    kind = config.controller_cls.kind
+    if kind not in ("ploeg", "acc"):
+        return 1.0
+    s = 1j * OMEGA
+    worst = 0.0
+    for veh in config.vehicles[1:]:
+        g = veh.gains
+        d = veh.tau * s**3 + s**2
+        if kind == "ploeg":
+            fb = g.kp + g.kd * s  # type: ignore[attr-defined]
+            gam = (fb + np.exp(-config.delay * s) * d) / ((1 + veh.headway * s) * (d + fb))
+        else:
+            h = g.headway if g.headway is not None else veh.headway  # type: ignore[attr-defined]
+            fb = g.kp + g.kv * s  # type: ignore[attr-defined]
+            gam = fb / (d + fb + g.kp * h * s)  # type: ignore[attr-defined]
+        worst = max(worst, float(np.max(np.abs(gam))))
+    return worst
+
+
 def plant_rtol(config: Config) -> float:
-    """The plant comparison's relative tolerance: ``max(PLANT_RTOL, 1.5 dt/τ_min)``
-    (the lags differ by O(dt/τ), see the module docstring)."""
+    """The plant comparison's relative tolerance per vehicle of its own: ``max(PLANT_RTOL,
+    1.5 dt/τ_min)`` (the lags differ by O(dt/τ))."""
     tau = min(veh.tau for veh in config.vehicles)
     return max(PLANT_RTOL, 1.5 * config.sim.dt / tau)
+
+
+def weights(config: Config) -> npt.NDArray[np.float64]:
+    """Per vehicle, how many local differences reach it: vehicle ``i`` carries its own and
+    those of the ``i - 1`` followers ahead of it (the leader is the same in both runs),
+    each amplified by at most ``max(1, ||Γ||∞)`` per vehicle on the way
+    (:func:`string_gain`): ``w_i = Σ_{j<i} g^j <= i g^(i-1)``, ``w_0 = 1``."""
+    g = max(1.0, string_gain(config))
+    w = np.ones(config.n)
+    for i in range(1, config.n):
+        w[i] = sum(g**j for j in range(i))
+    return w
+
+
+SUMO_V_MIN = 1e-3
+"""SUMO's smallest speed of a vehicle that moves off [m/s] (observed on 1.28: the leader
+at rest commanded 0 < u < SUMO_V_MIN/dt reaches 1 mm/s in its first steps, i.e. it is
+accelerated by up to 0.1 m/s^2 at dt = 0.01 s, where the native engine applies u)."""
+
+
+def standstill_allowance(config: Config) -> dict[str, float]:
+    """The plant tolerance's allowance for SUMO's start from rest (:data:`SUMO_V_MIN`),
+    when any vehicle starts at rest: a speed excess of at most ``SUMO_V_MIN`` [m/s] that
+    the leader keeps for the run (``SUMO_V_MIN T`` [m] of position and spacing error),
+    and the lag's response to the excess command, ``SUMO_V_MIN / τ_min`` [m/s^2]."""
+    from platoonlab.scenario import initial_state
+
+    _p0, v0 = initial_state(config)
+    if float(np.min(v0)) > 0.0:
+        return {}
+    tau = min(veh.tau for veh in config.vehicles)
+    dist = SUMO_V_MIN * config.sim.duration
+    return {"p": dist, "spacing_error": dist, "v": SUMO_V_MIN, "a": SUMO_V_MIN / tau,
+            "u": SUMO_V_MIN / tau}  # fmt: skip
 
 
 def window(*runs: SimulationResult) -> int:
@@ -115,13 +186,21 @@ def compare(
     atol: float,
     shift: float = 0.0,
     samples: int | None = None,
+    extra: dict[str, float] | None = None,
+    weight: npt.NDArray[np.float64] | None = None,
 ) -> Agreement:
     """Agreement of ``other`` with ``ref`` over their first ``samples`` (default: all
-    common ones), followers' spacing errors and every vehicle's p, v, a, u; ``shift`` [s]
-    adds ``shift max|v - v(0)|`` to the tolerance of positions and spacing errors."""
+    common ones), followers' spacing errors and every vehicle's p, v, a, u, vehicle by
+    vehicle: vehicle ``i``'s largest difference against ``atol + rtol peak_i`` with its own
+    peak (a string-unstable platoon amplifies signals and differences alike). ``shift``
+    [s] adds ``shift max|v_i - v_i(0)|`` to the tolerance of positions and spacing errors,
+    ``extra`` a signal's further allowance in its unit, ``weight`` (N,) multiplies each
+    vehicle's ``rtol`` (:func:`weights`). Each signal reports its worst vehicle (largest
+    difference / tolerance)."""
     m = min(len(ref.t), len(other.t)) if samples is None else samples
     diff, peak, tol = {}, {}, {}
-    dv = float(np.max(np.abs(ref.v[:m] - ref.v[0])))
+    dv = np.max(np.abs(ref.v[:m] - ref.v[0]), axis=0)
+    wt = np.ones(ref.v.shape[1]) if weight is None else weight
     for s in SIGNALS:
         x = getattr(ref, s)[:m]
         y = getattr(other, s)[:m]
@@ -129,10 +208,14 @@ def compare(
             x, y = x[:-1], y[:-1]
         if s == "p":  # positions: relative to the start, as they grow without bound
             x, y = x - x[0], y - y[0]
-        d = np.abs(x - y)
-        diff[s] = float(np.nanmax(d))
-        peak[s] = float(np.nanmax(np.abs(x)))
-        tol[s] = atol + rtol * peak[s] + (shift * dv if s in ("p", "spacing_error") else 0.0)
+        first = 1 if s == "spacing_error" else 0  # the leader has none
+        d = np.max(np.abs(x - y)[:, first:], axis=0)
+        pk = np.max(np.abs(x)[:, first:], axis=0)
+        t = atol + rtol * wt[first:] * pk + (extra or {}).get(s, 0.0)
+        if s in ("p", "spacing_error"):
+            t = t + shift * dv[first:]
+        w = int(np.argmax(d / t))
+        diff[s], peak[s], tol[s] = float(d[w]), float(pk[w]), float(t[w])
     return Agreement(name=name, max_diff=diff, peak=peak, tolerance=tol)
 
 
@@ -180,7 +263,7 @@ def cross_validate_law(config: Config) -> Agreement:
     kind = config.controller_cls.kind
     return compare(
         f"{kind}: platoonlab law vs Plexe in SUMO CC", plexe, ours, LAW_RTOL, LAW_ATOL,
-        samples=window(plexe, ours),
+        samples=window(plexe, ours), weight=weights(config),
     )  # fmt: skip
 
 
@@ -192,7 +275,8 @@ def cross_validate_plant(config: Config) -> Agreement:
     ref, cosim = native(config), simulate(config)
     return compare(
         "native engine vs SUMO co-simulation", ref, cosim, plant_rtol(config), PLANT_ATOL,
-        shift=config.sim.dt, samples=window(ref, cosim),
+        shift=config.sim.dt, samples=window(ref, cosim), extra=standstill_allowance(config),
+        weight=weights(config),
     )  # fmt: skip
 
 

@@ -89,6 +89,7 @@ class PlexeDriver(Driver):
         self.kind = config.controller_cls.kind
         self.lag = feed_lag(config)
         self._sent: deque[list[list[str]]] = deque(maxlen=self.lag + 1)
+        self._u0 = 0.0  # the leader's command of the previous step [m/s^2]
         _p0, v0 = initial_state(config)
         self._before_start = [cc.cruise_record(float(x)) for x in v0]
 
@@ -122,6 +123,10 @@ class PlexeDriver(Driver):
         records = [cc.vehicle_record(ls, vid) for vid in ids]
         for i in range(1, len(ids)):
             out[i] = float(records[i][cc.RECORD_U])
+        # The leader broadcasts the command it was given, as in our channel; SUMO's record
+        # holds the acceleration it realised (1 mm/s minimum speed, v >= 0 clip).
+        records[0][cc.RECORD_U] = cc.sumo_number(self._u0)
+        self._u0 = float(u[0])
         if self.kind == "ploeg":
             self._sent.append(records)
             full = len(self._sent) > self.lag

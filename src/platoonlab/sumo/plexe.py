@@ -77,6 +77,8 @@ def _check_vehicles(config: Config, kind: str) -> None:
     if config.controller.rate is not None:
         raise ConfigError("controller.rate: Plexe's laws run at every SUMO step; remove it")
     neighbors = config.topology.neighbors
+    explicit = config.platoon.neighbors is not None
+    topology_key = "platoon.neighbors" if explicit else "platoon.topology"
     for veh in config.vehicles[1:]:
         i = veh.index
         if veh.allow_reverse:
@@ -88,7 +90,7 @@ def _check_vehicles(config: Config, kind: str) -> None:
             )
         if kind == "ploeg" and i - 1 not in neighbors[i]:
             raise ConfigError(
-                f"platoon.topology: Plexe's PLOEG needs the predecessor's data (vehicle {i}"
+                f"{topology_key}: Plexe's PLOEG needs the predecessor's data (vehicle {i}"
                 f" does not receive vehicle {i - 1})"
             )
         if kind == "acc":
