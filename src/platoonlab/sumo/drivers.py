@@ -32,6 +32,7 @@ class Driver:
     def __init__(self, config: Config) -> None:
         self.config = config
         self._held: set[str] = set()
+        self._sent_u: dict[str, float] = {}  # the fixed acceleration each vehicle holds
 
     def vtype_extra(self, i: int) -> dict[str, float]:  # noqa: ARG002
         """Extra CC attributes of vehicle ``i``'s vType."""
@@ -56,15 +57,20 @@ class Driver:
     def hold(self, ls: ModuleType, vid: str, u: float, v: float) -> None:
         """Command ``u`` [m/s^2] to ``vid``; a vehicle at rest commanded ``u <= 0`` is held
         at rest (SUMO's CC model would otherwise creep off at 0.1 m/s^2, as it turns the
-        standstill into a minimal forward speed), like the native no-reverse rule."""
+        standstill into a minimal forward speed), like the native no-reverse rule. A
+        command equal to the one ``vid`` already holds is not sent again (CC keeps its
+        fixed acceleration until it is changed; one ``setParameter`` costs ~15 us)."""
         if v <= 0.0 and u <= 0.0:
             ls.vehicle.setSpeed(vid, 0.0)
             self._held.add(vid)
+            self._sent_u.pop(vid, None)
             return
         if vid in self._held:
             ls.vehicle.setSpeed(vid, -1.0)  # back to the car-following model
             self._held.discard(vid)
-        cc.set_fixed_acceleration(ls, vid, u)
+        if self._sent_u.get(vid) != u:
+            cc.set_fixed_acceleration(ls, vid, u)
+            self._sent_u[vid] = u
 
 
 class PlexeDriver(Driver):

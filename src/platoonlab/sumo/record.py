@@ -48,6 +48,8 @@ class Recorder:
         mode = self.mode[k]
         mode_codes(st.fallback, stopped, mode)
         hit = False
+        if simulation.getCollidingVehiclesNumber() == 0:  # the cheap question first
+            return bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
         for c in simulation.getCollisions():
             pair = (c.collider, c.victim)
             if pair in self._pairs or not (c.collider in self.ids or c.victim in self.ids):
