@@ -8,6 +8,13 @@ with auto-feeding (SUMO reads the predecessor's data itself, no Python per vehic
 leader's profile set only when it changes value (SUMO's own loop otherwise). Also our
 co-simulation (our laws, SUMO moving the vehicles). Printed as ratios measured in the
 same run. Run: ``python bench/bench_sumo.py``.
+
+Where the co-simulation's time goes is printed next (one profiled run, grouped: SUMO's
+step, libsumo setters, libsumo getters, our compiled step, the rest in Python), with the
+*floor*: the same platoon stepped by SUMO with the cheapest per-vehicle command call
+(``setParameter`` of CC's fixed acceleration) and the one subscription read per step that
+any co-simulation needs, and nothing else. The co-simulation cannot be faster than that
+floor while it commands each vehicle by one libsumo call per step.
 """
 
 from __future__ import annotations
@@ -88,6 +95,69 @@ def sumo_cc(config: Any, workdir: Path) -> float:
         return time.perf_counter() - t0
 
 
+def floor(config: Any, workdir: Path) -> float:
+    """Wall time [s] of the platoon in SUMO with one CC fixed-acceleration ``setParameter``
+    per vehicle per step and one ``getAllSubscriptionResults`` per step, no computation."""
+    from platoonlab.sim.plan import initial_state
+    from platoonlab.sumo import cc
+    from platoonlab.sumo.backend import session
+    from platoonlab.sumo.network import straight_road
+    from platoonlab.sumo.routes import ROUTE_ID, write_routes
+
+    net = straight_road(workdir, 3000.0)
+    vtypes = [cc.vtype(f"t{i}", v, 1, {}) for i, v in enumerate(config.vehicles)]
+    routes = write_routes(workdir / "f.rou.xml", vtypes, net.route)
+    p0, v0 = initial_state(config)
+    args = ["-n", str(net.file), "-r", str(routes), "--step-length", str(DT),
+            "--step-method.ballistic", "true", "--no-step-log", "true",
+            "--no-warnings", "true", "--error-log", str(workdir / "e.log")]  # fmt: skip
+    ids = [f"v{i}" for i in range(VEHICLES)]
+    with session(args) as ls:
+        tc = ls.constants
+        for i, vid in enumerate(ids):
+            ls.vehicle.add(vid, ROUTE_ID, typeID=f"t{i}", departPos=str(p0[i] + 200.0),
+                           departSpeed=str(v0[i]))  # fmt: skip
+        ls.simulationStep()
+        for i, vid in enumerate(ids):
+            cc.arm(ls, vid, config.vehicles[i])
+            ls.vehicle.subscribe(vid, (tc.VAR_DISTANCE, tc.VAR_SPEED, tc.VAR_ACCELERATION))
+        t0 = time.perf_counter()
+        for k in range(round(DURATION / DT)):
+            ls.vehicle.getAllSubscriptionResults()
+            u = 1e-3 * (k % 7)  # a new command every step
+            for vid in ids:
+                cc.set_fixed_acceleration(ls, vid, u)
+            ls.simulationStep()
+        return time.perf_counter() - t0
+
+
+def breakdown(config: Any) -> dict[str, float]:
+    """Seconds of one profiled co-simulation run by group (see the module docstring)."""
+    import cProfile
+    import pstats
+
+    from platoonlab.sumo import simulate as cosim
+
+    prof = cProfile.Profile()
+    prof.runcall(cosim, config)
+    stats = pstats.Stats(prof)
+    groups = {"SUMO step": 0.0, "libsumo set": 0.0, "libsumo get": 0.0, "compiled step": 0.0}
+    total = 0.0
+    for (_file, _line, name), row in stats.stats.items():  # type: ignore[attr-defined]
+        own = row[2]
+        total += own
+        if "simulation_step" in name:
+            groups["SUMO step"] += own
+        elif "_libsumo" in name and ("_set" in name or "subscribe" in name):
+            groups["libsumo set"] += own
+        elif "_libsumo" in name:
+            groups["libsumo get"] += own
+        elif "control_step" in name:
+            groups["compiled step"] += own
+    groups["Python (ours)"] = total - sum(groups.values())
+    return groups
+
+
 def _sumo_once(config: Any) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         return sumo_cc(config, Path(tmp))
@@ -115,17 +185,25 @@ def main() -> int:
     sumo = min(_sumo_once(config) for _ in range(2))
     cosim(config)  # compile the co-simulation's control step
     co = best_of(lambda: cosim(config), repeat=1)
+    with tempfile.TemporaryDirectory() as tmp:
+        low = floor(config, Path(tmp))
 
     rates = {
         "SUMO CC (Plexe PLOEG, libsumo)": vsteps / sumo,
         "platoonlab single run": vsteps / single,
         f"platoonlab batch ({BATCH} runs)": BATCH * vsteps / batch,
         "platoonlab co-simulation in SUMO": vsteps / co,
+        "floor: SUMO + 1 setter/vehicle + 1 read": vsteps / low,
     }
     base = rates["SUMO CC (Plexe PLOEG, libsumo)"]
     print(f"{VEHICLES} vehicles, dt = {DT} s, {DURATION:g} s ({vsteps} vehicle-steps per run)")
     for name, rate in rates.items():
-        print(f"  {name:<36} {rate:12.3e} vehicle-steps/s   x{rate / base:8.3g} SUMO CC")
+        print(f"  {name:<40} {rate:12.3e} vehicle-steps/s   x{rate / base:8.3g} SUMO CC")
+    groups = breakdown(config)
+    total = sum(groups.values())
+    print("co-simulation, one profiled run:")
+    for name, sec in groups.items():
+        print(f"  {name:<16} {sec:7.3f} s  {100 * sec / total:5.1f} %")
     return 0
 
 

@@ -39,9 +39,10 @@ Where the two laws must differ (documented, excluded by :func:`window`): when a 
 comes to rest, SUMO clips its speed at 0 within the step, and Plexe's record (the command
 it broadcasts and PLOEG's integrator state) becomes the acceleration SUMO realised,
 ``-v/dt`` in the last step and 0 at rest, while our law broadcasts and integrates the
-command it sent (the native engine's no-reverse rule holds the vehicle instead). Active
-``accel_limits`` differ the same way (Plexe integrates the clamped command). ACC, being
-static, agrees through stops too.
+command it sent (the native engine's no-reverse rule holds the vehicle instead). A command
+at the CC model's bounds (``accel_limits``, else ±20 m/s^2) differs the same way: Plexe
+records, broadcasts and (PLOEG) integrates the clamped command. ACC's states, being
+static, agree through both; only its recorded command differs.
 """
 
 from __future__ import annotations
@@ -133,14 +134,23 @@ def standstill_allowance(config: Config) -> dict[str, float]:
 
 
 def window(*runs: SimulationResult) -> int:
-    """Samples to compare: up to and excluding the first step at which any vehicle of any
-    run comes to rest after moving (see the module docstring)."""
+    """Samples to compare: up to and excluding the first step at which, in any run, a
+    vehicle comes to rest after moving or a command reaches the CC model's bounds
+    (``accel_limits``, else ±:data:`platoonlab.sumo.cc.LIMIT`), where Plexe's record and
+    PLOEG's state become what SUMO realised (see the module docstring)."""
+    from platoonlab.sumo.cc import LIMIT
+
     m = min(len(r.t) for r in runs)
     for r in runs:
-        v = r.v[:m]
-        stops = np.nonzero(np.any((v[1:] <= 0.0) & (v[:-1] > 0.0), axis=1))[0]
-        if stops.size:
-            m = min(m, int(stops[0]) + 1)
+        v, u = r.v[:m], r.u[:m]
+        limits = [veh.accel_limits or (-LIMIT, LIMIT) for veh in r.config.vehicles]
+        lo = np.array([max(lim[0], -LIMIT) for lim in limits])
+        hi = np.array([min(lim[1], LIMIT) for lim in limits])
+        stops = np.any((v[1:] <= 0.0) & (v[:-1] > 0.0), axis=1)
+        bound = np.any((u <= lo) | (u >= hi), axis=1)
+        for k in (np.nonzero(stops)[0] + 1, np.nonzero(bound)[0]):
+            if k.size:
+                m = min(m, int(k[0]))
     return m
 
 
