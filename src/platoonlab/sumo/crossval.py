@@ -17,17 +17,18 @@ the window in which every vehicle moves or sits still from the start (:func:`win
     disturbance δ <= ε·peak(u) per link which a stable follower loop turns into a
     spacing-error change of δ/kp at low frequency (``E/δ = -1/(τ s^3 + s^2 + kd s + kp)``),
     i.e. ~1e-5·peak(u) for kp >= 0.1 per link. Tolerance: ``LAW_ATOL + LAW_RTOL·peak`` in
-    each signal (observed on 300 random scenarios: up to 3e-6 relative in u, 1e-6 m of
-    spacing error; ACC identical states).
+    each signal, times ``w_i`` (below). Observed on random scenarios: up to 5e-6 relative
+    in u (the read-back), 1e-6 m of spacing error; ACC's states identical.
 ``plant``: the native engine (exact ZOH of ``τ a' + a = u``) against the co-simulation
     with our law (CC's backward-Euler lag ``α = dt / (τ + dt)`` and SUMO's ballistic
     position update). Per step the lag's gain differs by ``(dt/τ)^2 / 2`` and its response
     lags by about dt/2, so speeds, accelerations and commands differ by O(dt/τ) of their
     peak, and positions and spacing errors by at most a time shift of dt times the
     largest speed change. Vehicle ``i``'s tolerance: ``max(3%, 1.5 dt/τ_min) w_i`` of its
-    own peak + 1e-3 in the signal's unit, plus ``dt max|v_i - v_i(0)|`` [m] for p and
-    spacing_error, where ``w_i`` (:func:`weights`) counts the local differences of the
-    vehicles ahead that reach ``i``, amplified by the string gain ``||Γ||∞`` when it
+    own peak + 1e-3 in the signal's unit, plus a time shift of dt: ``dt max|v_i - v_i(0)|``
+    [m] for p and spacing_error, ``dt max|dx_i/dt|`` for v, a and u, where ``w_i``
+    (:func:`weights`) counts the local differences of the vehicles ahead that reach
+    ``i``, amplified by the string gain ``||Γ||∞`` when it
     exceeds 1. From rest SUMO starts a vehicle at 1 mm/s at least (:data:`SUMO_V_MIN`),
     which :func:`standstill_allowance` adds.
 
@@ -203,7 +204,8 @@ def compare(
     common ones), followers' spacing errors and every vehicle's p, v, a, u, vehicle by
     vehicle: vehicle ``i``'s largest difference against ``atol + rtol peak_i`` with its own
     peak (a string-unstable platoon amplifies signals and differences alike). ``shift``
-    [s] adds ``shift max|v_i - v_i(0)|`` to the tolerance of positions and spacing errors,
+    [s] adds ``shift max|v_i - v_i(0)|`` to the tolerance of positions and spacing errors
+    and ``shift max|dx_i/dt|`` to that of v, a and u (a time shift of ``shift``),
     ``extra`` a signal's further allowance in its unit, ``weight`` (N,) multiplies each
     vehicle's ``rtol`` (:func:`weights`). Each signal reports its worst vehicle (largest
     difference / tolerance)."""
@@ -224,6 +226,9 @@ def compare(
         t = atol + rtol * wt[first:] * pk + (extra or {}).get(s, 0.0)
         if s in ("p", "spacing_error"):
             t = t + shift * dv[first:]
+        elif shift > 0.0 and len(x) > 1:  # a time shift of `shift` [s]: shift max|dx/dt|
+            rate = np.max(np.abs(np.diff(x, axis=0)), axis=0) / (ref.t[1] - ref.t[0])
+            t = t + shift * rate[first:]
         w = int(np.argmax(d / t))
         diff[s], peak[s], tol[s] = float(d[w]), float(pk[w]), float(t[w])
     return Agreement(name=name, max_diff=diff, peak=peak, tolerance=tol)
