@@ -17,7 +17,14 @@ Checked against the installed SUMO (1.28, ``src/microsim/cfmodels/MSCFModel_CC.c
 * Actuation (``FirstOrderLagModel``): the controller's acceleration ``u`` goes through
   ``a_{k+1} = α u + (1 - α) a_k`` with ``α = dt / (τ + dt)`` (backward Euler of
   ``τ a' + a = u``, eq. ``vehicel_model``), clipped to the vType's ``accel``/``decel``;
-  then ``v_{k+1} = max(0, v_k + a_{k+1} dt)`` and SUMO's position update.
+  then ``v_{k+1} = max(0, v_k + a_{k+1} dt)`` and SUMO's position update. A vehicle at rest
+  commanded ``0 < u < 0.1`` m/s^2 (dt = 0.01 s) is taken to SUMO's smallest moving speed of
+  1 mm/s, so SUMO realises more than the command in its first steps.
+* What Plexe's laws read (``_v``, ``_ploeg``, ``_acc``): the radar's gap and the leader's
+  speed from SUMO, the own speed and ``getAcceleration()``, and for PLOEG the predecessor's
+  controller acceleration of the last ``ccpsa`` record (``ccca = 1``; its speed is not
+  used). A ``ccsa`` record carries the command SUMO realised (after ``ccumin``/``ccumax``
+  and the ``v >= 0`` clip) with 6 significant digits.
 """
 
 from __future__ import annotations
