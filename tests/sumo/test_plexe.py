@@ -89,7 +89,8 @@ def test_what_plexe_cannot_run_is_named(path: str, value: Any, message: str | No
 def test_ploeg_needs_the_predecessor() -> None:
     doc = issue_doc(0.0, duration=1.0)
     doc["platoon"] = {"vehicles": 4, "neighbors": {"1": [0], "2": [0], "3": [0]}}
-    with pytest.raises(ConfigError, match=r"^platoon\.neighbors: .* vehicle 2 does not receive"):
+    pattern = r"^platoon\.neighbors: .*\(vehicle 2 does not receive vehicle 1\)"
+    with pytest.raises(ConfigError, match=pattern):
         check_expressible(parse(doc))
 
 
