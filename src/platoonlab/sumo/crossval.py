@@ -25,8 +25,9 @@ the window in which every vehicle moves or sits still from the start (:func:`win
     lags by about dt/2, so speeds, accelerations and commands differ by O(dt/τ) of their
     peak, and positions and spacing errors by at most a time shift of dt times the
     largest speed change. Vehicle ``i``'s tolerance: ``max(3%, 1.5 dt/τ_min) w_i`` of its
-    own peak + 1e-3 in the signal's unit, plus a time shift of dt: ``dt max|v_i - v_i(0)|``
-    [m] for p and spacing_error, ``dt max|dx_i/dt|`` for v, a and u, where ``w_i``
+    own peak + 1e-3 in the signal's unit, plus a time shift of dt of every trajectory
+    (:func:`compare`: ``dt Δv_i`` [m] for p, ``dt (Δv_{i-1} + Δv_i + h_i max|a_i|)`` for
+    spacing_error, ``dt max|dx_i/dt|`` for v, a and u), where ``w_i``
     (:func:`weights`) counts the local differences of the vehicles ahead that reach
     ``i``, amplified by the string gain ``||Γ||∞`` when it
     exceeds 1. From rest SUMO starts a vehicle at 1 mm/s at least (:data:`SUMO_V_MIN`),
@@ -204,8 +205,9 @@ def compare(
     common ones), followers' spacing errors and every vehicle's p, v, a, u, vehicle by
     vehicle: vehicle ``i``'s largest difference against ``atol + rtol peak_i`` with its own
     peak (a string-unstable platoon amplifies signals and differences alike). ``shift``
-    [s] adds ``shift max|v_i - v_i(0)|`` to the tolerance of positions and spacing errors
-    and ``shift max|dx_i/dt|`` to that of v, a and u (a time shift of ``shift``),
+    [s] allows for a time shift of each trajectory: ``shift max|v_i - v_i(0)|`` for
+    positions, ``shift (Δv_{i-1} + Δv_i + h_i max|a_i|)`` for spacing errors (with
+    ``Δv = max|v - v(0)|``) and ``shift max|dx_i/dt|`` for v, a and u,
     ``extra`` a signal's further allowance in its unit, ``weight`` (N,) multiplies each
     vehicle's ``rtol`` (:func:`weights`). Each signal reports its worst vehicle (largest
     difference / tolerance)."""
@@ -224,8 +226,12 @@ def compare(
         d = np.max(np.abs(x - y)[:, first:], axis=0)
         pk = np.max(np.abs(x)[:, first:], axis=0)
         t = atol + rtol * wt[first:] * pk + (extra or {}).get(s, 0.0)
-        if s in ("p", "spacing_error"):
-            t = t + shift * dv[first:]
+        if s == "p":
+            t = t + shift * dv
+        elif s == "spacing_error":  # e_i = p_{i-1} - p_i - L - h_i v_i, each shifted
+            h = np.array([veh.headway for veh in ref.config.vehicles[1:]])
+            amax = np.max(np.abs(ref.a[:m, 1:]), axis=0)
+            t = t + shift * (dv[:-1] + dv[1:] + h * amax)
         elif shift > 0.0 and len(x) > 1:  # a time shift of `shift` [s]: shift max|dx/dt|
             rate = np.max(np.abs(np.diff(x, axis=0)), axis=0) / (ref.t[1] - ref.t[0])
             t = t + shift * rate[first:]
