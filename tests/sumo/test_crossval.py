@@ -15,6 +15,8 @@ from platoonlab.sumo.crossval import (
     compare,
     cross_validate_law,
     cross_validate_plant,
+    law_agreement,
+    plant_agreement,
     scenario,
 )
 
@@ -75,3 +77,16 @@ def test_plexe_runs_only_its_controllers() -> None:
         ConfigError, match=r"controller\.kind: Plexe runs 'ploeg' or 'acc', got 'linear'"
     ):
         simulate(cfg, SumoOptions(driver="plexe"))
+
+
+def test_the_full_tolerances_still_catch_a_wrong_gain_and_lag() -> None:
+    # With the per-vehicle weights, time shifts and the standstill allowance: a 10 % lower
+    # kd in Plexe, a 20 % longer lag in the native engine, on a 5-vehicle platoon from rest.
+    cfg = scenario("ploeg", vehicles=5, duration=15.0).replace({"sim.initial.speeds": [0.0] * 5})
+    ours = simulate(cfg)
+    plexe_kd = simulate(cfg.replace({"controller.kd": 0.63}), SumoOptions(driver="plexe"))
+    assert not law_agreement(cfg, plexe_kd, ours).ok
+    assert law_agreement(cfg, simulate(cfg, SumoOptions(driver="plexe")), ours).ok
+    slow = native(cfg.replace({"vehicle.tau": 0.6}))
+    assert not plant_agreement(cfg, slow, ours).ok
+    assert plant_agreement(cfg, native(cfg), ours).ok

@@ -273,6 +273,25 @@ def scenario(kind: str, vehicles: int = 5, duration: float = 40.0, dt: float = 0
     return parse(doc)
 
 
+def law_agreement(config: Config, plexe: SimulationResult, ours: SimulationResult) -> Agreement:
+    """``ours`` against ``plexe`` within the law tolerance of ``config``."""
+    kind = config.controller_cls.kind
+    return compare(
+        f"{kind}: platoonlab law vs Plexe in SUMO CC", plexe, ours, LAW_RTOL, LAW_ATOL,
+        samples=window(plexe, ours), weight=weights(config),
+    )  # fmt: skip
+
+
+def plant_agreement(config: Config, ref: SimulationResult, cosim: SimulationResult) -> Agreement:
+    """The co-simulation ``cosim`` against the native ``ref`` within the plant tolerance
+    of ``config``."""
+    return compare(
+        "native engine vs SUMO co-simulation", ref, cosim, plant_rtol(config), PLANT_ATOL,
+        shift=config.sim.dt, samples=window(ref, cosim), extra=standstill_allowance(config),
+        weight=weights(config),
+    )  # fmt: skip
+
+
 def cross_validate_law(config: Config) -> Agreement:
     """Our law in SUMO against Plexe's in SUMO (see the module docstring)."""
     from platoonlab.sumo.engine import SumoOptions, simulate
@@ -281,11 +300,7 @@ def cross_validate_law(config: Config) -> Agreement:
     check_expressible(config)  # before SUMO starts
     ours = simulate(config, SumoOptions(driver="platoonlab"))
     plexe = simulate(config, SumoOptions(driver="plexe"))
-    kind = config.controller_cls.kind
-    return compare(
-        f"{kind}: platoonlab law vs Plexe in SUMO CC", plexe, ours, LAW_RTOL, LAW_ATOL,
-        samples=window(plexe, ours), weight=weights(config),
-    )  # fmt: skip
+    return law_agreement(config, plexe, ours)
 
 
 def cross_validate_plant(config: Config) -> Agreement:
@@ -293,12 +308,7 @@ def cross_validate_plant(config: Config) -> Agreement:
     from platoonlab.sim import simulate as native
     from platoonlab.sumo.engine import simulate
 
-    ref, cosim = native(config), simulate(config)
-    return compare(
-        "native engine vs SUMO co-simulation", ref, cosim, plant_rtol(config), PLANT_ATOL,
-        shift=config.sim.dt, samples=window(ref, cosim), extra=standstill_allowance(config),
-        weight=weights(config),
-    )  # fmt: skip
+    return plant_agreement(config, native(config), simulate(config))
 
 
 @dataclass(frozen=True)
