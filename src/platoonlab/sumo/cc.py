@@ -17,7 +17,14 @@ Checked against the installed SUMO (1.28, ``src/microsim/cfmodels/MSCFModel_CC.c
 * Actuation (``FirstOrderLagModel``): the controller's acceleration ``u`` goes through
   ``a_{k+1} = α u + (1 - α) a_k`` with ``α = dt / (τ + dt)`` (backward Euler of
   ``τ a' + a = u``, eq. ``vehicel_model``), clipped to the vType's ``accel``/``decel``;
-  then ``v_{k+1} = max(0, v_k + a_{k+1} dt)`` and SUMO's position update.
+  then ``v_{k+1} = max(0, v_k + a_{k+1} dt)`` and SUMO's position update. A vehicle at rest
+  commanded ``0 < u < 0.1`` m/s^2 (dt = 0.01 s) is taken to SUMO's smallest moving speed of
+  1 mm/s, so SUMO realises more than the command in its first steps.
+* What Plexe's laws read (``_v``, ``_ploeg``, ``_acc``): the radar's gap and the leader's
+  speed from SUMO, the own speed and ``getAcceleration()``, and for PLOEG the predecessor's
+  controller acceleration of the last ``ccpsa`` record (``ccca = 1``; its speed is not
+  used). A ``ccsa`` record carries the command SUMO realised (after ``ccumin``/``ccumax``
+  and the ``v >= 0`` clip) with 6 significant digits.
 """
 
 from __future__ import annotations
@@ -120,11 +127,37 @@ def arm(ls: ModuleType, vid: str, vehicle: VehicleParams, controller: str = "acc
     ls.vehicle.setLaneChangeMode(vid, 0)
 
 
-def feed_preceding(ls: ModuleType, vid: str, pred: str, time: float) -> None:
-    """Give ``vid`` its predecessor's speed, acceleration and controller acceleration, as
-    Plexe's applications do over V2V at every beacon (``ccpsa``, read from ``ccsa``)."""
-    speed, acc, u, x, y, _t, vx, vy, angle = get_param(ls, pred, SPEED_AND_ACCELERATION)
-    set_param(ls, vid, PRECEDING_DATA, speed, acc, x, y, time, u, vx, vy, angle)
+RECORD_U = 2
+"""Index of the controller acceleration in a ``ccsa`` record (speed, acceleration, u, x, y,
+time, vx, vy, angle)."""
+
+
+def vehicle_record(ls: ModuleType, vid: str) -> list[str]:
+    """``vid``'s ``ccsa`` record as SUMO formats it (9 fields: speed, acceleration,
+    controller acceleration, x, y, time, vx, vy, angle)."""
+    text: str = ls.vehicle.getParameter(vid, PREFIX + SPEED_AND_ACCELERATION)
+    return text.split(":")
+
+
+def sumo_number(x: float) -> str:
+    """``x`` as SUMO writes a parameter value (6 significant digits, ``ParBuffer``)."""
+    return f"{x:.6g}"
+
+
+def cruise_record(speed: float) -> list[str]:
+    """A ``ccsa`` record of a vehicle cruising at ``speed`` [m/s] with zero acceleration
+    and command (what our channel holds before the start)."""
+    return [_fmt(speed), "0", "0", "0", "0", "0", _fmt(speed), "0", "0"]
+
+
+def feed_preceding(ls: ModuleType, vid: str, record: list[str]) -> None:
+    """Give ``vid`` a predecessor's ``ccsa`` ``record`` through ``ccpsa`` (speed,
+    acceleration, x, y, time, controller acceleration, vx, vy, angle), as Plexe's
+    applications do over V2V at every beacon. The fields pass as SUMO wrote them."""
+    speed, acc, u, x, y, t, vx, vy, angle = record
+    ls.vehicle.setParameter(
+        vid, PREFIX + PRECEDING_DATA, ":".join((speed, acc, x, y, t, u, vx, vy, angle))
+    )
 
 
 def _fmt(v: Any) -> str:
