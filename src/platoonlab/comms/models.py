@@ -47,6 +47,7 @@ from platoonlab.config.comms import (
     loss_table,
     register_schema,
 )
+from platoonlab.errors import ConfigError
 from platoonlab.jit import FunctionAddress
 
 LOSS_WIDTH = 6
@@ -173,19 +174,32 @@ def jitter(name: str) -> JitterModel:
     return JITTER_MODELS[name.rpartition(":")[2]]
 
 
-def _padded(draws: list[Any], signature: Any) -> tuple[FunctionAddress, ...]:
-    addresses = [FunctionAddress(d, signature) for d in draws]
+def _address(what: str, name: str, draw: Any, signature: Any) -> FunctionAddress:
+    try:
+        return FunctionAddress(draw, signature)
+    except Exception as exc:  # a user's draw may fail to compile in any way: one line
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(
+            f"{what} {name!r}: its draw does not compile as {signature}: {first}"
+        ) from exc
+
+
+def _padded(addresses: list[FunctionAddress]) -> tuple[FunctionAddress, ...]:
     return tuple(addresses + [addresses[0]] * (MAX_MODELS - len(addresses)))
 
 
 @functools.cache
 def _loss_draws() -> tuple[FunctionAddress, ...]:
-    return _padded([m.draw for m in LOSS_MODELS.values()], LOSS_SIGNATURE)
+    return _padded(
+        [_address("loss model", m.name, m.draw, LOSS_SIGNATURE) for m in LOSS_MODELS.values()]
+    )
 
 
 @functools.cache
 def _jitter_draws() -> tuple[FunctionAddress, ...]:
-    return _padded([m.draw for m in JITTER_MODELS.values()], JITTER_SIGNATURE)
+    return _padded(
+        [_address("jitter", m.name, m.draw, JITTER_SIGNATURE) for m in JITTER_MODELS.values()]
+    )
 
 
 def loss_draws() -> tuple[FunctionAddress, ...]:
