@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
@@ -35,6 +35,7 @@ def test_reception_is_the_nakagami_m3_closed_form(x: float, p_rx: float) -> None
 
 
 @settings(max_examples=15, deadline=None)
+@example(distance=0.25, reach=346.0, seed=0)  # P_rx rounded to 1 + 2.2e-16 before min(1, .)
 @given(distance=st.floats(0.0, 400.0), reach=st.floats(20.0, 500.0), seed=st.integers(0, 99))
 def test_distance_loss_rate_follows_the_distance(distance: float, reach: float, seed: int) -> None:
     # n draws at one distance: the lost fraction is within 5 standard errors
@@ -44,6 +45,7 @@ def test_distance_loss_rate_follows_the_distance(distance: float, reach: float, 
     n = 4000
     lost = np.mean([link.lost(k, distance) for k in range(n)])
     p = 1.0 - reception(distance, reach)
+    assert 0.0 <= p <= 1.0
     assert abs(lost - p) <= 5 * np.sqrt(p * (1 - p) / n) + 1.0 / n
     # The sign of the distance does not matter (a follower ahead of its sender: BD).
     assert _fates(comms, seed, -distance) == _fates(comms, seed, distance)

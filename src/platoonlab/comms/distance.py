@@ -31,7 +31,8 @@ from platoonlab.jit import njit
 def reception(distance: float, reach: float) -> float:
     """P_rx of a packet sent over ``distance`` [m] with range ``reach`` [m]."""
     x2 = (distance / reach) ** 2
-    return math.exp(-3.0 * x2) * (1.0 + 3.0 * x2 + 4.5 * x2 * x2)
+    # the product rounds above 1 by an ulp for small x: kept a probability
+    return min(1.0, math.exp(-3.0 * x2) * (1.0 + 3.0 * x2 + 4.5 * x2 * x2))
 
 
 @loss_model("distance", DistanceLoss)
