@@ -44,15 +44,20 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy src/platoonlab
 
+# Two passes: the tests that may share the machine on every core (at most $(JOBS) workers),
+# then the real-time ones (marker `serial`, tests/conftest.py) one at a time.
+JOBS ?= 4
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --maxprocesses=$(JOBS) --dist loadfile -m "not serial"
+	$(BIN)/python -m pytest -q -m serial
 
 test: lint typecheck unit
 
 # The edit loop: everything but the slow and process-level tests (make test runs them all).
 test-fast: $(STAMP)
 	$(BIN)/ruff check src tests bench examples
-	$(BIN)/python -m pytest -q -m "not slow and not process"
+	$(BIN)/python -m pytest -q -n auto --maxprocesses=$(JOBS) --dist loadfile -m "not slow and not process and not serial"
+	$(BIN)/python -m pytest -q -m "not slow and not process and serial"
 
 bench: $(STAMP)
 	$(BIN)/python bench/run.py
