@@ -34,6 +34,9 @@ ACCEL_MAX = 1e3
 """Largest acceleration, command or deceleration [m/s^2] (100 g)."""
 JERK_MAX = 1e6
 """Largest jerk limit [m/s^3]."""
+BARRIER_RATE_MAX = 1e6
+"""Largest barrier rate of the safety supervisor [1/s^2] (``safety.rate``): past it the
+ceiling -decel + rate h is a switch for any gap resolvable in float64."""
 DELAY_MAX = 60.0
 """Largest communication delay, jitter or timeout [s]: a state a minute old is a lost link;
 the exact analysis also lists every crossing delay up to 3 Δ."""

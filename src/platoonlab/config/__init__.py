@@ -14,7 +14,7 @@ Modules:
 - :mod:`~.numbers` -- no ``inf``/``nan`` anywhere, bounded gains;
 - one module per table: :mod:`~.platoon` (``[platoon]``, ``[spacing]``), :mod:`~.vehicle`
   (``[vehicle]``, ``[sensors]``, ``[lowlevel]``, ``[[vehicles]]``), :mod:`~.controller`,
-  :mod:`~.comms`, :mod:`~.leader`, :mod:`~.sim`, and the subsystems' tables
+  :mod:`~.comms`, :mod:`~.leader`, :mod:`~.sim`, :mod:`~.safety`, and the subsystems' tables
   :mod:`~.experiment`, :mod:`~.runtime`, :mod:`~.sumo`, :mod:`~.ros1`;
 - :mod:`~.model` -- :class:`RawConfig` (the document) and :class:`Config` (resolved);
 - :mod:`~.loading` -- :func:`parse`, :func:`loads`, :func:`load_config`, :func:`read_document`;
@@ -95,6 +95,7 @@ from platoonlab.config.numbers import check_finite, check_gain_magnitudes, numbe
 from platoonlab.config.platoon import PlatoonSection, SpacingSection
 from platoonlab.config.ros1 import RobotOverride, Ros1Section
 from platoonlab.config.runtime import RuntimeSection
+from platoonlab.config.safety import SafetySection
 from platoonlab.config.sim import InitialSection, SimSection
 from platoonlab.config.sumo import SumoCutIn, SumoHumans, SumoSection
 from platoonlab.config.vehicle import (
@@ -154,6 +155,7 @@ __all__ = [
     "RobotOverride",
     "Ros1Section",
     "RuntimeSection",
+    "SafetySection",
     "Section",
     "Segment",
     "SensorsSection",

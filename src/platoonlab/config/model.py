@@ -24,6 +24,7 @@ from platoonlab.config.leader import LeaderSection
 from platoonlab.config.platoon import PlatoonSection, SpacingSection
 from platoonlab.config.ros1 import Ros1Section
 from platoonlab.config.runtime import RuntimeSection
+from platoonlab.config.safety import SafetySection
 from platoonlab.config.sim import SimSection
 from platoonlab.config.sumo import SumoSection
 from platoonlab.config.vehicle import (
@@ -44,6 +45,7 @@ OPTIONAL_TABLES = (
     "runtime",
     "ros1",
     "sumo",
+    "safety",
     "vehicles",
 )
 """The top-level tables a document may leave out (their defaults apply)."""
@@ -66,6 +68,7 @@ class RawConfig(Section):
     runtime: RuntimeSection = RuntimeSection()
     ros1: Ros1Section = Ros1Section()
     sumo: SumoSection = SumoSection()
+    safety: SafetySection = SafetySection()
     vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
 
     @property
@@ -133,6 +136,10 @@ class Config:
     @property
     def sumo(self) -> SumoSection:
         return self.raw.sumo
+
+    @property
+    def safety(self) -> SafetySection:
+        return self.raw.safety
 
     @property
     def leader(self) -> LeaderSection:

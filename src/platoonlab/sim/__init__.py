@@ -63,6 +63,7 @@ def from_batch(config: Config, batch: BatchResult, run: int) -> SimulationResult
     gap[:, 1:] = p[:, :-1] - p[:, 1:] - length[:-1]
     err = gap - (h * v + d)
     mode = batch.mode[run, :samples]
+    du = None if batch.du is None else batch.du[run, :samples]
     return SimulationResult(
         config=config,
         t=t,
@@ -76,5 +77,9 @@ def from_batch(config: Config, batch: BatchResult, run: int) -> SimulationResult
         collisions=metrics.collisions(t, gap),
         fallback=metrics.fallback_episodes(t, mode),
         stopped_early=samples < len(batch.t),
-        vehicle_metrics=metrics.vehicle_metrics(batch.metrics[run], samples, batch.dt),
+        vehicle_metrics=metrics.vehicle_metrics(
+            batch.metrics[run], samples, batch.dt, safety=du is not None
+        ),
+        safety_departure=du,
+        interventions=[] if du is None else metrics.interventions(t, du, batch.dt),
     )

@@ -52,7 +52,8 @@ class BatchResult:
     the leader); ``samples[r]`` how many samples were simulated (fewer than ``T + 1`` when a
     collision stopped the run); ``collision_time[r]`` [s] and ``collision_vehicle[r]`` the
     first collision (NaN and -1 if none). ``t, p, v, a, u, mode`` are the trajectories,
-    shape ``(R, T + 1, N)`` (``t``: ``(T + 1,)``), only when kept.
+    shape ``(R, T + 1, N)`` (``t``: ``(T + 1,)``), only when kept; ``du`` the safety
+    supervisor's u_nominal - u held over each sample, kept with them when it is on.
     """
 
     structure: Structure
@@ -66,6 +67,7 @@ class BatchResult:
     a: F | None
     u: F | None
     mode: npt.NDArray[np.int8] | None
+    du: F | None = None
 
     @property
     def metric_names(self) -> tuple[str, ...]:
@@ -138,6 +140,7 @@ def run_plan(
         done=np.zeros(runs, dtype=np.int64),
         coll_t=np.full(runs, np.nan),
         coll_i=np.full(runs, -1, dtype=np.int64),
+        du=np.zeros((runs, samples, n) if plan.safety and keep else (runs, 1, n)),
         keep=keep,
     )
     check_law(structure.law, "controller.kind")
@@ -167,6 +170,7 @@ def run_plan(
         a=out.a if keep else None,
         u=out.u if keep else None,
         mode=out.mode if keep else None,
+        du=out.du if keep and plan.safety else None,
     )
 
 

@@ -37,6 +37,7 @@ from platoonlab.model.limits import advance_c, limit_command
 from platoonlab.sim.jitcache import ensure_compiled
 from platoonlab.step import stages
 from platoonlab.step.laws import LAW_TYPE
+from platoonlab.step.safety import supervise
 from platoonlab.step.stages import mode_code
 from platoonlab.step.views import part
 
@@ -57,8 +58,11 @@ METRICS = (
     "fallback_time",  # [s]
     "fallback_episodes",  # count
     "max_abs_accel",  # [m/s^2]
+    "interventions",  # safety supervisor episodes (u != u_nominal), count
+    "intervention_time",  # [s]
+    "max_intervention",  # max |u_nominal - u| [m/s^2]
 )
-M_EMAX, M_ESQ, M_GAP, M_JERK, M_FBT, M_FBN, M_AMAX = range(len(METRICS))
+(M_EMAX, M_ESQ, M_GAP, M_JERK, M_FBT, M_FBN, M_AMAX, M_SFN, M_SFT, M_SFMAX) = range(len(METRICS))
 
 
 class KernelPlan(NamedTuple):
@@ -108,6 +112,9 @@ class KernelPlan(NamedTuple):
     mem_f: int
     ring: int
     cap: int
+    safety: bool  # the safety supervisor (platoonlab.step.safety) after every law
+    sf: F  # (R, N, len(safety.COLUMNS)) its parameters
+    pred_link: Ints  # (N,) the link from the predecessor, -1 if none
 
 
 class KernelOut(NamedTuple):
@@ -122,6 +129,7 @@ class KernelOut(NamedTuple):
     done: Ints  # (R,) samples simulated (T + 1 unless stopped on a collision)
     coll_t: F  # (R,) first collision time [s], NaN if none
     coll_i: Ints  # (R,) first colliding vehicle, -1 if none
+    du: F  # (R, K, N) u_nominal - u of the safety supervisor (K is 1 unless kept and on)
     keep: bool
 
 
@@ -183,6 +191,10 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     speed_bias, speed_std = sens[sensors.SPEED], sens[sensors.SPEED + 1]
     accel_bias, accel_std = sens[sensors.ACCEL], sens[sensors.ACCEL + 1]
     gap_bias, gap_std = sens[sensors.GAP], sens[sensors.GAP + 1]
+    safety = kp.safety
+    sf = kp.sf[r]
+    pred_link = kp.pred_link
+    keep_du = keep and safety
 
     beacon = np.zeros(n_links, dtype=np.bool_)
     lossy = np.zeros(n_links, dtype=np.bool_)
@@ -244,6 +256,8 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     va = np.zeros(n)
     vu = np.zeros(n)
     known = np.zeros(n, dtype=np.bool_)
+    dnom = np.zeros(n)  # u_nominal - u of the supervisor, held with the command
+    acting = np.zeros(n, dtype=np.bool_)
 
     met = out.metrics[r]
     for i in range(n):
@@ -254,6 +268,9 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
         met[i, M_FBT] = 0.0
         met[i, M_FBN] = 0.0
         met[i, M_AMAX] = 0.0
+        met[i, M_SFN] = 0.0
+        met[i, M_SFT] = 0.0
+        met[i, M_SFMAX] = 0.0
     out.coll_t[r] = np.nan
     out.coll_i[r] = -1
 
@@ -470,6 +487,13 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
             for lk in range(first, last):
                 known[link_src[lk]] = False
             known[i] = False
+            if safety:
+                lk = pred_link[i]
+                a_pred = rx[lk, 2] if lk >= 0 else np.nan
+                age = t - rx_ts[lk] if lk >= 0 else np.inf
+                u_safe = supervise(cmd, i, sf, gap_m, gap_rate, mv[i], ma[i], a_pred, age)
+                dnom[i] = cmd - u_safe
+                cmd = u_safe
             u_hl[i] = cmd
             if stale and not fallback[i]:
                 met[i, M_FBN] += 1.0
@@ -494,6 +518,18 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 out.u[r, k, i] = u_ll[i]
                 out.mode[r, k, i] = mode
             met[i, M_AMAX] = max(met[i, M_AMAX], abs(a[i]))
+            if safety:
+                d_u = dnom[i]
+                on = d_u != 0.0  # NaN (a non-finite law) counts
+                if on:
+                    if not acting[i]:
+                        met[i, M_SFN] += 1.0
+                    met[i, M_SFT] += dt
+                    if abs(d_u) > met[i, M_SFMAX]:
+                        met[i, M_SFMAX] = abs(d_u)
+                acting[i] = on
+                if keep_du:
+                    out.du[r, k, i] = d_u
             if i > 0:
                 gap = p[i - 1] - p[i] - length[i - 1]
                 e = gap - (headway[i] * v[i] + standstill[i])

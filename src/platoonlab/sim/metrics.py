@@ -6,6 +6,9 @@ Definitions (per follower i >= 1, samples t_k of step dt):
 * ``rms_spacing_error`` sqrt(mean_k e_i(t_k)^2) [m];
 * ``l2_spacing_error`` ||e_i||_2 = sqrt(Σ_k e_i(t_k)^2 dt) [m s^0.5];
 * ``min_gap`` [m], ``max_abs_jerk`` max_k |a_i(t_{k+1}) - a_i(t_k)| / dt [m/s^3];
+* ``interventions``, ``intervention_time`` [s] and ``max_intervention`` [m/s^2] (the safety
+  supervisor on only): episodes with u != u_nominal, their total time and the largest
+  |u_nominal - u| (:mod:`platoonlab.step.safety`);
 * string amplification ``||e_i|| / ||e_{i-1}||`` for i >= 2, in L2 and L∞: values above 1
   mean that the disturbance grows along the string (cf. eq. ``string_stability_specification``).
 """
@@ -18,13 +21,25 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab.sim.kernel import FALLBACK, M_EMAX, M_ESQ, M_GAP, M_JERK
+from platoonlab.sim.kernel import (
+    FALLBACK,
+    M_EMAX,
+    M_ESQ,
+    M_GAP,
+    M_JERK,
+    M_SFMAX,
+    M_SFN,
+    M_SFT,
+)
 
 F = npt.NDArray[np.float64]
 
 
-def vehicle_metrics(metrics: F, samples: int, dt: float) -> list[dict[str, Any]]:
-    """Per-vehicle metrics of one run from the kernel's accumulators ``(N, METRICS)``."""
+def vehicle_metrics(
+    metrics: F, samples: int, dt: float, *, safety: bool = False
+) -> list[dict[str, Any]]:
+    """Per-vehicle metrics of one run from the kernel's accumulators ``(N, METRICS)``
+    (``safety``: with the supervisor's, for the followers)."""
     out: list[dict[str, Any]] = []
     for i, m in enumerate(metrics):
         row: dict[str, Any] = {"vehicle": i, "max_abs_jerk": float(m[M_JERK])}
@@ -35,8 +50,37 @@ def vehicle_metrics(metrics: F, samples: int, dt: float) -> list[dict[str, Any]]
                 l2_spacing_error=math.sqrt(m[M_ESQ] * dt),
                 min_gap=float(m[M_GAP]),
             )
+            if safety:
+                row.update(
+                    interventions=int(m[M_SFN]),
+                    intervention_time=float(m[M_SFT]),
+                    max_intervention=float(m[M_SFMAX]),
+                )
         out.append(row)
     return out
+
+
+def interventions(t: F, du: F, dt: float) -> list[dict[str, Any]]:
+    """The safety supervisor's episodes per follower from its trace ``du = u_nominal - u``
+    (T, N) [m/s^2]: ``{vehicle, start [s], duration [s], max_departure [m/s^2]}`` (None when
+    the law's command was not finite: the supervisor braked), sorted by start."""
+    episodes: list[dict[str, Any]] = []
+    for i in range(1, du.shape[1]):
+        on = du[:, i] != 0.0  # NaN (a non-finite law) counts
+        edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+        for s, e in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0], strict=True):
+            part = np.abs(du[s:e, i])
+            finite = part[np.isfinite(part)]
+            episodes.append(
+                {
+                    "vehicle": i,
+                    "start": float(t[s]),
+                    "duration": float((e - s) * dt),
+                    "max_departure": float(finite.max()) if finite.size else None,
+                }
+            )
+    episodes.sort(key=lambda ep: (ep["start"], ep["vehicle"]))
+    return episodes
 
 
 def amplification(norms: F) -> list[float | None]:

@@ -30,6 +30,7 @@ from platoonlab.model.lag import coefficient_vector
 from platoonlab.scenario import LeaderProfile, initial_state, leader_profile
 from platoonlab.sim.kernel import KernelPlan
 from platoonlab.sim.leader import LeaderInput, checked
+from platoonlab.step import safety
 
 F = npt.NDArray[np.float64]
 
@@ -49,6 +50,7 @@ class Structure:
     predict: bool
     mem_c: int
     mem_f: int
+    safety: bool = False  # the safety supervisor (platoonlab.step.safety) is on
 
 
 def structure(config: Config) -> Structure:
@@ -72,6 +74,7 @@ def structure(config: Config) -> Structure:
         predict=config.comms.stale == "predict",
         mem_c=max(1, int(getattr(config.controller_cls, "memory", 0))),
         mem_f=max(1, int(getattr(config.fallback_cls, "memory", 0))),
+        safety=config.safety.active(runtime=False),
     )
 
 
@@ -100,7 +103,7 @@ def build(
         if other != st:
             raise SimulationError(
                 f"run {k}: differs from run 0 in its structure (vehicles, topology,"
-                " controller kinds, dt, duration, comms.stale, delay_own_state)"
+                " controller kinds, dt, duration, comms.stale, delay_own_state, safety)"
             )
     r_count, n, n_links = len(configs), st.n, len(st.links)
     dt = st.dt
@@ -144,6 +147,16 @@ def build(
             for c, llp in zip(configs, ll_period, strict=True)
         ]
     )
+
+    if st.safety:
+        sf = np.stack(
+            [
+                safety.vehicle_rows(c, cp, lp, du, dt)
+                for c, cp, lp, du in zip(configs, ctrl_period, ll_period, du_max, strict=True)
+            ]
+        )
+    else:
+        sf = np.zeros((r_count, n, len(safety.COLUMNS)))
 
     profiles = _profiles(configs, leaders)
     u0_rows: list[F] = []
@@ -215,6 +228,9 @@ def build(
         mem_f=int(st.mem_f),
         ring=ring,
         cap=channel.flight_capacity(rows.reshape(-1, len(channel.COLUMNS))),
+        safety=bool(st.safety),
+        sf=sf,
+        pred_link=safety.predecessor_links(configs[0]),
     )
     return st, plan, profiles
 
@@ -255,7 +271,10 @@ def _stack(mats: Sequence[F]) -> F:
 # --------------------------------------------------------------------------- memory
 BYTES_KEPT = 4 * 8 + 1
 """Bytes the engine keeps per vehicle and sample of a kept run: p, v, a, u (float64) and
-the mode (int8) (:func:`platoonlab.sim.engine.run_plan`)."""
+the mode (int8) (:func:`platoonlab.sim.engine.run_plan`); with the safety supervisor on,
+:data:`BYTES_SAFETY` more."""
+BYTES_SAFETY = 8
+"""Bytes of the supervisor's trace u_nominal - u per vehicle and kept sample."""
 BYTES_PER_STEP = 3 * 8
 """Bytes per sample whatever is kept: the leader's command u_0, the time axis, and the
 leader profile's own time grid (:mod:`platoonlab.scenario`)."""
@@ -302,6 +321,8 @@ def memory_estimate(
     flight = min(4096, max(4, math.ceil(span / period) + 4))
     # The lockstep kernel holds the rings of a block of 64 runs at once.
     live_runs = min(runs, 64)
+    if config.safety.active(runtime=False):
+        per_sample += BYTES_SAFETY
     return MemoryEstimate(
         steps=steps,
         vehicles=n,

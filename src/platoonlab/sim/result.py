@@ -37,7 +37,10 @@ class SimulationResult:
     ``{t, vehicle, predecessor, gap}``; ``fallback`` the episodes ``{vehicle, start, end}``
     in the fallback controller; ``stopped_early`` true when a collision ended the run before
     ``sim.duration`` (then T is shorter); ``vehicle_metrics`` per vehicle (see
-    :mod:`platoonlab.sim.metrics`).
+    :mod:`platoonlab.sim.metrics`). With the safety supervisor on (``[safety]``,
+    :mod:`platoonlab.step.safety`): ``safety_departure`` (T, N) its u_nominal - u held over
+    each sample [m/s^2] (0: it let the law through), and ``interventions`` its episodes
+    ``{vehicle, start, duration, max_departure}``; None and ``[]`` when it is off.
     """
 
     config: Config
@@ -53,6 +56,8 @@ class SimulationResult:
     fallback: list[dict[str, Any]]
     stopped_early: bool
     vehicle_metrics: list[dict[str, Any]] = field(repr=False)
+    safety_departure: F | None = field(default=None, repr=False)
+    interventions: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def n(self) -> int:
@@ -104,6 +109,7 @@ class SimulationResult:
             "collisions": self.collisions,
             "fallback_episodes": self.fallback,
             "stopped_early": self.stopped_early,
+            **({"interventions": self.interventions} if self.safety_departure is not None else {}),
             "duration": float(self.t[-1]),
             "config": redact(self.config.to_dict()),
         }

@@ -12,7 +12,9 @@ At step ``k`` (``t_k = k dt``), from the true state ``p, v, a`` (N,):
    :func:`~platoonlab.step.stages.command`): own state (delayed by Δ when
    ``delay_own_state``), the held neighbour states (extrapolated when ``stale =
    predict``) and its range sensor; if any neighbour's data is older than ``timeout`` the
-   fallback law runs on the newest own sensors and the range sensor only;
+   fallback law runs on the newest own sensors and the range sensor only; with
+   ``[safety]`` on, the supervisor (:func:`~platoonlab.step.safety.supervise`) then filters
+   the command on the range sensor and the predecessor's held broadcast;
 4. the low-level loop at its ticks: jerk and acceleration limits on the held command.
 
 The output to the plants is left in ``StepState.u_ll``; step 5 (advance the plants) is the
@@ -36,6 +38,7 @@ from platoonlab.comms import kernel as ch
 from platoonlab.comms.models import LOSS_STATE
 from platoonlab.jit import njit
 from platoonlab.step import stages
+from platoonlab.step.safety import supervise
 from platoonlab.step.laws import LAW_TYPE
 
 F = npt.NDArray[np.float64]
@@ -97,6 +100,8 @@ class StepState(NamedTuple):
     known: B
     own: F  # (1, 4) the own delayed state
     now: F  # (3,) the own newest p, v, a (the fallback's)
+    sf: F  # (N, len(safety.COLUMNS)) the safety supervisor's parameters
+    dnom: F  # (N,) u_nominal - u of the supervisor at the last controller tick [m/s^2]
 
 
 @njit(cache=True)
@@ -172,6 +177,8 @@ def fresh_state(kp: Any, r: int) -> StepState:
         known=np.zeros(n, dtype=np.bool_),
         own=np.zeros((1, 4)),
         now=np.zeros(3),
+        sf=kp.sf[r].copy(),
+        dnom=np.zeros(n),
     )
 
 
@@ -319,6 +326,15 @@ def control_step(
                 st.headway, st.standstill, st.length, st.params, st.pbuf, st.mem, st.mbuf,
                 st.fb_params, st.fpbuf, st.fmem, st.fmbuf, law_dt,
             )  # fmt: skip
+            if kp.safety:
+                lk = kp.pred_link[i]
+                a_pred = st.rx[lk, 2] if lk >= 0 else np.nan
+                age = t - st.rx_ts[lk] if lk >= 0 else np.inf
+                u_nom = st.u_hl[i]
+                st.u_hl[i] = supervise(
+                    u_nom, i, st.sf, gap_m, gap_rate[i], st.mv[i], st.ma[i], a_pred, age
+                )
+                st.dnom[i] = u_nom - st.u_hl[i]
             if stale and not st.fallback[i]:
                 st.episodes[i] += 1.0
             st.fallback[i] = stale
