@@ -525,7 +525,7 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                     if not acting[i]:
                         met[i, M_SFN] += 1.0
                     met[i, M_SFT] += dt
-                    if abs(d_u) > met[i, M_SFMAX]:
+                    if abs(d_u) > met[i, M_SFMAX]:  # noqa: PLR1730 (max() of a NaN is not defined)
                         met[i, M_SFMAX] = abs(d_u)
                 acting[i] = on
                 if keep_du:

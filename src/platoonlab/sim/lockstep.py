@@ -55,8 +55,9 @@ _EPS = 1e-9  # tolerance of tick comparisons, in units of dt (as in the run-by-r
 def fits(law: Any, plan: KernelPlan) -> bool:
     """Whether the batch of ``plan`` with controller ``law`` is the lockstep kernel's case:
     the linear law, continuous links (no ``comms.rate``), Bernoulli or no loss, no
-    ``controller.rate`` and no ``comms.timeout``, no safety supervisor. Sensor noise, ``delay_own_state``,
-    ``comms.stale``, limits, different gains, delays and τ per run are all allowed."""
+    ``controller.rate``, no ``comms.timeout`` and no safety supervisor. Sensor noise,
+    ``delay_own_state``, ``comms.stale``, limits, different gains, delays and τ per run are
+    all allowed."""
     rows = plan.links
     return bool(
         law is linear_law

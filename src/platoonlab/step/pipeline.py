@@ -38,8 +38,8 @@ from platoonlab.comms import kernel as ch
 from platoonlab.comms.models import LOSS_STATE
 from platoonlab.jit import njit
 from platoonlab.step import stages
-from platoonlab.step.safety import supervise
 from platoonlab.step.laws import LAW_TYPE
+from platoonlab.step.safety import supervise
 
 F = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]

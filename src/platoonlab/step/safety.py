@@ -153,9 +153,9 @@ def barrier(
     """``h`` [m] of follower ``i`` (module docstring) from the radar ``gap`` [m] and closing
     rate ``gap_rate = v_p - v`` [m/s], the own ``v, a`` and the predecessor's broadcast
     acceleration ``a_pred`` sampled ``age`` [s] ago (NaN / inf when none)."""
-    b = sf[i, DECEL]
-    b_p = sf[i, PRED_DECEL]
-    acc = sf[i, ACCEL]
+    b = float(sf[i, DECEL])
+    b_p = float(sf[i, PRED_DECEL])
+    acc = float(sf[i, ACCEL])
     theta = sf[i, THETA]
     tau = sf[i, TAU]
     tau_p = sf[i, TAU_PRED]
@@ -170,7 +170,7 @@ def barrier(
         if k > 0.0:
             s = v_p / b_p
             d_pred += k * tau_p * (s - tau_p * (1.0 - math.exp(-s / tau_p)))
-    return min(gap - d - d_own + d_pred, gap + tau * gap_rate - d)
+    return float(min(gap - d - d_own + d_pred, gap + tau * gap_rate - d))
 
 
 @njit(cache=True, inline="always")
@@ -186,11 +186,11 @@ def supervise(
     age: float,
 ) -> float:
     """The command of follower ``i`` after the supervisor (module docstring) [m/s^2]."""
-    b = sf[i, DECEL]
+    b = float(sf[i, DECEL])
     if not math.isfinite(u_nom):
         return -b
     h = barrier(i, sf, gap, gap_rate, v, a, a_pred, age)
-    ceiling = -b + sf[i, RATE] * h if h > 0.0 else -b
-    ceiling = min(ceiling, sf[i, ACCEL])
-    u = max(u_nom, -sf[i, PRED_DECEL])
+    ceiling = -b + float(sf[i, RATE]) * h if h > 0.0 else -b
+    ceiling = min(ceiling, float(sf[i, ACCEL]))
+    u = max(u_nom, -float(sf[i, PRED_DECEL]))
     return min(u, ceiling)
