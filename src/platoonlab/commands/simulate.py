@@ -107,6 +107,18 @@ def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: f
     for ep in result.fallback:
         end = "end" if ep["end"] is None else f"{ep['end']:g} s"
         print(f"fallback: vehicle {ep['vehicle']} from {ep['start']:g} s to {end}")
+    if result.safety_departure is not None:
+        print(f"safety supervisor: on, {len(result.interventions)} intervention(s)")
+    for ep in result.interventions:
+        size = (
+            "a non-finite law"
+            if ep["max_departure"] is None
+            else (f"max |u - u_nominal| {ep['max_departure']:.3f} m/s2")
+        )
+        print(
+            f"SAFETY intervention: vehicle {ep['vehicle']} at t = {ep['start']:g} s for"
+            f" {ep['duration']:.2f} s, {size}"
+        )
     print(f"trajectory: {out / ('trajectory' + suffix)}")
     print(f"summary:    {out / 'summary.json'}")
     for path in figures:

@@ -2,7 +2,8 @@
 
 * ``distance_travelled.png``: p_i(t) - p_i(0) (fig. ``two_pf_sim_distance_travelled``);
 * ``states.png``: position relative to the leader (top panel), speed and acceleration
-  (fig. ``two_pf_states`` (a));
+  (fig. ``two_pf_states`` (a)), the safety supervisor's interventions hatched in the
+  vehicle's colour;
 * ``spacing_error.png``: e_i = gap - (h v_i + d) of the followers (fig. ``two_pf_spacing_error``
   (a)), collisions marked, fallback episodes shaded in the vehicle's colour;
 * ``leader_input_command.png``: the leader's commanded acceleration u_0
@@ -100,6 +101,7 @@ def states(res: SimulationResult) -> Figure:
     _finish(axes[0], "position p_i − p_0 [m]")
     _finish(axes[1], "speed v_i [m/s]")
     _finish(axes[2], "acceleration a_i [m/s²]")
+    _mark_interventions(res, axes, pal)
     axes[2].set_xlabel("time t [s]")
     axes[0].set_title("Position relative to the leader")
     axes[1].set_title("Speed")
@@ -107,6 +109,20 @@ def states(res: SimulationResult) -> Figure:
     fig.suptitle("States of each vehicle")
     _legend(fig, axes[0], pal)
     return fig
+
+
+def _mark_interventions(res: SimulationResult, axes: Any, pal: Palette) -> None:
+    """Hatch the safety supervisor's interventions in the vehicle's colour on every axis."""
+    for ep in res.interventions:
+        for ax in axes:
+            ax.axvspan(
+                ep["start"], ep["start"] + ep["duration"], facecolor="none", hatch="//",
+                edgecolor=pal.color(ep["vehicle"]), alpha=0.5, linewidth=0,
+            )  # fmt: skip
+    if res.interventions:
+        axes[0].fill_between(
+            [], [], facecolor="none", hatch="//", edgecolor="grey", label="safety supervisor"
+        )
 
 
 @figure("spacing_error")

@@ -16,6 +16,9 @@ Columns of a row: ``run_id``, ``run_index``, ``repetition``, ``seed``, one colum
 - ``amplification_l2``, ``amplification_linf``: max over i >= 2 of ||e_i|| / ||e_{i-1}||;
 - ``collided``, ``collision_time`` [s], ``collision_vehicle``;
 - ``fallback_time`` [s] and ``fallback_episodes`` summed over the followers;
+- ``interventions`` (episodes summed over the followers) and ``max_intervention``
+  [m/s^2] (the largest |u_nominal - u|) of the safety supervisor (0 when ``[safety]`` is off;
+  :mod:`platoonlab.step.safety`);
 - ``max_abs_spacing_error_<i>`` for every follower i;
 
 and, with ``analysis = true``, the exact verdicts of :func:`platoonlab.analysis.analyze`:
@@ -50,6 +53,8 @@ METRICS = (
     "collision_vehicle",
     "fallback_time",
     "fallback_episodes",
+    "interventions",
+    "max_intervention",
 )
 """Platoon-level metric columns of every row (see the module docstring)."""
 
@@ -81,6 +86,7 @@ UNITS = {
     "max_abs_accel": "m/s²",
     "collision_time": "s",
     "fallback_time": "s",
+    "max_intervention": "m/s²",
     "delay_margin": "s",
     "comms.delay": "s",
     "comms.loss": "-",
@@ -139,6 +145,8 @@ def _metrics_row(batch: Any, k: int) -> dict[str, Any]:
         "collision_vehicle": int(batch.collision_vehicle[k]),
         "fallback_time": float(col["fallback_time"][followers].sum()),
         "fallback_episodes": int(col["fallback_episodes"][followers].sum()),
+        "interventions": int(col["interventions"][followers].sum()),
+        "max_intervention": float(col["max_intervention"][followers].max()),
     }
     for i in range(1, len(emax)):
         row[FOLLOWER_METRIC.format(i=i)] = float(emax[i])
