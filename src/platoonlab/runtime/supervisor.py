@@ -21,6 +21,12 @@ codes too), by precedence:
             speed, ``gap`` and ``gap_rate`` only.
 
 Under ``ESTOP`` and ``STOP`` the low-level loop brakes; the command returned is then 0.
+
+The safety supervisor (``[safety]``, on in the runtime unless ``enabled = false``): in
+``CACC``, ``STOPPED`` and ``ACC`` the command then passes the simulator's stage
+:func:`platoonlab.step.safety.supervise` on the fused gap, gap rate, own speed and
+acceleration and the predecessor's newest beacon; :attr:`Decision.departure` is its
+u_nominal - u (0 when it let the law through), which the vehicle reports as an alarm.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from platoonlab.control.base import BoolArray, FloatArray
 from platoonlab.modes import VehicleMode
 from platoonlab.runtime.fusion import Estimate
 from platoonlab.scenario import leader_profile
-from platoonlab.step import stages
+from platoonlab.step import safety, stages
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import compiled_command
 
@@ -100,6 +106,7 @@ class Decision:
     u: float  # commanded acceleration [m/s^2]
     known: BoolArray  # the view's known[] (own entry and fresh neighbours)
     stale: tuple[int, ...]  # neighbours whose data is missing or older than the timeout
+    departure: float = 0.0  # u_nominal - u of the safety supervisor [m/s^2] (0: not acting)
 
 
 class Supervisor:
@@ -141,6 +148,15 @@ class Supervisor:
         # the held data of this receiver's links, one per neighbour: p, v, a, u at rx_ts
         self.rx = np.zeros((self.nbrs.size, 4))
         self.rx_ts = np.full(self.nbrs.size, -math.inf)
+        self.safety = config.safety.active(runtime=True) and index > 0
+        ll_rate = config.lowlevel.rate
+        jerk = config.lowlevel.jerk_limit
+        self.sf = safety.vehicle_rows(
+            config, 1.0 / control_rate(config), 1.0 / ll_rate,
+            jerk / ll_rate if jerk is not None else math.inf, config.sim.dt,
+        ) if self.safety else np.zeros((n, len(safety.COLUMNS)))  # fmt: skip
+        pred = [lk for lk, j in enumerate(int(x) for x in self.nbrs) if j == index - 1]
+        self.pred_link = pred[0] if pred else -1
         self._command = compiled_command()
         self._law = LawAddress(self.cls.law)
         self._fb_law = LawAddress(self.fb_cls.law)
@@ -218,6 +234,7 @@ class Supervisor:
         beacon per neighbour.
         """
         stale_any = self._view(t, own, u_own, newest)
+        departure = 0.0
         known = self.known.copy()
         stale = tuple(int(j) for j in self.nbrs if not known[j])
         mode = self._mode(est, stale_any, running, stopping, estop)
@@ -226,9 +243,26 @@ class Supervisor:
             cmd = self.leader(t, est.v)
         elif mode in (VehicleMode.CACC, VehicleMode.ACC):
             cmd = self._tick(t, est, own, u_own, stale_any, dt)
+            if self.safety:
+                u_nom = cmd
+                cmd = self.supervise(t, est, u_nom)
+                departure = u_nom - cmd
             at_rest = cmd <= 0.0 and est.v <= STOPPED_SPEED and not self.veh.allow_reverse
             mode = VehicleMode(stages.mode_code(self.i, stale_any, at_rest))
-        return Decision(mode, cmd, known, stale)
+        return Decision(mode, cmd, known, stale, departure)
+
+    def supervise(self, t: float, est: Estimate, u_nom: float) -> float:
+        """The safety stage on ``u_nom`` at platform time ``t`` [s]: the simulator's
+        :func:`platoonlab.step.safety.supervise` on the fused estimate ``est`` and the
+        predecessor's held beacon (its acceleration and age)."""
+        lk = self.pred_link
+        a_pred = float(self.rx[lk, 2]) if lk >= 0 else math.nan
+        age = t - float(self.rx_ts[lk]) if lk >= 0 else math.inf
+        return float(
+            safety.supervise(
+                u_nom, self.i, self.sf, est.gap, est.gap_rate, est.v, est.a, a_pred, age
+            )
+        )
 
     def _mode(  # noqa: PLR0911 (a precedence list reads best as early returns)
         self, est: Estimate, stale: bool, running: bool, stopping: bool, estop: bool

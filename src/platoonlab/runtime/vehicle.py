@@ -95,7 +95,7 @@ LINKS_PERIOD = 1.0
 """Period of the link statistics and of the status [s, platform time]."""
 ALARM = {
     name: msgs.constant("VehicleStatus", f"ALARM_{name}")
-    for name in ("NONE", "FAULT", "DEADLINE", "GAINS_REFUSED", "INVALID")
+    for name in ("NONE", "FAULT", "DEADLINE", "GAINS_REFUSED", "INVALID", "SAFETY")
 }
 MAX_EVENTS = 10_000
 """Events kept for summary.json (the oldest are dropped beyond)."""
@@ -179,6 +179,7 @@ class Vehicle:
         self.gains_refused = 0
         self.fault: str | None = None
         self.alarm = (ALARM["NONE"], "")
+        self._safety_acting = False
         self.lifeline = Lifeline.from_env(config.runtime.gcs_timeout)
         self.failure: str | None = None
         self._stop: StopRequest = threading.Event()
@@ -377,6 +378,7 @@ class Vehicle:
         if self.fault is not None and not self.estop:
             mode = VehicleMode.FAULT
         self.u_ctrl = decision.u
+        self._safety_alarm(t, decision.u, decision.departure)
         if not math.isfinite(self.u_ctrl):  # the law failed: the low-level stage brakes
             self._fail(t, f"the controller returned u={self.u_ctrl}")
         if mode != self.mode:
@@ -479,6 +481,19 @@ class Vehicle:
             for name, task in self.tasks.items()
             if name in ("controller", "lowlevel")
         }
+
+    def _safety_alarm(self, t: float, u: float, departure: float) -> None:
+        """An event when the safety supervisor starts or stops overriding the law, and the
+        alarm for the status period while it does (a more severe alarm stays)."""
+        acting = departure != 0.0
+        if acting != self._safety_acting:
+            self.events.append({"safety": "on" if acting else "off", "t": t})
+            self._safety_acting = acting
+        if acting and self.alarm[0] == ALARM["NONE"]:
+            self.alarm = (
+                ALARM["SAFETY"],
+                f"safety supervisor: u {u + departure:.3f} -> {u:.3f} m/s2 at t = {t:.2f} s",
+            )
 
     def send_status(self, now_ns: int, dropped: int) -> None:
         """The status: the alarm now, missed deadlines, gain changes, per-sender counts."""

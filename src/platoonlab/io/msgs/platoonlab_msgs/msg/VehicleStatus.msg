@@ -4,6 +4,7 @@ uint8 ALARM_FAULT=1          # the low-level stage saw a non-finite value: braki
 uint8 ALARM_DEADLINE=2       # a loop missed deadlines in the last status period
 uint8 ALARM_GAINS_REFUSED=3  # a run-time gain change was refused
 uint8 ALARM_INVALID=4        # received messages were dropped in the last status period
+uint8 ALARM_SAFETY=5         # the safety supervisor overrode the law in the last status period
 uint16 vehicle        # index i
 uint64 seq            # sequence number
 int64 stamp_ns        # send time, wall clock [ns]
