@@ -60,6 +60,8 @@ def random_case(rng: np.random.Generator) -> dict[str, Any]:
             "lowlevel.jerk_limit": 2.0,
             "vehicle.accel_limits": [-3.0, 2.0],
         }
+    if rng.random() < 0.5:  # the safety supervisor after every law (platoonlab.step.safety)
+        case["safety.enabled"] = True
     return case
 
 
@@ -74,14 +76,14 @@ def pipeline_run(cfg: Any) -> dict[str, np.ndarray]:
     allow, coef, length = kp.allow_rev[0], kp.coef[0], kp.length[0]
     stopped = np.array([v[i] <= 0.0 and not allow[i] for i in range(n)])
     gap, gap_rate = np.full(n, np.nan), np.zeros(n)
-    out = {k: np.zeros((kp.n_steps + 1, n)) for k in ("p", "v", "a", "u")}
+    out = {k: np.zeros((kp.n_steps + 1, n)) for k in ("p", "v", "a", "u", "du")}
     mode = np.zeros((kp.n_steps + 1, n), dtype=np.int8)
     for k in range(kp.n_steps + 1):
         slot = k % ring
         gap[1:] = p[:-1] - p[1:] - length[:-1]
         gap_rate[1:] = v[:-1] - v[1:]
         step(law, fb, kp, 0, k, slot, p, v, a, stopped, gap, gap_rate, st)
-        for name, x in (("p", p), ("v", v), ("a", a), ("u", st.u_ll)):
+        for name, x in (("p", p), ("v", v), ("a", a), ("u", st.u_ll), ("du", st.dnom)):
             out[name][k] = x
         mode[k] = [mode_code(i, bool(st.fallback[i]), bool(stopped[i])) for i in range(n)]
         for i in range(n):
@@ -102,6 +104,8 @@ def test_the_pipeline_and_the_kernel_agree_to_the_last_bit(seed: int) -> None:
     got = pipeline_run(cfg)
     for name in ("p", "v", "a", "u", "mode"):
         np.testing.assert_array_equal(got[name], getattr(ref, name)[0], err_msg=f"{name} {case}")
+    if ref.du is not None:
+        np.testing.assert_array_equal(got["du"], ref.du[0], err_msg=f"du {case}")
 
 
 def test_the_random_cases_reach_the_fallback_and_predict() -> None:
