@@ -19,7 +19,9 @@ KP, KV, KA, H, D = 0.1, 0.61, 0.41, 0.78, 0.6
 
 @pytest.fixture
 def config(paper_path: Path) -> Config:
-    return load_config(paper_path)
+    # the laws' own commands: the safety supervisor, on by default in the runtime, is
+    # tested in tests/step/test_safety.py (it would act on OWN's 0.9 m gap)
+    return load_config(paper_path).replace({"safety.enabled": False})
 
 
 def _est(p: float, v: float, a: float, gap: float = 0.9, gap_rate: float = 0.1) -> Estimate:
