@@ -159,7 +159,10 @@ def test_received_beacons_carry_send_stamps_before_receive_stamps(paper_run: Run
 
 
 def test_gaps_follow_the_simulator(paper_run: Run) -> None:
-    sim = platoonlab.simulate(paper_run.config)
+    # The launched vehicles ran their safety supervisor ("auto": on in the runtime); so does
+    # the simulation they are held to.
+    cfg = paper_run.config
+    sim = platoonlab.simulate(cfg.replace({"safety.enabled": cfg.safety.active(runtime=True)}))
     real_time = all(
         paper_run.summary(i)["loops"]["controller"]["p99_dev"] < REAL_TIME_DEV * 0.1
         for i in range(4)

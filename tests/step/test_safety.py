@@ -206,3 +206,18 @@ def test_a_vehicle_that_cannot_brake_at_decel_is_refused() -> None:
     cfg = scenario("linear", -1.0, on=True).replace({"vehicle.accel_limits": [-2.0, 2.0]})
     with pytest.raises(ConfigError, match=r"safety.decel: vehicle 1 cannot brake at 3.0"):
         safety.vehicle_rows(cfg, 0.0, 0.0, math.inf, 0.01)
+
+
+def test_the_default_decel_is_the_followers_braking_limit() -> None:
+    # examples/paper_tpf_platform.toml limits every vehicle to -1.0 m/s^2: the supervisor
+    # (on in launch) must take that as b rather than refuse the platform's own config.
+    cfg = scenario("linear", -0.5, on=True).replace(
+        {"vehicle.accel_limits": [-1.0, 0.5], "safety.decel": None, "safety.pred_decel": None}
+    )
+    rows = safety.vehicle_rows(cfg, 0.1, 0.02, math.inf, 0.01)
+    assert rows[1:, safety.DECEL].tolist() == [1.0] * (cfg.n - 1)
+    assert rows[1:, safety.PRED_DECEL].tolist() == [1.0] * (cfg.n - 1)
+    assert rows[1:, safety.ACCEL].tolist() == [0.5] * (cfg.n - 1)
+    res = simulate(cfg)
+    assert not res.collisions
+    assert float(np.nanmin(res.gap[:, 1:])) >= D_MIN - 1e-9

@@ -19,6 +19,8 @@ from platoonlab import bounds as lim
 from platoonlab.config.base import Delay, Distance, Section
 
 Decel = Annotated[float, Field(gt=0, le=lim.ACCEL_MAX)]  # [m/s^2]
+DEFAULT_DECEL = 3.0
+"""b [m/s^2] when ``safety.decel`` is not given and no follower has ``accel_limits``."""
 BarrierRate = Annotated[float, Field(gt=0, le=lim.BARRIER_RATE_MAX)]  # [1/s^2]
 
 
@@ -26,8 +28,11 @@ class SafetySection(Section):
     enabled: Literal["auto"] | bool = Field(
         default="auto", description='"auto" (off in simulate, on in launch), true or false'
     )
-    decel: Decel = Field(
-        default=3.0, description="b_i: the deceleration the vehicle can always brake at [m/s^2]"
+    decel: Decel | None = Field(
+        default=None,
+        description="b: the deceleration every follower can always brake at [m/s^2]; default"
+        " the weakest braking limit among the followers, min_i -vehicle.accel_limits[0]"
+        f" ({DEFAULT_DECEL} m/s^2 when no follower has limits)",
     )
     pred_decel: Decel | None = Field(
         default=None,
@@ -53,17 +58,12 @@ class SafetySection(Section):
 
     @model_validator(mode="after")
     def _check(self) -> SafetySection:
-        if self.pred_decel is not None and self.decel > self.pred_decel:
+        if self.pred_decel is not None and self.decel is not None and self.decel > self.pred_decel:
             raise ValueError(
                 f"decel: must be <= pred_decel ({self.pred_decel}): the guarantee needs the"
                 f" vehicle to brake no harder than its predecessor may, got {self.decel}"
             )
         return self
-
-    @property
-    def b_pred(self) -> float:
-        """The predecessor's worst-case deceleration [m/s^2]."""
-        return self.decel if self.pred_decel is None else self.pred_decel
 
     def active(self, *, runtime: bool) -> bool:
         """Is the supervisor on: ``enabled``, with ``"auto"`` on in the runtime only."""

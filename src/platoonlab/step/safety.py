@@ -83,6 +83,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.config import Config
+from platoonlab.config.safety import DEFAULT_DECEL
 from platoonlab.errors import ConfigError
 from platoonlab.jit import njit
 
@@ -94,6 +95,30 @@ d [m], rate [1/s^2], tau and its predecessor's tau [s]."""
 DECEL, PRED_DECEL, ACCEL, THETA, STANDSTILL, RATE, TAU, TAU_PRED = range(len(COLUMNS))
 
 
+def decel(config: Config) -> float:
+    """``b`` [m/s^2]: ``safety.decel``, by default the weakest braking limit among the
+    followers, ``min_i -vehicle.accel_limits[0]`` (:data:`DEFAULT_DECEL` without limits), so
+    (A3) holds for every follower as configured."""
+    if config.safety.decel is not None:
+        return config.safety.decel
+    limits = [-v.accel_limits[0] for v in config.vehicles[1:] if v.accel_limits is not None]
+    return min(limits, default=DEFAULT_DECEL)
+
+
+def pred_decel(config: Config) -> float:
+    """``b_p`` [m/s^2]: ``safety.pred_decel``, by default ``b`` (:func:`decel`); raises
+    :class:`ConfigError` when it is below ``b``."""
+    b = decel(config)
+    b_p = b if config.safety.pred_decel is None else config.safety.pred_decel
+    if b > b_p:
+        raise ConfigError(
+            f"safety.decel: must be <= pred_decel ({b_p}): the guarantee needs the vehicle to"
+            f" brake no harder than its predecessor may, got {b} (the followers' braking limit"
+            " when not given)"
+        )
+    return b_p
+
+
 def reaction_time(
     config: Config, ctrl_period: float, ll_period: float, du_max: float, dt: float, accel: float
 ) -> float:
@@ -102,7 +127,7 @@ def reaction_time(
     jerk limit's change per low-level tick [m/s^2] (inf: none)."""
     t_c = ctrl_period if ctrl_period > 0.0 else dt
     t_l = ll_period if ll_period > 0.0 else dt
-    span = accel + config.safety.decel
+    span = accel + decel(config)
     ticks = 1 if not math.isfinite(du_max) else max(1, math.ceil(span / du_max - 1e-12))
     return t_c + ticks * t_l + config.safety.reaction
 
@@ -113,18 +138,19 @@ def vehicle_rows(
     """The (N, len(COLUMNS)) safety rows of ``config``'s vehicles (the leader's row is never
     read). Raises :class:`ConfigError` when a vehicle cannot brake at ``safety.decel``."""
     sf = config.safety
+    b, b_p = decel(config), pred_decel(config)
     n = config.n
     rows = np.zeros((n, len(COLUMNS)))
     for i, veh in enumerate(config.vehicles):
         lo, hi = veh.accel_limits or (-math.inf, math.inf)
-        if i > 0 and lo > -sf.decel:
+        if i > 0 and lo > -b:
             raise ConfigError(
-                f"safety.decel: vehicle {i} cannot brake at {sf.decel} m/s^2, its"
+                f"safety.decel: vehicle {i} cannot brake at {b} m/s^2, its"
                 f" vehicle.accel_limits[0] is {lo}: lower decel or widen the limit"
             )
         accel = min(sf.accel, hi)
-        rows[i, DECEL] = sf.decel
-        rows[i, PRED_DECEL] = sf.b_pred
+        rows[i, DECEL] = b
+        rows[i, PRED_DECEL] = b_p
         rows[i, ACCEL] = accel
         rows[i, THETA] = reaction_time(config, ctrl_period, ll_period, du_max, dt, accel)
         rows[i, STANDSTILL] = sf.standstill
