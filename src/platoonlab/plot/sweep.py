@@ -17,6 +17,15 @@ DPI = 120
 """Resolution of the figure when saved [dots per inch]."""
 
 
+def _coordinates(values: pd.Index) -> tuple[np.ndarray, list[str] | None]:
+    """Heatmap coordinates of an axis' values: the numbers themselves, or for true/false
+    and string axes (``safety.enabled``, ``controller.kind``) the positions 0, 1, ... with
+    the values as tick labels."""
+    if pd.api.types.is_bool_dtype(values) or not pd.api.types.is_numeric_dtype(values):
+        return np.arange(len(values), dtype=float), [str(v).lower() for v in values]
+    return values.to_numpy(dtype=float), None
+
+
 def plot_sweep(frame: pd.DataFrame, *, metric: str, x: str, y: str | None = None) -> Figure:
     """Mean of ``metric`` over the Monte-Carlo repetitions against ``x`` (curve with ± 1
     standard deviation), or over ``x`` and ``y`` (heatmap); nothing is written."""
@@ -42,9 +51,14 @@ def plot_sweep(frame: pd.DataFrame, *, metric: str, x: str, y: str | None = None
         ax.legend()
     else:
         table = data.pivot_table(index=y, columns=x, values=metric, aggfunc="mean")
-        xs, ys = table.columns.to_numpy(dtype=float), table.index.to_numpy(dtype=float)
+        xs, x_ticks = _coordinates(table.columns)
+        ys, y_ticks = _coordinates(table.index)
         mesh = ax.pcolormesh(xs, ys, table.to_numpy(dtype=float), shading="nearest")
         fig.colorbar(mesh, ax=ax, label=f"mean of {label(metric)}")
+        if x_ticks is not None:
+            ax.set_xticks(xs, x_ticks)
+        if y_ticks is not None:
+            ax.set_yticks(ys, y_ticks)
         ax.set_xlabel(label(x))
         ax.set_ylabel(label(y))
         if np.isnan(table.to_numpy(dtype=float)).any():

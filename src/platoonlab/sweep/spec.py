@@ -12,6 +12,9 @@ A sweep file (TOML)::
     "comms.loss" = [0.0, 0.1, 0.2]                                 # list
     "comms.delay" = { dist = "uniform", low = 0.0, high = 0.2, samples = 50 }  # random
 
+    [fixed]                          # optional: changes to the base every run shares
+    "comms.jitter" = { dist = "uniform", max = 0.0 }   # (a table: an axis holds scalars)
+
     [plot]
     metric = "max_abs_spacing_error"
     x = "controller.kp"
@@ -124,6 +127,7 @@ class SweepFile(_Section):
     seed: int = 0
     analysis: bool = False
     axes: dict[str, Any]  # each checked by _parse_axis
+    fixed: dict[str, Any] = Field(default_factory=dict)  # dotted path -> value, on the base
     plot: PlotSection | None = None
 
 
@@ -253,6 +257,11 @@ def parse_sweep(data: dict[str, Any], source: Path | None = None) -> SweepSpec:
         base = load_config(base_path)
     except ConfigError as exc:
         raise ConfigError(f"base: {exc}") from None
+    if doc.fixed:  # changes to the base that every run shares (tables allowed, unlike axes)
+        try:
+            base = base.replace(doc.fixed)
+        except ConfigError as exc:
+            raise ConfigError(f"fixed: {exc}") from None
 
     rng = np.random.default_rng(doc.seed)
     axes: dict[str, list[Any]] = {}
