@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from platoonlab.commands.progress import DelayedProgress
 from platoonlab.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -61,40 +62,48 @@ def _worst(agreement: Agreement) -> float:
     return max(agreement.max_diff[s] / agreement.tolerance[s] for s in agreement.max_diff)
 
 
+def _one(k: int, scenario: Any, quiet: bool) -> dict[str, Any]:
+    """Cross-validate scenario ``k``; its row of the JSON (and, unless ``quiet``, its line)."""
+    from platoonlab.sumo.crossval import cross_validate
+    from platoonlab.sumo.scenarios import DT
+
+    result = cross_validate(scenario.config())
+    law = result.law
+    row: dict[str, Any] = {
+        "scenario": scenario.to_dict(),
+        "ok": result.ok,
+        "law_worst": _worst(law) if law is not None else 0.0,
+        "plant_worst": _worst(result.plant),
+        "law_max_diff": law.max_diff if law is not None else {},
+        "plant_max_diff": result.plant.max_diff,
+    }
+    if not quiet:
+        sc = scenario
+        sys.stdout.write(
+            f"{k:4d} {sc.kind:5s} N={sc.vehicles} tau={sc.tau:.3f} h={sc.headway:.3f}"
+            f" delay={sc.delay_steps * DT:.2f} v0={sc.speed:5.2f} {sc.profile:9s}"
+            f" law {row['law_worst']:.2g} plant {row['plant_worst']:.2g}"
+            f" {'ok' if row['ok'] else 'DISAGREE'}\n"
+        )
+        sys.stdout.flush()
+    return row
+
+
 def _random(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from platoonlab.sumo.crossval import cross_validate
-    from platoonlab.sumo.scenarios import DT, draw
+    from platoonlab.sumo.scenarios import draw
 
     rng = np.random.default_rng(args.seed)
     rows: list[dict[str, Any]] = []
-    law_worst: list[float] = []
-    plant_worst: list[float] = []
-    for k in range(args.random):
-        scenario = draw(rng)
-        result = cross_validate(scenario.config())
-        law = result.law
-        row: dict[str, Any] = {
-            "scenario": scenario.to_dict(),
-            "ok": result.ok,
-            "law_worst": _worst(law) if law is not None else 0.0,
-            "plant_worst": _worst(result.plant),
-            "law_max_diff": law.max_diff if law is not None else {},
-            "plant_max_diff": result.plant.max_diff,
-        }
-        rows.append(row)
-        law_worst.append(row["law_worst"])
-        plant_worst.append(row["plant_worst"])
-        if not args.json:
-            sc = scenario
-            sys.stdout.write(
-                f"{k:4d} {sc.kind:5s} N={sc.vehicles} tau={sc.tau:.3f} h={sc.headway:.3f}"
-                f" delay={sc.delay_steps * DT:.2f} v0={sc.speed:5.2f} {sc.profile:9s}"
-                f" law {row['law_worst']:.2g} plant {row['plant_worst']:.2g}"
-                f" {'ok' if row['ok'] else 'DISAGREE'}\n"
-            )
-            sys.stdout.flush()
+    # Without --json every scenario prints its line; with it, a bar on stderr (a terminal).
+    bar = DelayedProgress(args.random, "cross-validating in SUMO", eta=True, enabled=args.json)
+    with bar.shown():
+        for k in range(args.random):
+            bar.count(k, args.random)
+            rows.append(_one(k, draw(rng), args.json))
+    law_worst = [r["law_worst"] for r in rows]
+    plant_worst = [r["plant_worst"] for r in rows]
     failed = sum(not r["ok"] for r in rows)
     summary = {
         "scenarios": len(rows),
