@@ -108,6 +108,7 @@ FUZZ = settings(
 )
 
 
+@pytest.mark.slow  # 150 analyses, a third of them sampled (the platform config: ~17 s CPU each)
 @pytest.mark.timeout(900)
 @FUZZ
 @given(doc=mutated())
