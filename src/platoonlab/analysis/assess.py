@@ -26,7 +26,8 @@ from platoonlab.analysis.laws import paper_law, require_linearization
 from platoonlab.analysis.margins import loop_stability
 from platoonlab.analysis.params import LoopParams, is_mpf_vehicle, loop_params
 from platoonlab.analysis.platoon_stability import stability
-from platoonlab.analysis.report import AnalysisReport, HinfEntry, RatioNorm, VehicleReport
+from platoonlab.analysis.ratios import RatioNorm
+from platoonlab.analysis.report import AnalysisReport, HinfEntry, VehicleReport
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
 

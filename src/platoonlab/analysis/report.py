@@ -39,6 +39,8 @@ from platoonlab.analysis.mean_square import MeanSquare
 from platoonlab.analysis.params import loop_params
 from platoonlab.analysis.peaks import FloatArray
 from platoonlab.analysis.platoon_stability import PlatoonStability
+from platoonlab.analysis.ratios import RatioNorm
+from platoonlab.analysis.robust_delay import RobustDelay
 from platoonlab.analysis.sampled import SampledAnalysis
 from platoonlab.config import Config
 
@@ -92,27 +94,6 @@ class HinfEntry:
             "omega": _finite(self.omega),
             "bound": self.bound,
             "margin": _finite(self.margin),
-            "holds": self.holds,
-        }
-
-
-@dataclass(frozen=True)
-class RatioNorm:
-    """An exact ``||G||∞`` from the interconnection, e.g. ``E_3/E_2``, against 1."""
-
-    name: str
-    norm: float
-    omega: float  # [rad/s]
-
-    @property
-    def holds(self) -> bool:
-        return self.norm <= 1 + STRING_TOL
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "norm": _finite(self.norm),
-            "omega": _finite(self.omega),
             "holds": self.holds,
         }
 
@@ -208,6 +189,9 @@ class AnalysisReport:
     # its mean-square verdicts under Bernoulli loss (platoonlab.analysis.mean_square), the
     # reason they were not made, or None when not asked for
     mean_square: MeanSquare | str | None = field(default=None, compare=False)
+    # the sufficient time-varying-delay test (platoonlab.analysis.robust_delay), the reason
+    # it does not apply, or None when not asked for
+    robust_delay: RobustDelay | str | None = field(default=None, compare=False)
 
     # --------------------------------------------------------------- verdicts
     @property
@@ -308,7 +292,17 @@ class AnalysisReport:
             "notes": list(self.notes),
             **self._sampled_dict(),
             **self._mean_square_dict(),
+            **self._robust_dict(),
         }
+
+    def _robust_dict(self) -> dict[str, Any]:
+        """The ``robust_delay`` block (sufficient only); absent when not asked for."""
+        r = self.robust_delay
+        if r is None:
+            return {}
+        if isinstance(r, str):
+            return {"robust_delay": {"applies": False, "sufficient_only": True, "reason": r}}
+        return {"robust_delay": r.to_dict()}
 
     def _mean_square_dict(self) -> dict[str, Any]:
         """The ``mean_square`` block; absent when not asked for."""

@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from platoonlab.analysis import sampled_response as sr
+from platoonlab.analysis.ratios import RatioNorm
 from platoonlab.analysis.sampled_model import (
     SampledSpec,
     beacon_age,
@@ -75,33 +76,12 @@ def _finite(x: float) -> float | None:
 
 
 @dataclass(frozen=True)
-class SampledRatio:
-    """A sampled ratio's sup over (0, π/T_H] and where it is reached [rad/s]."""
-
-    name: str
-    norm: float
-    omega: float
-
-    @property
-    def holds(self) -> bool:
-        return self.norm <= 1.0 + STRING_TOL
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "norm": _finite(self.norm),
-            "omega": _finite(self.omega),
-            "holds": self.holds,
-        }
-
-
-@dataclass(frozen=True)
 class SampledVehicle:
     """Follower ``index``: its sampled ratios beside the continuous ones."""
 
     index: int
-    position_ratio: SampledRatio
-    spacing_ratio: SampledRatio | None  # i >= 2
+    position_ratio: RatioNorm
+    spacing_ratio: RatioNorm | None  # i >= 2
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -280,14 +260,14 @@ def sampled(config: Config, continuous_margin: float | None = None) -> SampledAn
         vehicles = tuple(
             SampledVehicle(
                 index=i,
-                position_ratio=SampledRatio(
+                position_ratio=RatioNorm(
                     f"P{i}/P{i - 1}",
                     float(norms.position.norm[i - 1]),
                     float(norms.position.omega[i - 1]),
                 ),
                 spacing_ratio=None
                 if i < 2
-                else SampledRatio(
+                else RatioNorm(
                     f"E{i}/E{i - 1}",
                     float(norms.spacing.norm[i - 2]),
                     float(norms.spacing.omega[i - 2]),
@@ -299,8 +279,8 @@ def sampled(config: Config, continuous_margin: float | None = None) -> SampledAn
         vehicles = tuple(
             SampledVehicle(
                 index=i,
-                position_ratio=SampledRatio(f"P{i}/P{i - 1}", math.inf, math.nan),
-                spacing_ratio=None if i < 2 else SampledRatio(f"E{i}/E{i - 1}", math.inf, math.nan),
+                position_ratio=RatioNorm(f"P{i}/P{i - 1}", math.inf, math.nan),
+                spacing_ratio=None if i < 2 else RatioNorm(f"E{i}/E{i - 1}", math.inf, math.nan),
             )
             for i in range(1, config.n)
         )
@@ -364,7 +344,10 @@ def with_sampled(report: AnalysisReport) -> AnalysisReport:
     from dataclasses import replace
 
     from platoonlab.analysis.mean_square import mean_square_or_reason
+    from platoonlab.analysis.robust_delay import robust_delay_or_reason
 
+    robust = robust_delay_or_reason(report.config, report.internally_stable, report.delay_margin)
+    report = replace(report, robust_delay=robust)
     block = sampled_or_reason(report.config, report.delay_margin)
     if isinstance(block, str):
         return replace(report, sampled=block, mean_square=f"no sampled loop: {block}")
