@@ -45,13 +45,12 @@ the operator ``v ↦ ∫_{t-τ(t)}^{t} v`` (``(e^{-sτ(t)} - 1) ∘ 1/s``) has L
 ``τ_max`` for any ``τ(t) ∈ [0, τ_max]`` (their bound ``1/sqrt(1 - d)`` for the plain delay
 needs ``dτ/dt <= d < 1``, which per-packet jitter does not satisfy).
 
-The test. Perturbing the loop, ``ℓ_i`` receives ``q_ij(t - Δ) + w_ij`` and the plant gets
-``ℓ_i + w_c,i``; the signals the operators act on are ``z_ij = s e^{-sΔ} q_ij`` and
-``z_c,i = s ℓ_i``. With ``P = M^{-1}(-E w_link + w_c)`` (E puts w_ij in row i) the
-uncertainty sees, at ω,
+The test. Block k is the term ``q_k = c_k(s) P_{j_k}`` of follower ``i_k``'s law
+(``c_k = B_ij`` delayed by Δ, or ``A_ij`` less the plant when undelayed); the law reads
+``q_k`` at its nominal delay plus ``w_k = Φ_k(z_k)``, ``z_k = s e_k q_k`` (``e_k = e^{-sΔ}``
+or 1). With ``M P = -E w`` (E puts w_k in row i_k) the uncertainty sees, at ω,
 
-    T = [ s e^{-sΔ} R M^{-1} (-E)        s e^{-sΔ} R M^{-1}       ]      R_(ij),j = B_ij(s)
-        [ s G M^{-1} (-E)                s (G M^{-1} - I)        ]      G = diag(tau_i s^3 + s^2)
+    T_kl = -s e_k c_k(jω) (M^{-1})_{j_k, i_l}
 
 and the loop is L2 stable (so every spacing error stays bounded) if the constant-delay loop
 is internally stable (exact, :mod:`platoonlab.analysis.platoon_stability`) and
@@ -59,9 +58,10 @@ is internally stable (exact, :mod:`platoonlab.analysis.platoon_stability`) and
 γ, D constant diagonal and ``N`` the entries' peaks
 (:mod:`platoonlab.analysis.robust_gain`). It is SUFFICIENT only: a failed test says nothing.
 ``certified_delta_max`` is the largest common upper bound Δ̄ of every follower
-link's age (each in ``[Δ_min, Δ̄]``, the command holds as configured) that the test
-certifies, by bisection; a constant delay being one admissible variation, it lies below
-the exact constant-delay margin when the own states are not delayed.
+link's age at the ticks (each in ``[Δ_min, Δ̄]``, the hold as configured) that the test
+certifies, by bisection (inf: up to ``searched_to``); ``certified_delta_max_uniform`` lets
+the own delayed states vary too, the paper's uniform delay, and a constant delay being one
+admissible variation, it lies below the exact constant-delay margin.
 
 Left out: losses (with m lost packets in a row the age grows by m T_s; ``losses_tolerated``
 says how many the certified Δ̄ absorbs), prediction of stale data, the timeout fallback,
