@@ -7,8 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from analysis_configs import make_config
 
-from platoonlab.analysis.robust_delay import gamma, robust_delay, robust_delay_or_reason
+from platoonlab.analysis.interconnection import build
+from platoonlab.analysis.platoon_stability import stability
+from platoonlab.analysis.robust_delay import DELAY_TOL, robust_delay, robust_delay_or_reason
+from platoonlab.analysis.robust_delay_loop import gamma, small_gain, structure
 from platoonlab.analysis.robust_gain import entry_peaks
 from platoonlab.config import load_config
 
@@ -70,3 +74,26 @@ def test_predict_is_a_reason() -> None:
     reason = robust_delay_or_reason(cfg, True, 1.0)
     assert isinstance(reason, str)
     assert "predict" in reason
+
+
+def test_bd_certificate_is_finite_and_below_the_exact_margin() -> None:
+    """BD with the paper's gains (tests/analysis/analysis_configs.py): its links close loops,
+    so their certified age bound is finite. A constant uniform delay is one admissible
+    variation, so the certificate with the own states varying too lies below the exact
+    constant-delay margin (0.829 s, platoon_stability); letting only the links vary
+    certifies more (fewer blocks vary). Values of this commit: 0.349 s and 0.702 s."""
+    cfg = make_config(n=4, topology="bd")
+    exact = stability(build(cfg))
+    assert exact.stable
+    assert exact.delay_margin == pytest.approx(0.829, abs=1e-3)
+    r = robust_delay(cfg, exact.stable, exact.delay_margin)
+    assert r.certified
+    links, uniform = r.certified_delta_max, r.certified_delta_max_uniform
+    assert links is not None
+    assert uniform is not None
+    assert math.isfinite(links)
+    assert cfg.delay < uniform < links < exact.delay_margin
+    assert r.to_dict()["certified_delta_max"] == pytest.approx(links)
+    # the bisection's edge: certified just below, not just above
+    st = structure(cfg)
+    assert small_gain(st, links) < 1.0 < small_gain(st, links + 2 * DELAY_TOL)
