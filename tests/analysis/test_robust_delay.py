@@ -9,11 +9,14 @@ import numpy as np
 import pytest
 from analysis_configs import make_config
 
+from platoonlab.analysis.assess import analyze
 from platoonlab.analysis.interconnection import build
 from platoonlab.analysis.platoon_stability import stability
+from platoonlab.analysis.render import render
 from platoonlab.analysis.robust_delay import DELAY_TOL, robust_delay, robust_delay_or_reason
 from platoonlab.analysis.robust_delay_loop import gamma, small_gain, structure
 from platoonlab.analysis.robust_gain import entry_peaks
+from platoonlab.analysis.sampled import with_sampled
 from platoonlab.config import load_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,3 +100,21 @@ def test_bd_certificate_is_finite_and_below_the_exact_margin() -> None:
     # the bisection's edge: certified just below, not just above
     st = structure(cfg)
     assert small_gain(st, links) < 1.0 < small_gain(st, links + 2 * DELAY_TOL)
+
+
+def test_text_report_says_sufficient_and_json_marks_the_search_limit() -> None:
+    """The text report prints the block in three lines naming the test sufficient; a bound
+    certified up to the search limit is written as that limit with a flag, not as null
+    (null: nothing certified)."""
+    cfg = load_config(ROOT / "examples" / "paper_tpf.toml")
+    rep = with_sampled(analyze(cfg))
+    text = render(rep)
+    lines = [ln for ln in text.splitlines() if "Time-varying delay" in ln]
+    assert lines == ["Time-varying delay (SUFFICIENT test only): certified"]
+    assert "largest certified: links >= 1.154 s (searched)" in text
+    block = rep.to_dict()["robust_delay"]
+    assert block["certified_to_search_limit"] is True
+    assert block["certified_delta_max"] == pytest.approx(block["searched_to"])
+    unstable = robust_delay(cfg, False, 0.0)
+    assert "NOT certified, which proves nothing" in unstable.summary()[0]
+    assert unstable.to_dict()["certified_delta_max"] is None

@@ -326,6 +326,12 @@ def render(rep: AnalysisReport, width: int = 110) -> str:
     elif rep.mean_square is not None:
         con.print(_mean_square(rep.mean_square))
         sampled_notes = sampled_notes + rep.mean_square.notes
+    if isinstance(rep.robust_delay, str):
+        con.print(f"Time-varying delay (sufficient test): not analysed: {escape(rep.robust_delay)}")
+    elif rep.robust_delay is not None:
+        for line in rep.robust_delay.summary():
+            con.print(escape(line))
+        sampled_notes += tuple(f"time-varying delay: {n}" for n in rep.robust_delay.notes)
     con.print("Notes:")
     for note in rep.notes + sampled_notes:
         con.print(f"  - {escape(note)}")

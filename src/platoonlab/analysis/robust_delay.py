@@ -85,14 +85,43 @@ class RobustDelay:
             "nominal_delay": self.delay,
             "command_hold": self.command_hold,
             "scaled_gain": _json(self.gain),
-            "certified_delta_max": _json(self.certified_delta_max),
-            "certified_delta_max_uniform": _json(self.certified_delta_max_uniform),
+            "certified_delta_max": self._bound(self.certified_delta_max),
+            "certified_delta_max_uniform": self._bound(self.certified_delta_max_uniform),
             "searched_to": self.searched_to,
+            "certified_to_search_limit": self.certified_delta_max == math.inf,
             "exact_constant_delay_margin": _json(self.delay_margin),
             "losses_tolerated": self.losses_tolerated,
             "nominal_stable": self.nominal_stable,
             "notes": list(self.notes),
         }
+
+    def _bound(self, x: float | None) -> float | None:
+        """A certified bound for JSON: null when nothing is certified, ``searched_to``
+        when the whole search is (see ``certified_to_search_limit``)."""
+        return self.searched_to if x == math.inf else x
+
+    def summary(self) -> tuple[str, ...]:
+        """The verdict in three lines of the text report, saying it is sufficient only."""
+        verdict = "certified" if self.certified else "NOT certified, which proves nothing"
+        return (
+            f"Time-varying delay (SUFFICIENT test only): {verdict}",
+            f"  link ages in [{self.delay_min:.4g}, {self.delay_max:.4g}] s, command hold"
+            f" < {self.command_hold:.4g} s: scaled small gain {_num(self.gain)} vs 1",
+            f"  largest certified: links {self._text(self.certified_delta_max)},"
+            f" all delays {self._text(self.certified_delta_max_uniform)};"
+            f" exact constant-delay margin {_num(self.delay_margin)} s",
+        )
+
+    def _text(self, x: float | None) -> str:
+        if x is None:
+            return "none"
+        if x == math.inf:
+            return f">= {self.searched_to:.4g} s (searched)"
+        return f"{x:.4g} s"
+
+
+def _num(x: float) -> str:
+    return "inf" if math.isinf(x) else f"{x:.4g}"
 
 
 def _json(x: float | None) -> float | None:
