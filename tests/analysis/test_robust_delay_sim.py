@@ -4,7 +4,9 @@ Issue 16: "every case certified by the robust-delay test stays stable in long si
 with random delays drawn inside [Δ_min, Δ_max], including adversarial switching patterns".
 The source of every verdict below is :func:`platoonlab.sim.simulate` on the config the
 analysis certified, linear (no limits, no noise, no loss, reverse allowed, collisions do
-not end the run), cruising at 10 m/s after a short leader step.
+not end the run), cruising at 10 m/s after a short leader step. Beacons every step or at
+7, 10 or 30 Hz (periods off the 0.01 s grid: irregular gaps), the law every step or at 10
+or 30 Hz over a 50 Hz low level (30 Hz: ticks not aligned, the longer hold).
 
 The growth criterion. Let ``R_2`` and ``R_3`` be the RMS of all followers' spacing errors
 over the middle and the last third of a run of length T. A loop that grows carries a mode
@@ -20,7 +22,8 @@ GROWTH_MAX = 2 lies 4.5 of those above 1, while it flags any growth with
 ``λ > 3 ln 2 / T`` (0.0017/s). Measured: at T = 300 s (deviation 0.45) about 650 runs of
 certified cases while writing this file gave 0.98-1.45, the largest from random telegraphs
 on a lightly damped PF loop, whose links close no loop (so it cannot be unstable); at
-T = 1200 s, 150 runs of 30 drawn cases gave 0.97-1.09; the uncertified case below 8e4.
+T = 1200 s, 350 runs of 70 drawn cases (scaled gains up to 0.875, half of them BD or
+BDL) gave 0.96-1.09; the uncertified case below 8e4.
 The square waves' half-periods are kept <= 5 s, so that a window holds >= 40 periods.
 
 The adversarial patterns (tests/analysis/switching_jitter.py) switch each packet's delay
@@ -68,11 +71,12 @@ def case(
     taus: tuple[float, ...] = (0.9,),
     delay: float = 0.05,
     own: bool = True,
-    rates: str = "none",
+    beacons: float | None = None,
+    control: tuple[float, float] | None = None,
     jitter: dict[str, Any] | None = None,
 ) -> Config:
-    """A linear cruising platoon; ``rates``: "none" (every step), "beacons" (10 Hz
-    beacons) or "platform" (10 Hz controller over a 50 Hz low level, 10 Hz beacons)."""
+    """A linear cruising platoon; ``beacons``: the beacon rate [Hz] (None: every step),
+    ``control``: the controller's and the low level's rates [Hz] (None: every step)."""
     kp, kv, ka = gains
     comms: dict[str, Any] = {"delay": delay}
     if jitter is not None:
@@ -99,11 +103,11 @@ def case(
         },
         "leader": {"segments": [{"kind": "step", "start": 1.0, "end": 3.0, "value": 0.5}]},
     }
-    if rates in ("beacons", "platform"):
-        comms["rate"] = 10.0
-    if rates == "platform":
-        controller["rate"] = 10.0
-        doc["lowlevel"] = {"rate": 50.0}
+    if beacons is not None:
+        comms["rate"] = beacons
+    if control is not None:
+        controller["rate"], low = control
+        doc["lowlevel"] = {"rate": low}
     return parse(doc)
 
 
@@ -161,7 +165,8 @@ def patterns(config: Config, extra: float) -> dict[str, dict[str, Any]]:
     taus=hs.lists(hs.floats(0.2, 1.0), min_size=1, max_size=3).map(tuple),
     delay=hs.floats(0.0, 0.2),
     own=hs.booleans(),
-    rates=hs.sampled_from(["none", "beacons", "platform"]),
+    beacons=hs.sampled_from([None, 10.0, 30.0, 7.0]),
+    control=hs.sampled_from([None, (10.0, 50.0), (30.0, 50.0)]),
     extra=hs.floats(0.02, 0.4),
 )
 def test_every_certified_case_stays_bounded_under_random_and_switching_delays(
@@ -174,7 +179,8 @@ def test_every_certified_case_stays_bounded_under_random_and_switching_delays(
     taus: tuple[float, ...],
     delay: float,
     own: bool,
-    rates: str,
+    beacons: float | None,
+    control: tuple[float, float] | None,
     extra: float,
 ) -> None:
     kw: dict[str, Any] = {
@@ -185,7 +191,8 @@ def test_every_certified_case_stays_bounded_under_random_and_switching_delays(
         "taus": taus,
         "delay": delay,
         "own": own,
-        "rates": rates,
+        "beacons": beacons,
+        "control": control,
     }
     # the switching toy spans Δ ± extra (the analysis' interval for it); halve the extra
     # until that is certified
