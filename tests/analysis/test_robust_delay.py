@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from analysis_configs import make_config
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 from platoonlab.analysis.assess import analyze
 from platoonlab.analysis.interconnection import build
@@ -17,9 +20,12 @@ from platoonlab.analysis.robust_delay import DELAY_TOL, robust_delay, robust_del
 from platoonlab.analysis.robust_delay_loop import gamma, small_gain, structure
 from platoonlab.analysis.robust_gain import entry_peaks
 from platoonlab.analysis.sampled import with_sampled
-from platoonlab.config import load_config
+from platoonlab.comms.channel import COL, LinkChannel, LinkParams
+from platoonlab.config import Config, load_config
+from platoonlab.step.stages import EPS, next_tick
 
 ROOT = Path(__file__).resolve().parents[2]
+TOY = f"{Path(__file__).resolve().parent / 'switching_jitter.py'}:switching"
 
 
 def test_scalar_closed_form() -> None:
@@ -118,3 +124,61 @@ def test_text_report_says_sufficient_and_json_marks_the_search_limit() -> None:
     unstable = robust_delay(cfg, False, 0.0)
     assert "NOT certified, which proves nothing" in unstable.summary()[0]
     assert unstable.to_dict()["certified_delta_max"] is None
+
+
+def kernel_ages(config: Config, seconds: float) -> np.ndarray:
+    """The age [s] of the packet link 1 -> 2 holds at every step, by the rules of the
+    simulator's beacon path (src/platoonlab/sim/kernel.py, stage 2): send when
+    ``t >= next_send - EPS dt`` (next tick from its index), the packet's delay from the
+    link's registered draw (:class:`platoonlab.comms.channel.LinkChannel`, the same draw as
+    the engine's), delivery once ``arrival <= t + EPS dt`` (a delay rounded up to whole
+    steps), the newest packet kept."""
+    dt = config.sim.dt
+    params = LinkParams.between(config.comms, 1, 2)
+    channel = LinkChannel(params, seed=config.comms.seed, link=0, dt=dt)
+    period = float(params.row(dt)[COL["period"]])
+    flying: list[tuple[float, int, float]] = []  # (arrival, seq, send time)
+    next_send, seq, newest, held = 0.0, 0, -1, math.nan
+    ages = []
+    for k in range(round(seconds / dt)):
+        t = k * dt
+        if t >= next_send - EPS * dt:
+            flying.append((t + channel.delay(seq), seq, t))
+            seq += 1
+            next_send = next_tick(next_send, period)
+        for item in [f for f in flying if f[0] <= t + EPS * dt]:
+            flying.remove(item)
+            if item[1] > newest:
+                newest, held = item[1], item[2]
+        ages.append(t - held)
+    return np.array(ages)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    delay=hs.floats(0.0, 0.3),
+    rate=hs.sampled_from([None, 7.0, 10.0, 30.0]),
+    jitter=hs.sampled_from(["uniform", "normal", "switching"]),
+    size=hs.floats(0.001, 0.3),
+    seed=hs.integers(0, 1000),
+)
+def test_the_simulators_packet_ages_lie_in_the_analysed_interval(
+    delay: float, rate: float | None, jitter: str, size: float, seed: int
+) -> None:
+    """Every age the beacon path produces lies in [delta_min, delta_max] of the analysis
+    (jitter bounds, delays rounded up to whole dt, the longest gap between send ticks).
+    The exponential is left out: its span (10 means) is exceeded with probability 4.5e-5
+    per packet, which the report's note says."""
+    jit: dict[str, Any] = {
+        "uniform": {"dist": "uniform", "max": size},
+        "normal": {"dist": "normal", "std": size / 6},
+        "switching": {"dist": TOY, "extra": size, "dwell": -3.0},
+    }[jitter]
+    comms: dict[str, Any] = {"delay": delay, "jitter": jit, "seed": seed}
+    if rate is not None:
+        comms["rate"] = rate
+    cfg = make_config(n=3, topology="bd", delay=delay).replace({"comms": comms})
+    ages = kernel_ages(cfg, 60.0)[200:]  # after the first packets arrived
+    st = structure(cfg)
+    assert np.all(ages >= st.delay_min - 1e-9)
+    assert np.all(ages <= st.delay_max + 1e-9)
