@@ -177,6 +177,11 @@ def robust_delay(config: Config, nominal_stable: bool, margin: float) -> RobustD
             f"every link age up to {top:.4g} s is certified: the links close no loop"
             " (predecessors only) or their loop gain stays small"
         )
+    if config.controller.rate is not None or st.send_period > config.sim.dt:
+        notes.append(
+            "sampled loop: its hold and beacon period enter this continuous-time test as"
+            " time-varying delays (conservative); a discrete-time (lifted) test is not built"
+        )
     timeout = config.comms.timeout
     if timeout is not None and st.delay_max >= timeout:
         notes.append(

@@ -14,9 +14,14 @@ link ``j -> i``
     a beacon link holds the newest packet, the sample of j's state at its send time t_s, so
     the law reads ``q_ij(t - τ(t))`` with the age ``τ = t - t_s``. With a total packet delay
     in ``[Δ + lo, Δ + hi]`` (the jitter's bounds; kept >= 0) and send ticks at most T_s
-    apart, at every step ``τ ∈ [max(0, Δ + lo), Δ + hi + T_s]``: the packet sent at the
-    last tick before ``t - Δ - hi`` has arrived (the kernel's ``arrival <= t + EPS dt``), and
-    none arrives early. A link without beacons or jitter reads exactly ``t - Δ`` (no block).
+    apart, at every step ``τ ∈ [max(0, Δ + lo), Δ + hi + T_s]``. The kernel delivers a
+    packet at the first step with ``arrival <= t + EPS dt``, a delay rounded up to whole
+    steps, ``D dt = ceil((Δ + hi) / dt) dt < Δ + hi + dt`` at most: the packet of the last
+    send tick at or before ``t - D dt`` (ticks on the step grid, at most T_s apart, so that
+    tick is after ``t - D dt - T_s``) has arrived, so ``τ <= D dt + T_s - dt < Δ + hi +
+    T_s``; and none arrives early (``τ >= Δ + lo``). tests/analysis/test_robust_delay.py
+    replays the kernel's rules and finds the ages within one dt of both ends. A link
+    without beacons or jitter reads exactly ``t - Δ`` (no block).
 command of follower i
     the law is evaluated at the controller ticks and the plant's input held (ZOH) between
     them, through the low-level loop: ``u_i(t) = ℓ_i(t - σ(t))`` with ``σ ∈ [0, σ_max)``,
