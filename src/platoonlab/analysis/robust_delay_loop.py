@@ -109,7 +109,7 @@ class Block:
         return gamma(self.lo, self.hi)
 
 
-def _jitter_bounds(jit: Any) -> tuple[float, float, str | None]:
+def jitter_bounds(jit: Any) -> tuple[float, float, str | None]:
     """``(lo, hi, note)`` of a jitter's extra delay [s] (0, 0 without jitter)."""
     if jit is None:
         return 0.0, 0.0, None
@@ -174,7 +174,7 @@ def structure(config: Config) -> Structure:
                     f"link {j} -> {i}: delay {lp.delay:g} s differs from comms.delay"
                     f" {config.delay:g} s (one nominal Δ)"
                 )
-            lo, hi, note = _jitter_bounds(lp.jitter)
+            lo, hi, note = jitter_bounds(lp.jitter)
             if note and note not in notes:
                 notes.append(note)
             beacon = lp.rate is not None or lp.jitter is not None
