@@ -29,6 +29,10 @@ def test_jitter_that_cannot_change_the_packet_read_is_exact() -> None:
     v = lifted_verdict(case(**PLATFORM, jitter={"dist": "uniform", "max": 0.05}))
     assert v.certified
     assert v.gain == 0.0
+    # a timeout the ages reach (up to 0.18 s here) would run the fallback: not certified
+    cfg = case(**PLATFORM, jitter={"dist": "uniform", "max": 0.05})
+    assert not lifted_verdict(cfg.replace({"comms.timeout": 0.15})).certified
+    assert lifted_verdict(cfg.replace({"comms.timeout": 0.5})).certified
     # one more step of delay crosses the next tick: the read packet can change
     loop = lifted_loop(case(**PLATFORM, jitter={"dist": "uniform", "max": 0.06}))
     assert loop.gammas((0.11,) * len(loop.links)).max() > 0.0

@@ -234,7 +234,9 @@ class LiftedVerdict:
 
 
 def lifted_verdict(config: Config) -> LiftedVerdict:
-    """The discrete-time robust-delay test of ``config`` (module docstring)."""
+    """The discrete-time robust-delay test of ``config`` (module docstring). Not certified
+    when a packet's age can reach ``comms.timeout`` (the fallback would run); losses are
+    left out, as in :mod:`platoonlab.analysis.robust_delay`."""
     loop = lifted_loop(config)
     his = []
     for m in loop.links:
@@ -243,14 +245,26 @@ def lifted_verdict(config: Config) -> LiftedVerdict:
         his.append(lk.delay + hi)
     g = loop.gain(tuple(his)) if loop.radius <= 1.0 - STABLE_TOL else math.inf
     dt = config.sim.dt
-    start = max(lk.delay for lk in (loop.spec.links[m] for m in loop.links))
+    start = max(loop.spec.links[m].delay for m in loop.links)
     cert: float | None = None
     top = start + SEARCH_STEPS * dt
     if math.isfinite(g):
         first = math.ceil(start / dt - EPS)
         for steps in range(first, first + SEARCH_STEPS + 1):
-            d = steps * dt
-            if loop.gain(tuple(max(d, lo) for lo in loop.lo)) >= 1.0:
+            if loop.gain((steps * dt,) * len(loop.links)) >= 1.0:
                 break
-            cert = d
-    return LiftedVerdict(certified=g < 1.0, gain=g, certified_delta_max=cert, searched_to=top)
+            cert = steps * dt
+    timeout = config.comms.timeout
+    t = loop.timing
+    oldest = (
+        max(
+            beacon_age(t, m, k, loop.steps(hi))
+            for m, hi in zip(loop.links, his, strict=True)
+            for k in range(t.steps)
+        )
+        * t.base
+    )
+    fallback = timeout is not None and oldest >= timeout
+    return LiftedVerdict(
+        certified=g < 1.0 and not fallback, gain=g, certified_delta_max=cert, searched_to=top
+    )
