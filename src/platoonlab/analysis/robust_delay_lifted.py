@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import schur, solve_triangular
+from scipy.linalg import schur
 
 from platoonlab.analysis.robust_delay_loop import jitter_bounds
 from platoonlab.analysis.sampled_model import (
@@ -72,6 +72,7 @@ THETAS = 721  # grid of θ in [0, π] [-]
 MAX_BLOCK_STATES = 1500  # followers' states the frequency sweep takes [-]
 SEARCH_STEPS = 500  # fine steps the certified bound is searched over past the nominal [-]
 STABLE_TOL = 1e-9  # ρ(Φ) must be <= 1 - STABLE_TOL [-]
+CHUNK_ENTRIES = 2_000_000  # complex entries of one chunk of back substitutions [-]
 
 
 @dataclass(frozen=True)
@@ -197,20 +198,26 @@ def lifted_loop(config: Config) -> LiftedLoop:
 def _block_peaks(phi: F, b_l: F, c_l: F, d_l: F) -> F:
     """``N_ml = sup_θ σ̄`` of the L x L blocks of ``T(e^{jθ})``. Through the complex Schur
     form ``Φ = U S U^H`` (S triangular; stable where Φ is defective, as the history's shift
-    registers make it), each θ costs one triangular solve."""
+    registers make it), every θ of a chunk is one back substitution, done for the whole
+    chunk at once."""
     big_l, nk, nf = c_l.shape
-    s, u = schur(phi.astype(np.complex128), output="complex")
+    tri, u = schur(phi.astype(np.complex128), output="complex")
     bm = u.conj().T @ b_l.reshape(nf, big_l * nk)
     cm = c_l.reshape(big_l * nk, nf) @ u
     d = d_l.reshape(big_l * nk, big_l * nk)
-    angles = np.abs(np.angle(np.diag(s)))
+    angles = np.abs(np.angle(np.diag(tri)))
     theta = np.unique(np.concatenate([np.linspace(0, np.pi, THETAS), angles]))
+    chunk = max(1, CHUNK_ENTRIES // max(1, nf * bm.shape[1]))
     peak = np.zeros((nk, nk))
-    eye = np.eye(nf)
-    for th in theta:
-        x = solve_triangular(np.exp(1j * th) * eye - s, bm)
-        tm = (d + cm @ x).reshape(big_l, nk, big_l, nk).transpose(1, 3, 0, 2)  # (K, K, L, L)
-        peak = np.maximum(peak, np.linalg.norm(tm, ord=2, axis=(2, 3)))
+    for start in range(0, theta.size, chunk):
+        z = np.exp(1j * theta[start : start + chunk])
+        x = np.zeros((z.size, nf, bm.shape[1]), dtype=np.complex128)
+        for i in range(nf - 1, -1, -1):  # (z I - S) x = bm, S upper triangular
+            acc = bm[i] + np.einsum("j,tjm->tm", tri[i, i + 1 :], x[:, i + 1 :, :])
+            x[:, i, :] = acc / (z - tri[i, i])[:, None]
+        tm = d + np.einsum("mn,tnk->tmk", cm, x)
+        blocks = tm.reshape(-1, big_l, nk, big_l, nk).transpose(0, 2, 4, 1, 3)
+        peak = np.maximum(peak, np.linalg.norm(blocks, ord=2, axis=(3, 4)).max(axis=0))
     return peak
 
 
