@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 from test_robust_delay_sim import GROWTH_MAX, TOY, case, growth, patterns
 
+from platoonlab.analysis.robust_delay import robust_delay
 from platoonlab.analysis.robust_delay_lifted import lifted_loop, lifted_verdict
 from platoonlab.errors import AnalysisError
 from platoonlab.sim import simulate
@@ -56,3 +57,21 @@ def test_lifted_certified_cases_stay_bounded(kw: dict[str, Any], extra: float) -
     for name, jit in patterns(worst, extra).items():
         ratio = growth(simulate(case(**kw, jitter=jit)))
         assert ratio <= GROWTH_MAX, f"{name}: R3/R2 = {ratio:.3g}"
+
+
+def test_the_report_block_carries_the_lifted_verdict() -> None:
+    """A sampled config's robust_delay block gains ``lifted`` (JSON) and a fourth text line;
+    a config without rates has neither; a sampled config without jitter between followers
+    says why."""
+    cfg = case(**PLATFORM, jitter={"dist": "uniform", "max": 0.2})
+    rd = robust_delay(cfg, True, 0.829)
+    assert rd.to_dict()["lifted"]["certified"] is True
+    assert rd.summary()[-1].startswith("  discrete-time (lifted) test: certified")
+    plain = robust_delay(case(topology="bd"), True, 0.829)
+    assert "lifted" not in plain.to_dict()
+    assert len(plain.summary()) == 3
+    exact = robust_delay(case(**PLATFORM), True, 0.829).to_dict()["lifted"]
+    assert exact == {
+        "applies": False,
+        "reason": "no jitter on a link between followers: the sampled loop is exact",
+    }

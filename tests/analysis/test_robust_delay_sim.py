@@ -112,9 +112,10 @@ def case(
 
 
 def verdict(config: Config) -> RobustDelay:
-    """The robust-delay verdict with the exact constant-delay answer it builds on."""
+    """The continuous-time robust-delay verdict with the exact constant-delay answer it
+    builds on (the lifted test's cases: tests/analysis/test_robust_delay_lifted.py)."""
     exact = stability(ic_.build(config))
-    return robust_delay(config, exact.stable, exact.delay_margin)
+    return robust_delay(config, exact.stable, exact.delay_margin, lifted=False)
 
 
 def send_period(config: Config) -> float:

@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from platoonlab.analysis.robust_delay_lifted import LiftedVerdict, lifted_verdict
 from platoonlab.analysis.robust_delay_loop import Structure, peaks, small_gain, structure
 from platoonlab.analysis.robust_gain import EntryPeaks
 from platoonlab.config import Config
@@ -64,6 +65,7 @@ class RobustDelay:
     send_period: float  # [s]; 0: no beacons
     nominal_stable: bool
     notes: tuple[str, ...]
+    lifted: LiftedVerdict | str | None = None  # the discrete-time test, or why it is not run
 
     @property
     def losses_tolerated(self) -> int | None:
@@ -93,6 +95,7 @@ class RobustDelay:
             "losses_tolerated": self.losses_tolerated,
             "nominal_stable": self.nominal_stable,
             "notes": list(self.notes),
+            **self._lifted_dict(),
         }
 
     def _bound(self, x: float | None) -> float | None:
@@ -100,9 +103,29 @@ class RobustDelay:
         when the whole search is (see ``certified_to_search_limit``)."""
         return self.searched_to if x == math.inf else x
 
+    def _lifted_dict(self) -> dict[str, Any]:
+        if self.lifted is None:
+            return {}
+        if isinstance(self.lifted, str):
+            return {"lifted": {"applies": False, "reason": self.lifted}}
+        return {"lifted": self.lifted.to_dict()}
+
     def summary(self) -> tuple[str, ...]:
-        """The verdict in three lines of the text report, saying it is sufficient only."""
+        """The verdict in three lines of the text report (four with the lifted test),
+        saying it is sufficient only."""
         verdict = "certified" if self.certified else "NOT certified, which proves nothing"
+        lifted: tuple[str, ...] = ()
+        if isinstance(self.lifted, LiftedVerdict):
+            lv = self.lifted
+            top = lv.certified_delta_max
+            cert = "none" if top is None else f"{top:.4g} s"
+            if top is not None and top >= lv.searched_to - 1e-12:
+                cert = f">= {top:.4g} s (searched)"
+            word = "certified" if lv.certified else "NOT certified"
+            lifted = (
+                f"  discrete-time (lifted) test: {word}, gain {_num(lv.gain)} vs 1,"
+                f" largest certified link delay {cert}",
+            )
         return (
             f"Time-varying delay (SUFFICIENT test only): {verdict}",
             f"  link ages in [{self.delay_min:.4g}, {self.delay_max:.4g}] s, command hold"
@@ -110,6 +133,7 @@ class RobustDelay:
             f"  largest certified: links {self._text(self.certified_delta_max)},"
             f" all delays {self._text(self.certified_delta_max_uniform)};"
             f" exact constant-delay margin {_num(self.delay_margin)} s",
+            *lifted,
         )
 
     def _text(self, x: float | None) -> str:
@@ -158,9 +182,13 @@ def certified_bound(
     return good
 
 
-def robust_delay(config: Config, nominal_stable: bool, margin: float) -> RobustDelay:
+def robust_delay(
+    config: Config, nominal_stable: bool, margin: float, lifted: bool = True
+) -> RobustDelay:
     """The test for ``config``: ``nominal_stable`` is the exact constant-delay verdict and
-    ``margin`` [s] the exact constant-delay margin (the bisection looks up to it)."""
+    ``margin`` [s] the exact constant-delay margin (the bisection looks up to it).
+    ``lifted``: also run the discrete-time test on a sampled loop
+    (:mod:`platoonlab.analysis.robust_delay_lifted`); ``certified`` is this module's."""
     st = structure(config)
     notes = list(st.notes)
     top = margin if math.isfinite(margin) else SEARCH_TOP
@@ -177,11 +205,18 @@ def robust_delay(config: Config, nominal_stable: bool, margin: float) -> RobustD
             f"every link age up to {top:.4g} s is certified: the links close no loop"
             " (predecessors only) or their loop gain stays small"
         )
-    if config.controller.rate is not None or st.send_period > config.sim.dt:
+    sampled = config.controller.rate is not None or st.send_period > config.sim.dt
+    lifted_block: LiftedVerdict | str | None = None
+    if sampled:
         notes.append(
             "sampled loop: its hold and beacon period enter this continuous-time test as"
-            " time-varying delays (conservative); a discrete-time (lifted) test is not built"
+            " time-varying delays (conservative); see also the lifted test"
         )
+        if lifted:
+            try:
+                lifted_block = lifted_verdict(config)
+            except AnalysisError as exc:
+                lifted_block = str(exc)
     timeout = config.comms.timeout
     if timeout is not None and st.delay_max >= timeout:
         notes.append(
@@ -210,6 +245,7 @@ def robust_delay(config: Config, nominal_stable: bool, margin: float) -> RobustD
         send_period=st.send_period,
         nominal_stable=nominal_stable,
         notes=tuple(notes),
+        lifted=lifted_block,
     )
 
 
