@@ -33,9 +33,16 @@ and loss can.
 ``loss_margin`` is the largest uniform loss probability q (on every link) with ρ₂ < 1:
 a scan, then bisection to :data:`LOSS_TOL`; 1 when every q < 1 is stable.
 
-Left out: Gilbert-Elliott (Markov) loss, prediction of stale data (its horizon depends on
-the loss history) and the timeout fallback; each is named in the reason when the config
-has it.
+Mean-square string gains: :mod:`~platoonlab.analysis.mean_square_gain` (the ratios of the
+time-averaged second moments under a sinusoidal leader, peaked below π/T_H), next to the
+same gains without loss; ``ms_string_stable`` is mean-square stability and every spacing
+gain ``E_i/E_{i-1}`` (i >= 2) <= 1, the ``error`` criterion of ``analyze``.
+Gilbert-Elliott loss: :mod:`~platoonlab.analysis.mean_square_ge` (Markov modes; stability
+only, the gains and the loss margin are Bernoulli's).
+
+Left out: other loss models (distance: its probability moves with the gap), prediction of
+stale data (its horizon depends on the loss history) and the timeout fallback; each is
+named in the reason or the notes when the config has it.
 """
 
 from __future__ import annotations
@@ -57,7 +64,7 @@ from platoonlab.analysis.sampled_model import (
     step_matrices,
     timing,
 )
-from platoonlab.comms import channel
+from platoonlab.comms import channel, models
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
 
@@ -70,6 +77,8 @@ LOSS_TOP = 0.999  # the largest loss probability the scan tries [-]
 NCV = 40  # Arnoldi vectors of the eigenvalue search [-]
 EIG_K = 6  # eigenvalues sought: ρ² e^{±2jφ} share the modulus of ρ² = |λ|², so k = 1 stalls
 EIG_TOL = 1e-9  # relative tolerance of ρ₂ [-]
+GAIN_TOL = 1e-9  # relative slack of a mean-square gain against 1, as the sampled ratios [-]
+GE_MODEL = "gilbert-elliott"
 
 
 @dataclass(frozen=True)
@@ -189,39 +198,112 @@ def loss_margin(js: JumpSystem) -> float:
     return 1.0
 
 
+def _finite(x: float) -> float | None:
+    return x if np.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class MSGain:
+    """One mean-square gain's sup over (0, π/T_H), where it is reached [rad/s], and the
+    same gain without loss."""
+
+    name: str
+    norm: float
+    omega: float
+    loss_free: float
+    loss_free_omega: float
+
+    @property
+    def holds(self) -> bool:
+        return self.norm <= 1.0 + GAIN_TOL
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "norm": _finite(self.norm),
+            "omega": _finite(self.omega),
+            "holds": self.holds,
+            "loss_free": {"norm": _finite(self.loss_free), "omega": _finite(self.loss_free_omega)},
+        }
+
+
+@dataclass(frozen=True)
+class MSVehicle:
+    """Follower ``index``: its mean-square position and spacing gains."""
+
+    index: int
+    position_gain: MSGain
+    spacing_gain: MSGain | None  # i >= 2
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "position_gain": self.position_gain.to_dict(),
+            "spacing_gain": None if self.spacing_gain is None else self.spacing_gain.to_dict(),
+        }
+
+
 @dataclass(frozen=True)
 class MeanSquare:
-    """Mean-square verdicts of the sampled loop under its configured Bernoulli loss."""
+    """Mean-square verdicts of the sampled loop under its configured loss."""
 
-    loss: tuple[float, ...]  # per link, in the kernel's link order
+    loss: tuple[float, ...]  # per link, in the kernel's link order (stationary loss for GE)
     second_moment_radius: float  # ρ₂ at the configured loss, per hyperperiod
     loss_free_radius: float  # ρ₂ without loss (= ρ²)
-    loss_margin: float  # largest uniform q with ρ₂ < 1 (1: all q < 1)
+    loss_margin: float | None  # largest uniform Bernoulli q with ρ₂ < 1; None under GE
     notes: tuple[str, ...]
+    model: str = "bernoulli"  # or "gilbert-elliott" (on some link)
+    vehicles: tuple[MSVehicle, ...] | None = None  # None: gains not computed (GE)
+    modes: int = 1  # modes of the jump system's Markov chain (1: i.i.d.)
 
     @property
     def stable(self) -> bool:
         return self.second_moment_radius <= 1.0 - STABLE_TOL
 
+    @property
+    def string_stable(self) -> bool | None:
+        """``ms_string_stable``: mean-square stable and every ``E_i/E_{i-1}`` gain <= 1
+        (i >= 2); None where the gains are not computed."""
+        if self.vehicles is None:
+            return None
+        return self.stable and all(
+            v.spacing_gain.holds for v in self.vehicles if v.spacing_gain is not None
+        )
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "applies": True,
+            "loss_model": self.model,
+            "markov_modes": self.modes,
             "mean_square_stable": self.stable,
             "second_moment_radius": self.second_moment_radius,
             "loss_free_radius": self.loss_free_radius,
             "loss": max(self.loss, default=0.0),
             "loss_per_link": list(self.loss),
             "loss_margin": self.loss_margin,
+            "ms_string_stable": self.string_stable,
+            "ms_string_definition": "mean-square stable and sup over 0 < ω < π/T_H of"
+            " sqrt(E|e_i|² / E|e_(i-1)|²) <= 1 for every i >= 2 (time-averaged second moments"
+            " of the stationary response to a sinusoidal leader)",
+            "vehicles": None if self.vehicles is None else [v.to_dict() for v in self.vehicles],
             "notes": list(self.notes),
         }
 
 
-def _reason(config: Config) -> str | None:
+def _link_rows(config: Config) -> npt.NDArray[np.float64]:
     topo = config.topology
     links_ij = tuple((j, i) for i in range(topo.vehicles) for j in topo.neighbors[i])
-    rows = channel.link_table(config.comms, links_ij, config.sim.dt)
-    if np.any(rows[:, channel.COL["loss_model"]] != 0.0):
-        return "a loss model other than Bernoulli: the jump system here has i.i.d. modes"
+    return channel.link_table(config.comms, links_ij, config.sim.dt)
+
+
+def _reason(config: Config) -> str | None:
+    rows = _link_rows(config)
+    known = {0.0, float(models.loss(GE_MODEL).code)}
+    if any(float(c) not in known for c in rows[:, channel.COL["loss_model"]]):
+        return (
+            "a loss model other than Bernoulli or Gilbert-Elliott: the jump system here has"
+            " i.i.d. or Markov modes"
+        )
     if config.comms.stale == "predict":
         return (
             'comms.stale = "predict": the extrapolation horizon depends on the loss history,'
@@ -230,29 +312,111 @@ def _reason(config: Config) -> str | None:
     return None
 
 
-def mean_square(config: Config) -> MeanSquare:
+def ge_chains(config: Config) -> dict[int, Any]:
+    """Link index (kernel order) -> its Gilbert-Elliott chain, for the links that have one."""
+    from platoonlab.analysis.mean_square_ge import GELink
+
+    rows = _link_rows(config)
+    code = float(models.loss(GE_MODEL).code)
+    l0 = channel.COL["loss0"]
+    return {
+        m: GELink(*(float(x) for x in row[l0 : l0 + 4]))
+        for m, row in enumerate(rows)
+        if row[channel.COL["loss_model"]] == code
+    }
+
+
+def ms_vehicles(spec: SampledSpec, loss: npt.ArrayLike) -> tuple[MSVehicle, ...]:
+    """Every follower's mean-square gains at ``loss`` (per link) and without loss."""
+    from platoonlab.analysis import mean_square_gain as msg
+
+    fj = msg.forced_jump(spec)
+    lossy = msg.gain_peaks(msg.adjoint(fj, loss))
+    free = msg.gain_peaks(msg.adjoint(fj, np.zeros(len(spec.links))))
+
+    def gain(name: str, peak: Any, ref: Any, k: int) -> MSGain:
+        return MSGain(
+            name,
+            float(peak.norm[k]),
+            float(peak.omega[k]),
+            float(ref.norm[k]),
+            float(ref.omega[k]),
+        )
+
+    return tuple(
+        MSVehicle(
+            index=i,
+            position_gain=gain(f"P{i}/P{i - 1}", lossy.position, free.position, i - 1),
+            spacing_gain=None
+            if i < 2
+            else gain(f"E{i}/E{i - 1}", lossy.spacing, free.spacing, i - 2),
+        )
+        for i in range(1, spec.n)
+    )
+
+
+def unbounded_vehicles(n: int) -> tuple[MSVehicle, ...]:
+    """Gains of a loop that is not mean-square stable: no stationary moments."""
+    inf, nan = float("inf"), float("nan")
+    return tuple(
+        MSVehicle(
+            index=i,
+            position_gain=MSGain(f"P{i}/P{i - 1}", inf, nan, nan, nan),
+            spacing_gain=None if i < 2 else MSGain(f"E{i}/E{i - 1}", inf, nan, nan, nan),
+        )
+        for i in range(1, n)
+    )
+
+
+def mean_square(config: Config, *, gains: bool = True) -> MeanSquare:
     """The :class:`MeanSquare` verdicts of ``config`` (raises :class:`AnalysisError` when
-    they do not apply)."""
+    they do not apply); ``gains``: also the mean-square string gains (Bernoulli only)."""
+    from platoonlab.analysis.mean_square_ge import markov_radius
+
     reason = _reason(config)
     if reason is not None:
         raise AnalysisError(reason)
     spec = spec_of(config)
     js = jump_system(spec)
-    loss = tuple(lk.loss for lk in spec.links)
-    rho2 = second_moment_radius(js, loss)
+    chains = ge_chains(config)
+    loss = tuple(
+        chains[m].stationary_loss if m in chains else lk.loss for m, lk in enumerate(spec.links)
+    )
+    bern = tuple(0.0 if m in chains else lk.loss for m, lk in enumerate(spec.links))
     rho0 = second_moment_radius(js, uniform(js, 0.0))
-    margin = loss_margin(js)
-    notes = [
-        "Mean square: Bernoulli loss per packet with hold of the last one, as a Markov jump"
-        " linear system on the sampled grid; exact for the linear loop (Costa, Fragoso and"
-        " Marques 2005, Theorem 3.9).",
-    ]
+    notes = []
+    vehicles: tuple[MSVehicle, ...] | None = None
+    if chains:
+        rho2 = markov_radius(js, bern, chains)
+        margin = None
+        notes.append(
+            f"Mean square: Gilbert-Elliott loss on {len(chains)} link(s), a Markov jump linear"
+            f" system with {2 ** len(chains)} modes on the sampled grid; exact for the linear"
+            " loop (Costa, Fragoso and Marques 2005, ch. 3, Markov case, Theorem 3.9). The"
+            " gains and the loss margin are Bernoulli's and not given here."
+        )
+    else:
+        rho2 = second_moment_radius(js, loss)
+        margin = loss_margin(js)
+        notes.append(
+            "Mean square: Bernoulli loss per packet with hold of the last one, as a Markov"
+            " jump linear system on the sampled grid; exact for the linear loop (Costa,"
+            " Fragoso and Marques 2005, Theorem 3.9)."
+        )
+        if gains:
+            stable = rho2 <= 1.0 - STABLE_TOL
+            vehicles = ms_vehicles(spec, loss) if stable else unbounded_vehicles(spec.n)
+            notes.append(
+                "Mean-square gains: sqrt of the ratio of time-averaged second moments under a"
+                " sinusoidal leader, sup over 0 < ω < π/T_H; without loss they are the RMS"
+                " ratios of the steady response (its harmonics included)."
+            )
     if config.comms.timeout is not None:
         notes.append(
             "comms.timeout is set: a run of losses longer than it switches to the fallback,"
             " which the mean-square verdict (CACC at every tick) does not model."
         )
-    if not any(lk.loss > 0 for lk in spec.links):
+    if not any(q > 0 for q in loss):
         notes.append("No loss configured: ρ₂ is the loss-free ρ².")
     return MeanSquare(
         loss=loss,
@@ -260,6 +424,9 @@ def mean_square(config: Config) -> MeanSquare:
         loss_free_radius=rho0,
         loss_margin=margin,
         notes=tuple(notes),
+        model=GE_MODEL if chains else "bernoulli",
+        vehicles=vehicles,
+        modes=1 << len(chains),
     )
 
 

@@ -271,9 +271,11 @@ def _sampled(rep: AnalysisReport, s: SampledAnalysis) -> Table:
 
 
 def _mean_square(m: MeanSquare) -> Table:
-    """The mean-square verdicts ``m`` under the configured Bernoulli loss."""
+    """The mean-square verdicts ``m`` under the configured loss."""
+    ge = m.model != "bernoulli"
     t = Table(
-        title="Mean square under Bernoulli loss with hold (EXACT for the linear sampled loop)",
+        title=f"Mean square under {'Gilbert-Elliott' if ge else 'Bernoulli'} loss with hold"
+        " (EXACT for the linear sampled loop)",
         box=box.SIMPLE_HEAD,
         title_justify="left",
     )
@@ -281,13 +283,28 @@ def _mean_square(m: MeanSquare) -> Table:
         t.add_column(name)
     loss = max(m.loss, default=0.0)
     t.add_row(
-        f"mean-square stable at loss {loss:g}",
+        f"mean-square stable at {'stationary ' if ge else ''}loss {loss:g}",
         _yes(m.stable),
         f"second-moment radius {m.second_moment_radius:.6f} vs 1"
-        f" (loss-free {m.loss_free_radius:.6f} = ρ²)",
+        f" (loss-free {m.loss_free_radius:.6f} = ρ²)" + (f"; {m.modes} Markov modes" if ge else ""),
     )
-    margin = "every q < 1" if m.loss_margin >= 1.0 else f"q < {m.loss_margin:.4g}"
-    t.add_row("largest uniform loss, MS stable", margin, "scan and bisection of ρ₂ = 1")
+    if m.loss_margin is not None:
+        margin = "every q < 1" if m.loss_margin >= 1.0 else f"q < {m.loss_margin:.4g}"
+        t.add_row("largest uniform loss, MS stable", margin, "scan and bisection of ρ₂ = 1")
+    if m.vehicles is not None:
+        t.add_row(
+            "mean-square string stable",
+            _yes(bool(m.string_stable)),
+            "every sup sqrt(E|e_i|²/E|e_(i-1)|²) <= 1, i >= 2, ω < π/T_H",
+        )
+        for v in m.vehicles:
+            for g in (v.position_gain, v.spacing_gain):
+                if g is not None:
+                    t.add_row(
+                        f"veh {v.index} MS gain {g.name}",
+                        f"{_norm(g.norm)} {_omega(g.omega)}",
+                        f"loss-free {_norm(g.loss_free)} {_omega(g.loss_free_omega)}",
+                    )
     return t
 
 
