@@ -15,6 +15,10 @@ conditions hold (Theorem 1 with its delay bound and Theorem 2 with h >= h_min, e
 ``internal_stability_conditions``, ``internal_stability_specification``,
 ``string_stability_conditions``, ``hmin_criteria``).
 
+A rate or loss axis (``comms.rate``, ``controller.rate``, ``lowlevel.rate``,
+``comms.loss``) maps the sampled loop instead (:mod:`platoonlab.analysis.map_sampled`):
+``analyze``'s sampled verdicts at every point and, with a loss axis, its mean-square ones.
+
 Any other platoon (heterogeneous vehicles, other topologies, another law through its
 linearisation) is evaluated point by point with the general interconnection analysis
 (:func:`platoonlab.analysis.analyze`), which is exact too but much slower. A law other than
@@ -36,6 +40,7 @@ from platoonlab.analysis import conditions as cond
 from platoonlab.analysis.criteria import DEFAULT, DEFINITIONS, StringCriterion
 from platoonlab.analysis.laws import paper_law, require_linearization
 from platoonlab.analysis.map_grid import STRING_TOL, Progress, closed_form, point_wise
+from platoonlab.analysis.map_sampled import check_sampled_grid, is_sampled, sampled_grid
 from platoonlab.analysis.params import loop_params
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
@@ -53,10 +58,17 @@ AXES: dict[str, str] = {
     "spacing.headway": "h",
     "comms.delay": "delay",
     "vehicle.tau": "tau",
+    "comms.rate": "f_comms",
+    "controller.rate": "f_ctrl",
+    "lowlevel.rate": "f_ll",
+    "comms.loss": "loss",
 }
 """Map axes (dotted config paths) -> the loop parameter they set."""
 
-UNITS = {"kp": "1/s²", "kv": "1/s", "ka": "–", "h": "s", "delay": "s", "tau": "s"}
+UNITS = {
+    "kp": "1/s²", "kv": "1/s", "ka": "–", "h": "s", "delay": "s", "tau": "s",
+    "f_comms": "Hz", "f_ctrl": "Hz", "f_ll": "Hz", "loss": "–",
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -126,6 +138,10 @@ class StabilityMap:
     r: tuple[int, ...]  # the r_i the shading covers
     config: Config = field(repr=False)
     criterion: StringCriterion = DEFAULT
+    spectral_radius: FloatArray | None = None  # sampled maps: ρ per hyperperiod [-]
+    ms_radius: FloatArray | None = None  # loss axis: ρ₂ [-]
+    ms_stable: BoolArray | None = None  # loss axis: ρ₂ < 1
+    ms_string_stable: BoolArray | None = None  # loss axis: every MS spacing gain <= 1
 
     @property
     def string_stable(self) -> BoolArray:
@@ -144,6 +160,8 @@ class StabilityMap:
     @property
     def applicable(self) -> tuple[StringCriterion, ...]:
         """The criteria that apply somewhere on the map (``paper`` needs the paper's law)."""
+        if self.spectral_radius is not None:  # sampled: no H_l, so neither paper nor all
+            return (StringCriterion.ERROR, StringCriterion.POSITION)
         return tuple(
             c for c in StringCriterion if c is not StringCriterion.PAPER or paper_law(self.config)
         )
@@ -159,6 +177,40 @@ class StabilityMap:
         return np.asarray(delays, dtype=np.float64), np.asarray(h, dtype=np.float64)
 
     def to_dict(self) -> dict[str, Any]:
+        return {**self._common_dict(), **self._sampled_dict()}
+
+    def _sampled_dict(self) -> dict[str, Any]:
+        """The sampled map's verdicts and their definitions (absent on the other maps)."""
+        if self.spectral_radius is None:
+            return {}
+        out: dict[str, Any] = {
+            "spectral_radius": _json_floats(self.spectral_radius),
+            "definitions": {
+                "internally_stable": "sampled: spectral radius of the followers' monodromy"
+                " over one hyperperiod < 1",
+                "string_stable": "sampled, criterion error: internally stable and every"
+                " sup |E_i/E_(i-1)| <= 1 for 0 < ω <= π/T_H, i >= 2",
+            },
+        }
+        if (
+            self.ms_stable is not None
+            and self.ms_string_stable is not None
+            and self.ms_radius is not None
+        ):
+            out["second_moment_radius"] = _json_floats(self.ms_radius)
+            out["ms_stable"] = self.ms_stable.tolist()
+            out["ms_string_stable"] = self.ms_string_stable.tolist()
+            out["fraction_ms_stable"] = float(self.ms_stable.mean())
+            out["fraction_ms_string_stable"] = float(self.ms_string_stable.mean())
+            out["definitions"]["ms_stable"] = (
+                "second-moment radius of the jump system under Bernoulli loss with hold < 1"
+            )
+            out["definitions"]["ms_string_stable"] = (
+                "ms stable and every sup sqrt(E|e_i|²/E|e_(i-1)|²) <= 1 below π/T_H, i >= 2"
+            )
+        return out
+
+    def _common_dict(self) -> dict[str, Any]:
         return {
             "x": {"path": self.x.path, "values": self.x.values.tolist()},
             "y": {"path": self.y.path, "values": self.y.values.tolist()},
@@ -184,6 +236,10 @@ class StabilityMap:
     def plot(self) -> Figure:
         """The map's figure (:mod:`platoonlab.plot.maps`); nothing is written:
         ``platoonlab.plot.save(smap.plot(), path)`` does."""
+        if self.spectral_radius is not None:
+            from platoonlab.plot.maps_sampled import plot_sampled_map
+
+            return plot_sampled_map(self)
         from platoonlab.plot.maps import plot_map
 
         return plot_map(self)
@@ -227,6 +283,9 @@ def check_grid(config: Config, x: Axis, y: Axis) -> str:
             except ConfigError as exc:
                 raise ConfigError(f"{opt}: {exc}") from None
     points = x.values.size * y.values.size
+    if is_sampled((x.path, y.path)):
+        check_sampled_grid(config, (x.path, y.path), points)
+        return "sampled"
     if homogeneous_mpf(config):
         if points > bounds.MAP_POINTS_MAX:
             raise ConfigError(
@@ -271,24 +330,34 @@ def stability_map(
             f"--criterion paper: ||H_l||∞ <= 1/r_i is the paper's linear law's criterion;"
             f" controller {config.controller.kind!r} has no H_l (use error, position or all)"
         )
-    if np.any(x.values <= 0) and x.symbol in ("kp", "tau"):
+    positive = ("kp", "tau", "f_comms", "f_ctrl", "f_ll")
+    if np.any(x.values <= 0) and x.symbol in positive:
         raise ConfigError(f"--x: {x.path} must be > 0 on the whole axis")
-    if np.any(y.values <= 0) and y.symbol in ("kp", "tau"):
+    if np.any(y.values <= 0) and y.symbol in positive:
         raise ConfigError(f"--y: {y.path} must be > 0 on the whole axis")
     for axis, opt in ((x, "--x"), (y, "--y")):
         if np.any(axis.values < 0):
             raise ConfigError(f"{opt}: {axis.path} must be >= 0 on the whole axis")
     shape = (y.values.size, x.values.size)
+    grid_points = [
+        {x.path: float(x.values[ix]), y.path: float(y.values[iy])} for iy, ix in np.ndindex(shape)
+    ]
+    if is_sampled((x.path, y.path)):
+        if criterion not in (StringCriterion.ERROR, StringCriterion.POSITION):
+            raise ConfigError(
+                f"--criterion {criterion.value}: a rate/loss map shades the sampled criteria"
+                " error or position (the paper's ||H_l|| is continuous-time)"
+            )
+        with_loss = "comms.loss" in (x.path, y.path)
+        out = sampled_grid(config, grid_points, shape, with_loss, progress)
+        out["string_margin"] = out["margins"][criterion.value]
+        return StabilityMap(x=x, y=y, method="sampled", config=config, criterion=criterion, **out)
     if homogeneous_mpf(config):
         xx, yy = np.meshgrid(x.values, y.values)
         grid = {x.symbol: xx, y.symbol: yy}
         out = closed_form(config, grid, criterion, every_vehicle, progress)
         method = "closed-form"
     else:
-        points = [
-            {x.path: float(x.values[ix]), y.path: float(y.values[iy])}
-            for iy, ix in np.ndindex(shape)
-        ]
-        out = point_wise(config, points, shape, criterion, progress)
+        out = point_wise(config, grid_points, shape, criterion, progress)
         method = "interconnection"
     return StabilityMap(x=x, y=y, method=method, config=config, criterion=criterion, **out)

@@ -393,7 +393,9 @@ def mean_square(config: Config, *, gains: bool = True) -> MeanSquare:
             f"Mean square: Gilbert-Elliott loss on {len(chains)} link(s), a Markov jump linear"
             f" system with {2 ** len(chains)} modes on the sampled grid; exact for the linear"
             " loop (Costa, Fragoso and Marques 2005, ch. 3, Markov case, Theorem 3.9). The"
-            " gains and the loss margin are Bernoulli's and not given here."
+            " gains and the loss margin are Bernoulli's and not given here. Checked against"
+            " Monte-Carlo on the stable side only: a BD case just above 1 decayed in"
+            " simulation, so treat rho_2 slightly above 1 as unconfirmed."
         )
     else:
         rho2 = second_moment_radius(js, loss)
