@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sampled_cases import platform
+from test_mean_square import bd
 
 from platoonlab.analysis.maps import check_grid, parse_axis, stability_map
 from platoonlab.analysis.mean_square import mean_square
@@ -17,24 +18,31 @@ from platoonlab.analysis.sampled import sampled
 from platoonlab.errors import ConfigError
 
 
+# BD at gains x 19.2 (test_mean_square.py): at 2 Hz beacons loss crosses the mean-square
+# boundary (q* = 0.09), so the grid holds both verdicts; 2 and 4 Hz keep the hyperperiod at
+# 0.5 s (5 and 10 base steps), the 3 points of the check take ~1/3 of the map's time each.
 @pytest.mark.slow
 def test_map_verdicts_equal_analyze_at_random_points() -> None:
-    cfg = platform(topology="bd")
-    x = parse_axis("comms.rate=2:20:3", "--x")
-    y = parse_axis("comms.loss=0:0.4:2", "--y")
+    cfg = bd(0.0)
+    x = parse_axis("comms.rate=2:4:2", "--x")
+    y = parse_axis("comms.loss=0:0.3:2", "--y")
     assert check_grid(cfg, x, y) == "sampled"
     smap = stability_map(cfg, x, y)
+    assert smap.ms_stable is not None
+    assert smap.ms_string_stable is not None
     rng = np.random.default_rng(16)
-    for iy, ix in [(int(rng.integers(2)), int(rng.integers(3))) for _ in range(2)]:
+    picked = rng.choice(4, size=3, replace=False)
+    for iy, ix in (divmod(int(k), 2) for k in picked):
         point = cfg.replace({"comms.rate": float(x.values[ix]), "comms.loss": float(y.values[iy])})
         s = sampled(point)
         ms = mean_square(point)
-        assert smap.internally_stable[iy, ix] == s.internally_stable
-        assert smap.string_stable[iy, ix] == s.string_stable
-        assert smap.ms_stable is not None
-        assert smap.ms_string_stable is not None
-        assert smap.ms_stable[iy, ix] == ms.stable
-        assert smap.ms_string_stable[iy, ix] == ms.string_stable
+        where = (float(x.values[ix]), float(y.values[iy]))
+        assert smap.internally_stable[iy, ix] == s.internally_stable, where
+        assert smap.string_stable[iy, ix] == s.string_stable, where
+        assert smap.ms_stable[iy, ix] == ms.stable, where
+        assert smap.ms_string_stable[iy, ix] == bool(ms.string_stable), where
+    assert smap.ms_stable.any()  # both sides of the boundary on the map
+    assert not smap.ms_stable.all()
     data = smap.to_dict()
     assert {"spectral_radius", "ms_stable", "ms_string_stable", "definitions"} <= set(data)
     smap.plot()

@@ -76,7 +76,7 @@ def sampled_point(config: Config, with_loss: bool) -> dict[str, float | bool]:
     out["error"], out["position"] = err, pos
     out["string_stable"] = bool(out["stable"]) and err >= -STRING_TOL
     if with_loss:
-        ms = mean_square(config)
+        ms = mean_square(config, full=False)
         out["ms_radius"] = ms.second_moment_radius
         out["ms_stable"] = ms.stable
         out["ms_string_stable"] = bool(ms.string_stable)

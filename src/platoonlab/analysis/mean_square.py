@@ -326,13 +326,22 @@ def ge_chains(config: Config) -> dict[int, Any]:
     }
 
 
-def ms_vehicles(spec: SampledSpec, loss: npt.ArrayLike) -> tuple[MSVehicle, ...]:
-    """Every follower's mean-square gains at ``loss`` (per link) and without loss."""
+def ms_vehicles(
+    spec: SampledSpec, loss: npt.ArrayLike, loss_free: bool = True
+) -> tuple[MSVehicle, ...]:
+    """Every follower's mean-square gains at ``loss`` (per link) and, with ``loss_free``,
+    without loss (else those are NaN)."""
     from platoonlab.analysis import mean_square_gain as msg
+    from platoonlab.analysis.peaks import Peak
 
     fj = msg.forced_jump(spec)
     lossy = msg.gain_peaks(msg.adjoint(fj, loss))
-    free = msg.gain_peaks(msg.adjoint(fj, np.zeros(len(spec.links))))
+    if loss_free:
+        free = msg.gain_peaks(msg.adjoint(fj, np.zeros(len(spec.links))))
+    else:
+        nan = np.full_like(lossy.position.norm, np.nan)
+        free = msg.GainPeaks(position=Peak(norm=nan, omega=nan),
+                             spacing=Peak(norm=nan[1:], omega=nan[1:]))  # fmt: skip
 
     def gain(name: str, peak: Any, ref: Any, k: int) -> MSGain:
         return MSGain(
@@ -368,9 +377,11 @@ def unbounded_vehicles(n: int) -> tuple[MSVehicle, ...]:
     )
 
 
-def mean_square(config: Config, *, gains: bool = True) -> MeanSquare:
+def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> MeanSquare:
     """The :class:`MeanSquare` verdicts of ``config`` (raises :class:`AnalysisError` when
-    they do not apply); ``gains``: also the mean-square string gains (Bernoulli only)."""
+    they do not apply); ``gains``: also the mean-square string gains (Bernoulli only);
+    ``margin``: also the loss margin (a scan of ρ₂, most of the cost); a map point needs
+    neither it (left None) nor the loss-free gains (``full=False``: both left out)."""
     from platoonlab.analysis.mean_square_ge import markov_radius
 
     reason = _reason(config)
@@ -388,7 +399,7 @@ def mean_square(config: Config, *, gains: bool = True) -> MeanSquare:
     vehicles: tuple[MSVehicle, ...] | None = None
     if chains:
         rho2 = markov_radius(js, bern, chains)
-        margin = None
+        q_star = None
         notes.append(
             f"Mean square: Gilbert-Elliott loss on {len(chains)} link(s), a Markov jump linear"
             f" system with {2 ** len(chains)} modes on the sampled grid; exact for the linear"
@@ -399,7 +410,7 @@ def mean_square(config: Config, *, gains: bool = True) -> MeanSquare:
         )
     else:
         rho2 = second_moment_radius(js, loss)
-        margin = loss_margin(js)
+        q_star = loss_margin(js) if full else None
         notes.append(
             "Mean square: Bernoulli loss per packet with hold of the last one, as a Markov"
             " jump linear system on the sampled grid; exact for the linear loop (Costa,"
@@ -407,7 +418,7 @@ def mean_square(config: Config, *, gains: bool = True) -> MeanSquare:
         )
         if gains:
             stable = rho2 <= 1.0 - STABLE_TOL
-            vehicles = ms_vehicles(spec, loss) if stable else unbounded_vehicles(spec.n)
+            vehicles = ms_vehicles(spec, loss, full) if stable else unbounded_vehicles(spec.n)
             notes.append(
                 "Mean-square gains: sqrt of the ratio of time-averaged second moments under a"
                 " sinusoidal leader, sup over 0 < ω < π/T_H; without loss they are the RMS"
@@ -424,7 +435,7 @@ def mean_square(config: Config, *, gains: bool = True) -> MeanSquare:
         loss=loss,
         second_moment_radius=rho2,
         loss_free_radius=rho0,
-        loss_margin=margin,
+        loss_margin=q_star,
         notes=tuple(notes),
         model=GE_MODEL if chains else "bernoulli",
         vehicles=vehicles,
