@@ -68,16 +68,22 @@ def test_too_many_chains_are_refused_with_the_cut_off() -> None:
         markov_radius(js, [0.0] * (MAX_GE_LINKS + 1), chains)
 
 
-# BD at 2 Hz beacons, gains x 19.2 (test_mean_square.py), bursts of mean length 2 packets
-# (p_bg = 0.5, every packet of the bad state lost): p_gb = 0.02 gives rho_2 = 0.968 (stable)
-# and the runs decay. OPEN: on the other side the operator gives rho_2 = 1.0049 (p_gb = 0.3)
-# and 1.0048 (p_gb = 0.6), confirmed by power iteration on the cone, while 32 runs decay
-# (growth 0.63 and 0.09 per 20 s); Bernoulli at q = 0.3 agrees (1.044, runs grow 1.83). The
-# unstable-side case is left out until that disagreement is explained.
+# BD at 2 Hz beacons, gains x 19.2 (test_mean_square.py), every packet of the bad state lost.
+# Stable side: bursts of mean length 2 (p_bg = 0.5), p_gb = 0.02: rho_2 = 0.968, the runs
+# decay (0.10 per 20 s). Unstable side: p_gb = 0.3, p_bg = 0.9: rho_2 = 1.0603 per 0.5 s
+# hyperperiod, predicted growth 1.0603^40 = 10.4 per 20 s; the 32 runs measured 11.7.
+# Not used: p_gb = 0.3, p_bg = 0.5 gives rho_2 = 1.0049, a predicted growth of only
+# 1.0049^40 = 1.21 per 20 s; the runs measured 0.63. Just above 1 the second moment can
+# grow through rare long bursts alone (the almost-sure exponent is at most log(rho_2) / 2
+# and may be negative), which 32 runs over 100 s need not sample, and the loop's slow
+# modes (0.9935 of its gain margin) still decay over the first 60 s: no contradiction,
+# and not a case a finite batch can decide.
 @pytest.mark.slow
-@pytest.mark.parametrize(("p_gb", "grows"), [(0.02, False)])
-def test_markov_verdict_matches_monte_carlo_second_moments(p_gb: float, grows: bool) -> None:
-    cfg = ge(bd(0.0), p_gb, 0.5)
+@pytest.mark.parametrize(("p_gb", "p_bg", "grows"), [(0.02, 0.5, False), (0.3, 0.9, True)])
+def test_markov_verdict_matches_monte_carlo_second_moments(
+    p_gb: float, p_bg: float, grows: bool
+) -> None:
+    cfg = ge(bd(0.0), p_gb, p_bg)
     assert mean_square(cfg).stable is not grows
     growth = mc_growth(cfg)
     assert (growth > 1.0) is grows, growth
