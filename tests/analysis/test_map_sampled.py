@@ -52,7 +52,7 @@ def test_a_grid_over_the_cap_is_refused_with_the_limit() -> None:
     cfg = platform()
     x = parse_axis("comms.rate=2:50:49", "--x")
     y = parse_axis("comms.loss=0:0.5:51", "--y")
-    with pytest.raises(ConfigError, match=r"at most \d+ points"):
+    with pytest.raises(ConfigError, match=r"estimated at \d+ minutes"):
         check_grid(cfg, x, y)
 
 

@@ -13,6 +13,7 @@ Each point is a full lifted analysis, so the grid is capped (:func:`check_sample
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -21,19 +22,33 @@ import numpy as np
 from platoonlab.analysis import sampled_response as sr
 from platoonlab.analysis.map_grid import Progress
 from platoonlab.analysis.sampled import STABLE_TOL, STRING_TOL, applies, radius
-from platoonlab.analysis.sampled_model import lift, spec_of
+from platoonlab.analysis.sampled_model import lift, spec_of, timing
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError, ConfigError
 
 SAMPLED_AXES = ("comms.rate", "controller.rate", "lowlevel.rate", "comms.loss")
 """Axes that make a map sampled."""
 
-SECONDS_PER_POINT = 1.5
-"""Estimated cost of one sampled point on the paper's platform (4 vehicles, 2 loaded cores)
-[s]: spectral radius, harmonic response and peak search (from the sampled analysis' and the
-gains' timings while developing; not yet a dedicated benchmark)."""
-SECONDS_PER_MS_POINT = 6.0
-"""... and with the mean-square radius and gains added [s]."""
+SECONDS_PER_MS_POINT = 5.0
+"""Fixed cost of one point of a map with a loss axis (spectral radius, harmonic response,
+mean-square radius and gains with their peak search) on the paper's platform (4 vehicles)
+[s]; a point costs ``SECONDS_PER_MS_POINT + SECONDS_PER_MS_STEP L``, L the base steps of
+its hyperperiod (2 at 5 Hz beacons, 5 at 2 Hz, 50-100 at most rates whose period is not
+commensurate with the 0.1 s controller on the 0.01 s grid). Measured: the CPU time
+(``time.process_time()``) of :func:`sampled_point` on examples/paper_tpf_platform.toml with
+``comms.loss = 0.25``: 7.9 s at 5 Hz (L = 2), 12.2 s at 2 Hz (L = 5); the line through
+them. One process on the 2-core development machine shared by ~6 jobs (load 8-11),
+2026-12-16; an idle machine is faster, so the estimate errs on the safe side."""
+SECONDS_PER_MS_STEP = 1.4
+"""... and per base step of the hyperperiod [s] (the gains' adjoint fixed point and the
+second-moment operator iterate over it). A 50-step point (8 Hz) had used 2.5 minutes of
+CPU unfinished in the same conditions, against 75 s from the line: for long hyperperiods
+the estimate is a lower bound, and such a map is refused sooner rather than later."""
+SECONDS_PER_POINT = 1.0
+"""The same without a loss axis (the sampled verdicts only) [s]: fixed part; the profile
+of the 2 Hz point gives the sampled part 21 % of the whole (2.9 of 13.5 s) ..."""
+SECONDS_PER_STEP = 0.3
+"""... and per base step [s]: the same share of SECONDS_PER_MS_STEP."""
 SAMPLED_SECONDS_MAX = 1800.0
 """Largest estimated time of a sampled map [s] (30 minutes)."""
 
@@ -42,23 +57,61 @@ def is_sampled(paths: tuple[str, ...]) -> bool:
     return any(p in SAMPLED_AXES for p in paths)
 
 
-def check_sampled_grid(config: Config, paths: tuple[str, ...], points: int) -> None:
-    """Refuse, before any work, a sampled grid whose estimated time exceeds the cap."""
-    with_loss = "comms.loss" in paths
+def _steps(config: Config, update: dict[str, float]) -> int:
+    """Base steps of the hyperperiod at a grid point (its rates fix it; the loss only
+    through a lossy continuous link, which forces the dt grid)."""
+    try:
+        return timing(spec_of(config.replace(update)), fine_links=True, followers=True).steps
+    except AnalysisError as exc:
+        where = ", ".join(f"{p} = {v:g}" for p, v in update.items())
+        raise ConfigError(f"--x, --y: at {where}: {exc}") from None
+
+
+def estimate_seconds(config: Config, axes: dict[str, np.ndarray]) -> float:
+    """Estimated time of the map over ``axes`` (path -> values) [s]: every point's fixed
+    cost plus its hyperperiod's steps, scaled by the state size (cubic in the vehicles:
+    matrix products; measured at 4 vehicles only)."""
+    with_loss = "comms.loss" in axes
+    fixed, per_step = (
+        (SECONDS_PER_MS_POINT, SECONDS_PER_MS_STEP) if with_loss else
+        (SECONDS_PER_POINT, SECONDS_PER_STEP)
+    )  # fmt: skip
+    scale = (config.n / 4) ** 3
+    points = math.prod(v.size for v in axes.values())
+    if points * fixed * scale > SAMPLED_SECONDS_MAX:  # over the cap whatever the steps
+        return points * fixed * scale
+    rates = [p for p in axes if p != "comms.loss"]
+    base = {"comms.loss": float(np.max(axes["comms.loss"]))} if with_loss else {}
+    repeat = points // math.prod(axes[p].size for p in rates) if rates else points
+    steps = 0
+    for combo in itertools.product(*(axes[p] for p in rates)):
+        update = {**base, **{p: float(v) for p, v in zip(rates, combo, strict=True)}}
+        steps += _steps(config, update) * repeat
+    if not rates:
+        steps = _steps(config, base) * points
+    return (points * fixed + steps * per_step) * scale
+
+
+def check_sampled_grid(config: Config, axes: dict[str, np.ndarray]) -> float:
+    """Refuse, before any work, a sampled grid whose estimated time exceeds the cap;
+    returns the estimate [s]."""
+    paths = tuple(axes)
     if not applies(config) and not {"comms.rate", "controller.rate"} & set(paths):
         raise ConfigError(
             "--x, --y: comms.loss is analysed on the sampled loop; the config has no"
             " controller.rate or comms.rate (map a rate axis too, or set one)"
         )
-    per = SECONDS_PER_MS_POINT if with_loss else SECONDS_PER_POINT
-    per *= (config.n / 4) ** 2
-    limit = max(1, int(SAMPLED_SECONDS_MAX / per))
-    if points > limit:
+    points = math.prod(v.size for v in axes.values())
+    seconds = estimate_seconds(config, axes)
+    if seconds > SAMPLED_SECONDS_MAX:
         raise ConfigError(
-            f"--x, --y: each point of a rate/loss map is a lifted sampled analysis (~{per:.1f} s"
-            f" for {config.n} vehicles): at most {limit} points"
-            f" ({SAMPLED_SECONDS_MAX / 60:.0f} minutes), got {points}"
+            f"--x, --y: each point of a rate/loss map is a lifted sampled analysis: {points}"
+            f" points for {config.n} vehicles are estimated at {seconds / 60:.0f} minutes,"
+            f" more than the {SAMPLED_SECONDS_MAX / 60:.0f} allowed (rates with a short"
+            " hyperperiod beside the other loops are the cheapest, e.g. 2, 5, 10, 20 Hz"
+            " beside a 10 Hz controller)"
         )
+    return seconds
 
 
 def sampled_point(config: Config, with_loss: bool) -> dict[str, float | bool]:

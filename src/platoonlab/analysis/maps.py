@@ -284,7 +284,9 @@ def check_grid(config: Config, x: Axis, y: Axis) -> str:
                 raise ConfigError(f"{opt}: {exc}") from None
     points = x.values.size * y.values.size
     if is_sampled((x.path, y.path)):
-        check_sampled_grid(config, (x.path, y.path), points)
+        if x.path == y.path:
+            raise ConfigError(f"--y: must differ from --x, both are {x.path!r}")
+        check_sampled_grid(config, {x.path: x.values, y.path: y.values})
         return "sampled"
     if homogeneous_mpf(config):
         if points > bounds.MAP_POINTS_MAX:

@@ -82,7 +82,15 @@ def run(args: argparse.Namespace) -> int:
         f" string stable under {criterion.value} ({data['criterion_definition']});"
         f" the others: {others}"
     )
-    if paper_law(config):
+    if smap.method == "sampled":
+        if "fraction_ms_stable" in data:
+            print(
+                f"{100 * data['fraction_ms_stable']:.1f}% mean-square stable,"
+                f" {100 * data['fraction_ms_string_stable']:.1f}% mean-square string stable"
+                " (Bernoulli loss with hold)"
+            )
+        print("Theorem 1 + 2 are continuous-time: not drawn on a sampled map")
+    elif paper_law(config):
         print(f"{100 * data['fraction_sufficient']:.1f}% inside Theorem 1 + 2's sufficient region")
     else:
         print("Theorem 1 + 2 are the paper's law's: not applicable")
