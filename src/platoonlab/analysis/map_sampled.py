@@ -41,8 +41,8 @@ them. One process on the 2-core development machine shared by ~6 jobs (load 8-11
 2026-12-16; an idle machine is faster, so the estimate errs on the safe side."""
 SECONDS_PER_MS_STEP = 1.4
 """... and per base step of the hyperperiod [s] (the gains' adjoint fixed point and the
-second-moment operator iterate over it). A 50-step point (8 Hz) had used 2.5 minutes of
-CPU unfinished in the same conditions, against 75 s from the line: for long hyperperiods
+second-moment operator iterate over it). A 50-step point (8 Hz) had used over 3.5 minutes
+of CPU unfinished in the same conditions, against 75 s from the line: for long hyperperiods
 the estimate is a lower bound, and such a map is refused sooner rather than later."""
 SECONDS_PER_POINT = 1.0
 """The same without a loss axis (the sampled verdicts only) [s]: fixed part; the profile
