@@ -3,8 +3,9 @@ by the sampled verdicts, the mean-square boundaries drawn over them, the config'
 
 Shading (legend names each criterion): internally unstable (spectral radius >= 1); stable
 but the shaded sampled string criterion fails; the criterion holds. With a loss axis the
-mean-square stability boundary (ρ₂ = 1) is a solid line with the unstable side hatched,
-and the mean-square string-stability region is outlined.
+cells that are not mean-square stable (ρ₂ >= 1) are cross-hatched and the mean-square
+string-stable ones hatched, on the same cells as the shading (no interpolation between
+grid points: a verdict is a point's).
 """
 
 from __future__ import annotations
@@ -16,11 +17,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Rectangle
 
 from platoonlab.plot.maps import DESIGN, DPI, SHORT, UNSTABLE, design_value
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from platoonlab.analysis.maps import StabilityMap
 
 FAILS = "#fdae6b"  # stable, the sampled string criterion fails
@@ -50,26 +53,24 @@ def plot_sampled_map(smap: StabilityMap) -> Figure:
         handles.append(Patch(facecolor=FAILS, label=f"sampled {crit} fails, internally stable"))
     if (~stable).any():
         handles.append(Patch(facecolor=UNSTABLE, label="internally unstable: spectral radius ≥ 1"))
+    xe, ye = _edges(x), _edges(y)
     if smap.ms_stable is not None and smap.ms_string_stable is not None:
-        ms = smap.ms_stable.astype(float)
-        if (~smap.ms_stable).any():
-            ax.contourf(x, y, ms, levels=[-0.5, 0.5], colors="none", hatches=["xx"])
-            if smap.ms_stable.any():
-                ax.contour(x, y, ms, levels=[0.5], colors=MS_COLOR, linewidths=1.8)
-        share = 100 * float(smap.ms_stable.mean())
+        unstable = ~smap.ms_stable
+        if unstable.any():
+            _hatch_cells(ax, xe, ye, unstable, "xx", MS_COLOR)
+            share = 100 * float(unstable.mean())
+            label = f"not mean-square stable: ρ₂ ≥ 1 ({share:.0f}% of the map)"
+            handles.append(Patch(facecolor="none", edgecolor=MS_COLOR, hatch="xx", label=label))
+        else:
+            handles.append(Patch(facecolor="none", edgecolor="none",
+                                 label="mean-square stable everywhere: ρ₂ < 1"))  # fmt: skip
+        mss = smap.ms_string_stable
+        _hatch_cells(ax, xe, ye, mss, "//", MS_STRING_COLOR)
+        share = 100 * float(mss.mean())
         handles.append(
-            Patch(facecolor="none", edgecolor=MS_COLOR, hatch="xx",
-                  label=f"not mean-square stable: ρ₂ ≥ 1 ({100 - share:.0f}% of the map)")
-        )  # fmt: skip
-        mss = smap.ms_string_stable.astype(float)
-        if smap.ms_string_stable.any() and not smap.ms_string_stable.all():
-            ax.contour(x, y, mss, levels=[0.5], colors=MS_STRING_COLOR, linestyles="--",
-                       linewidths=1.8)  # fmt: skip
-        share = 100 * float(smap.ms_string_stable.mean())
-        handles.append(
-            Line2D([], [], color=MS_STRING_COLOR, ls="--", lw=1.8,
-                   label=f"ms string stable inside: sup √(E|e_i|²/E|e_(i−1)|²) ≤ 1"
-                   f" ({share:.0f}% of the map)")
+            Patch(facecolor="none", edgecolor=MS_STRING_COLOR, hatch="//",
+                  label=f"ms string stable: sup √(E|e_i|²/E|e_(i−1)|²) ≤ 1, i ≥ 2"
+                  f" ({share:.0f}% of the map)")
         )  # fmt: skip
     dx, dy = design_value(smap, smap.x), design_value(smap, smap.y)
     if dx is not None and dy is not None:
@@ -78,8 +79,8 @@ def plot_sampled_map(smap: StabilityMap) -> Figure:
             zorder=5, label=f"{DESIGN} ({smap.x.path} = {dx:g}, {smap.y.path} = {dy:g})",
         )  # fmt: skip
         handles.append(point)
-    ax.set_xlim(x[0], x[-1])
-    ax.set_ylim(y[0], y[-1])
+    ax.set_xlim(xe[0], xe[-1])  # whole cells: the end points and the star stay inside
+    ax.set_ylim(ye[0], ye[-1])
     ax.set_xlabel(smap.x.label)
     ax.set_ylabel(smap.y.label)
     name = smap.config.source.name if smap.config.source else "config"
@@ -90,3 +91,25 @@ def plot_sampled_map(smap: StabilityMap) -> Figure:
     )
     ax.legend(handles=handles, loc="upper right", fontsize=7.5, framealpha=0.9)
     return fig
+
+
+def _edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges around the grid values ``v`` (midpoints; half a step beyond the ends, not
+    below 0 when the axis starts at or above 0)."""
+    if v.size == 1:
+        half = 0.5 * (abs(float(v[0])) or 1.0)
+        return np.array([v[0] - half, v[0] + half])
+    mid = 0.5 * (v[1:] + v[:-1])
+    low = v[0] - (mid[0] - v[0])
+    low = max(low, 0.0) if v[0] >= 0 else low  # rates and losses: no negative values drawn
+    return np.concatenate(([low], mid, [v[-1] + (v[-1] - mid[-1])]))
+
+
+def _hatch_cells(ax: Axes, xe: np.ndarray, ye: np.ndarray, mask: np.ndarray, hatch: str,
+                 color: str) -> None:  # fmt: skip
+    """Hatch the grid cells where ``mask`` (rows y, columns x) holds, on cell edges."""
+    for iy, ix in zip(*np.nonzero(mask), strict=True):
+        ax.add_patch(
+            Rectangle((xe[ix], ye[iy]), xe[ix + 1] - xe[ix], ye[iy + 1] - ye[iy],
+                      facecolor="none", edgecolor=color, hatch=hatch, lw=0, zorder=3)
+        )  # fmt: skip
