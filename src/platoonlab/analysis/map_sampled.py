@@ -29,22 +29,27 @@ from platoonlab.errors import AnalysisError, ConfigError
 SAMPLED_AXES = ("comms.rate", "controller.rate", "lowlevel.rate", "comms.loss")
 """Axes that make a map sampled."""
 
-SECONDS_PER_MS_POINT = 5.0
+SECONDS_PER_MS_POINT = 20.0
 """Fixed cost of one point of a map with a loss axis (spectral radius, harmonic response,
 mean-square radius and gains with their peak search) on the paper's platform (4 vehicles)
 [s]; a point costs ``SECONDS_PER_MS_POINT + SECONDS_PER_MS_STEP L``, L the base steps of
-its hyperperiod (2 at 5 Hz beacons, 5 at 2 Hz, 50-100 at most rates whose period is not
-commensurate with the 0.1 s controller on the 0.01 s grid). Measured: the CPU time
-(``time.process_time()``) of :func:`sampled_point` on examples/paper_tpf_platform.toml with
-``comms.loss = 0.25``: 7.9 s at 5 Hz (L = 2), 12.2 s at 2 Hz (L = 5); the line through
-them. One process on the 2-core development machine shared by ~6 jobs (load 8-11),
-2026-12-16; an idle machine is faster, so the estimate errs on the safe side."""
+its hyperperiod (1 at 10 Hz beacons, 2 at 5 and 20 Hz, 5 at 2 Hz, 50-100 at most rates
+whose period is not commensurate with the 0.1 s controller on the 0.01 s grid).
+
+Measured, CPU time (``time`` user, ``time.process_time()``) on examples/paper_tpf_platform.toml,
+one process on the 2-core development machine shared by ~6 jobs (load 6-11), 2026-12-16:
+``platoonlab map examples/paper_tpf_platform.toml --x comms.rate=10:20:2
+--y comms.loss=0:0.5:4``: 192 s user for 8 points (L = 1 and 2), 24 s per point;
+:func:`sampled_point` alone at ``comms.loss = 0.25``: 7.9 s at 5 Hz (L = 2), 12.2 s at 2 Hz
+(L = 5). The cost is not L alone: the gains' fixed point (GMRES) takes more iterations as
+the loop's radius nears 1 (20 Hz: ρ = 0.993 per 0.1 s), so the fixed part is set from the
+slow 10/20 Hz points (the safe side for the others) and the step part from the 2/5 Hz
+pair."""
 SECONDS_PER_MS_STEP = 1.4
-"""... and per base step of the hyperperiod [s] (the gains' adjoint fixed point and the
-second-moment operator iterate over it). A 50-step point (8 Hz) had used over 3.5 minutes
-of CPU unfinished in the same conditions, against 75 s from the line: for long hyperperiods
-the estimate is a lower bound, and such a map is refused sooner rather than later."""
-SECONDS_PER_POINT = 1.0
+"""... and per base step of the hyperperiod [s]. A 50-step point (8 Hz) had used over 3.5
+minutes of CPU unfinished in the same conditions, against 90 s from the line: for long
+hyperperiods the estimate is a lower bound, so such a map is refused sooner, not later."""
+SECONDS_PER_POINT = 4.0
 """The same without a loss axis (the sampled verdicts only) [s]: fixed part; the profile
 of the 2 Hz point gives the sampled part 21 % of the whole (2.9 of 13.5 s) ..."""
 SECONDS_PER_STEP = 0.3
