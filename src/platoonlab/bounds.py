@@ -37,6 +37,9 @@ JERK_MAX = 1e6
 BARRIER_RATE_MAX = 1e6
 """Largest barrier rate of the safety supervisor [1/s^2] (``safety.rate``): past it the
 ceiling -decel + rate h is a switch for any gap resolvable in float64."""
+CHECK_SIGMAS_MAX = 1e6
+"""Largest threshold or drift of the gap check [standard deviations] (``[gap_check]``):
+past it no fault of a size below ``DISTANCE_MAX`` would ever be detected."""
 DELAY_MAX = 60.0
 """Largest communication delay, jitter or timeout [s]: a state a minute old is a lost link;
 the exact analysis also lists every crossing delay up to 3 Δ."""

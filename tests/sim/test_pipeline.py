@@ -6,7 +6,8 @@ Python with the kernel's own plant (the exact ZOH step of
 :func:`platoonlab.model.limits.advance_c`), must give the kernel's trajectories and modes to
 the last bit on random configs: every branch (beacons with jitter, Bernoulli and
 Gilbert-Elliott loss, timeouts and the fallback, predict, own-state delay on or off,
-two-rate control with limits, noise, lengths, topologies).
+two-rate control with limits, noise, lengths, topologies, the safety supervisor,
+injected faults and the gap check).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from simcases import make
 from platoonlab.model.limits import advance_c
 from platoonlab.sim.engine import run_plan
 from platoonlab.sim.plan import build
+from platoonlab.step import gapcheck
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import compiled_step, fresh_state
 from platoonlab.step.stages import mode_code
@@ -62,6 +64,18 @@ def random_case(rng: np.random.Generator) -> dict[str, Any]:
         }
     if rng.random() < 0.5:  # the safety supervisor after every law (platoonlab.step.safety)
         case["safety.enabled"] = True
+    if rng.random() < 0.6:  # injected faults and the gap check (platoonlab.step.gapcheck)
+        kind = str(rng.choice(["stuck", "dropout", "bias", "noise", "spoof"]))
+        case["faults"] = [
+            {
+                "kind": kind,
+                "vehicle": int(rng.integers(1, case["platoon.vehicles"])),
+                "start": float(rng.uniform(2.0, 6.0)),
+                "duration": 4.0,
+                "size": {"bias": 0.8, "noise": 0.5, "spoof": -2.0}.get(kind, 0.0),
+            }
+        ]
+        case["gap_check.enabled"] = bool(rng.random() < 0.8)
     return case
 
 
@@ -91,7 +105,8 @@ def pipeline_run(cfg: Any) -> dict[str, np.ndarray]:
                 p[i], v[i], a[i], st.u_ll[i], *coef[i], kp.vmax[0, i], allow[i], stopped[i]
             )
             st.hist[slot, i, 3] = u_app
-    return out | {"mode": mode}
+    events = st.gs[:, gapcheck.RADAR_T : gapcheck.RADAR_T + gapcheck.N_EVENTS].copy()
+    return out | {"mode": mode, "gc": events}
 
 
 @pytest.mark.slow
@@ -106,6 +121,8 @@ def test_the_pipeline_and_the_kernel_agree_to_the_last_bit(seed: int) -> None:
         np.testing.assert_array_equal(got[name], getattr(ref, name)[0], err_msg=f"{name} {case}")
     if ref.du is not None:
         np.testing.assert_array_equal(got["du"], ref.du[0], err_msg=f"du {case}")
+    if ref.detections is not None:
+        np.testing.assert_array_equal(got["gc"], ref.detections[0], err_msg=f"gc {case}")
 
 
 def test_the_random_cases_reach_the_fallback_and_predict() -> None:

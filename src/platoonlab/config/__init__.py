@@ -14,7 +14,8 @@ Modules:
 - :mod:`~.numbers` -- no ``inf``/``nan`` anywhere, bounded gains;
 - one module per table: :mod:`~.platoon` (``[platoon]``, ``[spacing]``), :mod:`~.vehicle`
   (``[vehicle]``, ``[sensors]``, ``[lowlevel]``, ``[[vehicles]]``), :mod:`~.controller`,
-  :mod:`~.comms`, :mod:`~.leader`, :mod:`~.sim`, :mod:`~.safety`, and the subsystems' tables
+  :mod:`~.comms`, :mod:`~.leader`, :mod:`~.sim`, :mod:`~.safety`,
+  :mod:`~.faults`, and the subsystems' tables
   :mod:`~.experiment`, :mod:`~.runtime`, :mod:`~.sumo`, :mod:`~.ros1`;
 - :mod:`~.model` -- :class:`RawConfig` (the document) and :class:`Config` (resolved);
 - :mod:`~.loading` -- :func:`parse`, :func:`loads`, :func:`load_config`, :func:`read_document`;
@@ -77,6 +78,7 @@ from platoonlab.config.comms import (
 from platoonlab.config.controller import ControllerSection, FallbackSection
 from platoonlab.config.errors import format_error, format_location, format_validation, key_text
 from platoonlab.config.experiment import ExperimentSection, SignalSection, V2VSection
+from platoonlab.config.faults import FAULT_KINDS, FaultSection, GapCheckSection
 from platoonlab.config.leader import (
     SEGMENT_KINDS,
     BrakeToStopSegment,
@@ -106,6 +108,7 @@ from platoonlab.config.vehicle import (
 )
 
 __all__ = [
+    "FAULT_KINDS",
     "JITTER_KINDS",
     "JITTER_SCHEMAS",
     "LOSS_SCHEMAS",
@@ -123,6 +126,8 @@ __all__ = [
     "ExperimentSection",
     "ExponentialJitter",
     "FallbackSection",
+    "FaultSection",
+    "GapCheckSection",
     "GilbertElliott",
     "HalfSineSegment",
     "Headway",

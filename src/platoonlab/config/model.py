@@ -13,13 +13,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
 from platoonlab import topology as topo
 from platoonlab.config.base import Section
 from platoonlab.config.comms import CommsSection
 from platoonlab.config.controller import ControllerSection, FallbackSection
 from platoonlab.config.experiment import ExperimentSection
+from platoonlab.config.faults import FaultSection, GapCheckSection
 from platoonlab.config.leader import LeaderSection
 from platoonlab.config.platoon import PlatoonSection, SpacingSection
 from platoonlab.config.ros1 import Ros1Section
@@ -47,6 +48,8 @@ OPTIONAL_TABLES = (
     "sumo",
     "safety",
     "vehicles",
+    "faults",
+    "gap_check",
 )
 """The top-level tables a document may leave out (their defaults apply)."""
 
@@ -70,6 +73,18 @@ class RawConfig(Section):
     sumo: SumoSection = SumoSection()
     safety: SafetySection = SafetySection()
     vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
+    faults: tuple[FaultSection, ...] = Field(default=(), strict=False)
+    gap_check: GapCheckSection = GapCheckSection()
+
+    @model_validator(mode="after")
+    def _faulted_vehicles(self) -> RawConfig:
+        for k, fault in enumerate(self.faults):
+            if fault.vehicle >= self.platoon.vehicles:
+                raise ValueError(
+                    f"faults[{k}].vehicle: must be a follower (1..{self.platoon.vehicles - 1}),"
+                    f" got {fault.vehicle}"
+                )
+        return self
 
     @property
     def tables(self) -> tuple[str, ...]:
@@ -140,6 +155,14 @@ class Config:
     @property
     def safety(self) -> SafetySection:
         return self.raw.safety
+
+    @property
+    def faults(self) -> tuple[FaultSection, ...]:
+        return self.raw.faults
+
+    @property
+    def gap_check(self) -> GapCheckSection:
+        return self.raw.gap_check
 
     @property
     def leader(self) -> LeaderSection:

@@ -18,6 +18,7 @@ from platoonlab.sim.engine import BatchResult, run_batch, run_plan
 from platoonlab.sim.leader import LeaderInput
 from platoonlab.sim.plan import build
 from platoonlab.sim.result import MODE_NAMES, SimulationResult
+from platoonlab.step.gapcheck import detection_events
 
 __all__ = [
     "MODE_NAMES",
@@ -82,4 +83,7 @@ def from_batch(config: Config, batch: BatchResult, run: int) -> SimulationResult
         ),
         safety_departure=du,
         interventions=[] if du is None else metrics.interventions(t, du, batch.dt),
+        detections=None
+        if batch.detections is None
+        else detection_events(config, batch.detections[run]),
     )

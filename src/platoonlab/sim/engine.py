@@ -38,6 +38,7 @@ from platoonlab.sim.jitcache import ensure_compiled
 from platoonlab.sim.kernel import METRICS, KernelOut, KernelPlan, compiled
 from platoonlab.sim.leader import LeaderInput
 from platoonlab.sim.plan import Structure, build
+from platoonlab.step import gapcheck
 from platoonlab.step.laws import LAW_SIGNATURE
 
 F = npt.NDArray[np.float64]
@@ -53,7 +54,10 @@ class BatchResult:
     collision stopped the run); ``collision_time[r]`` [s] and ``collision_vehicle[r]`` the
     first collision (NaN and -1 if none). ``t, p, v, a, u, mode`` are the trajectories,
     shape ``(R, T + 1, N)`` (``t``: ``(T + 1,)``), only when kept; ``du`` the safety
-    supervisor's u_nominal - u held over each sample, kept with them when it is on.
+    supervisor's u_nominal - u held over each sample, kept with them when it is on;
+    ``detections[r, i]`` the gap check's events of vehicle ``i`` (columns
+    :data:`platoonlab.step.gapcheck.EVENTS`: when the radar, V2V were condemned and the safe
+    stop began [s], NaN if never, and by which test), when it is on.
     """
 
     structure: Structure
@@ -68,6 +72,7 @@ class BatchResult:
     u: F | None
     mode: npt.NDArray[np.int8] | None
     du: F | None = None
+    detections: F | None = None
 
     @property
     def metric_names(self) -> tuple[str, ...]:
@@ -141,6 +146,7 @@ def run_plan(
         coll_t=np.full(runs, np.nan),
         coll_i=np.full(runs, -1, dtype=np.int64),
         du=np.zeros((runs, samples, n) if plan.safety and keep else (runs, 1, n)),
+        gc=np.full((runs, n, gapcheck.N_EVENTS), np.nan),
         keep=keep,
     )
     check_law(structure.law, "controller.kind")
@@ -171,6 +177,7 @@ def run_plan(
         u=out.u if keep else None,
         mode=out.mode if keep else None,
         du=out.du if keep and plan.safety else None,
+        detections=out.gc if plan.gap_check else None,
     )
 
 

@@ -35,7 +35,7 @@ from platoonlab.control.linear import linear_law
 from platoonlab.jit import njit
 from platoonlab.model.limits import advance_c, limit_command
 from platoonlab.sim.jitcache import ensure_compiled
-from platoonlab.step import stages
+from platoonlab.step import faults, gapcheck, stages
 from platoonlab.step.laws import LAW_TYPE
 from platoonlab.step.safety import supervise
 from platoonlab.step.stages import mode_code
@@ -115,6 +115,10 @@ class KernelPlan(NamedTuple):
     safety: bool  # the safety supervisor (platoonlab.step.safety) after every law
     sf: F  # (R, N, len(safety.COLUMNS)) its parameters
     pred_link: Ints  # (N,) the link from the predecessor, -1 if none
+    faulty: bool  # some run has [[faults]] (platoonlab.step.faults)
+    faults: F  # (R, F, 5) the injected faults, rows of kind 0 are padding
+    gap_check: bool  # the redundant gap check (platoonlab.step.gapcheck) before every law
+    gp: F  # (R, N, len(gapcheck.PARAMS)) its parameters
 
 
 class KernelOut(NamedTuple):
@@ -130,6 +134,7 @@ class KernelOut(NamedTuple):
     coll_t: F  # (R,) first collision time [s], NaN if none
     coll_i: Ints  # (R,) first colliding vehicle, -1 if none
     du: F  # (R, K, N) u_nominal - u of the safety supervisor (K is 1 unless kept and on)
+    gc: F  # (R, N, gapcheck.N_EVENTS) the gap check's detections (gapcheck.EVENTS)
     keep: bool
 
 
@@ -195,6 +200,11 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
     sf = kp.sf[r]
     pred_link = kp.pred_link
     keep_du = keep and safety
+    faulty = kp.faulty
+    fl = kp.faults[r]
+    gcheck = kp.gap_check
+    gp = kp.gp[r]
+    gs = gapcheck.fresh_state(n)
 
     beacon = np.zeros(n_links, dtype=np.bool_)
     lossy = np.zeros(n_links, dtype=np.bool_)
@@ -410,6 +420,20 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
             gap = p[i - 1] - p[i] - length[i - 1]
             gap_m = sensors.noisy(gap, gap_bias, gap_std, sensors.GAP, seed, i, k)
             gap_rate = v[i - 1] - v[i]
+            plk = pred_link[i]
+            off = 0.0
+            if faulty:
+                gap_m = faults.radar(fl, i, t, dt, gap_m, gs, gapcheck.HELD, seed, k)
+                off = faults.v2v_offset(fl, i, t, dt)
+                if plk >= 0:
+                    vp[i - 1] += off
+            if gcheck:
+                b_gap, b_age = gapcheck.v2v_gap(rx, plk, t, rx_ts, off, p[i], length[i - 1])
+                gap_m = gapcheck.check(i, gp, gs, t, law_dt, gap_m, b_gap, b_age, gap_rate)
+                if math.isnan(gap_m):
+                    gap_m = 0.0  # a safe stop: the law's command is discarded below
+                elif plk >= 0 and gapcheck.v2v_condemned(gs, i):
+                    vp[i - 1] = vp[i] + length[i - 1] + gap_m
             if stale:
                 for lk in range(first, last):
                     known[link_src[lk]] = False
@@ -494,6 +518,8 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
                 u_safe = supervise(cmd, i, sf, gap_m, gap_rate, mv[i], ma[i], a_pred, age)
                 dnom[i] = cmd - u_safe
                 cmd = u_safe
+            if gcheck and not math.isnan(gs[i, gapcheck.STOP_T]):
+                cmd = -gp[i, gapcheck.DECEL]  # the gap check's safe stop
             u_hl[i] = cmd
             if stale and not fallback[i]:
                 met[i, M_FBN] += 1.0
@@ -570,6 +596,8 @@ def _run_one(law: Any, fb_law: Any, kp: KernelPlan, out: KernelOut, r: int) -> N
             met[i, M_JERK] = max(met[i, M_JERK], abs(a[i] - a_old))
     for i in range(n):
         met[i, M_JERK] = met[i, M_JERK] / dt
+        for m in range(gapcheck.N_EVENTS):
+            out.gc[r, i, m] = gs[i, gapcheck.RADAR_T + m]
     out.done[r] = done
 
 

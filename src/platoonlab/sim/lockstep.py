@@ -55,7 +55,8 @@ _EPS = 1e-9  # tolerance of tick comparisons, in units of dt (as in the run-by-r
 def fits(law: Any, plan: KernelPlan) -> bool:
     """Whether the batch of ``plan`` with controller ``law`` is the lockstep kernel's case:
     the linear law, continuous links (no ``comms.rate``), Bernoulli or no loss, no
-    ``controller.rate``, no ``comms.timeout`` and no safety supervisor. Sensor noise,
+    ``controller.rate``, no ``comms.timeout``, no safety supervisor, no ``[[faults]]`` and
+    no gap check. Sensor noise,
     ``delay_own_state``, ``comms.stale``, limits, different gains, delays and τ per run are
     all allowed."""
     rows = plan.links
@@ -68,6 +69,8 @@ def fits(law: Any, plan: KernelPlan) -> bool:
         and not (rows[:, :, ch.LMODEL] != 0.0).any()
         and np.isposinf(plan.timeout).all()
         and not plan.safety
+        and not plan.faulty
+        and not plan.gap_check
     )
 
 

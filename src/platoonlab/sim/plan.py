@@ -30,7 +30,7 @@ from platoonlab.model.lag import coefficient_vector
 from platoonlab.scenario import LeaderProfile, initial_state, leader_profile
 from platoonlab.sim.kernel import KernelPlan
 from platoonlab.sim.leader import LeaderInput, checked
-from platoonlab.step import safety
+from platoonlab.step import faults, gapcheck, safety
 
 F = npt.NDArray[np.float64]
 
@@ -51,6 +51,7 @@ class Structure:
     mem_c: int
     mem_f: int
     safety: bool = False  # the safety supervisor (platoonlab.step.safety) is on
+    gap_check: bool = False  # the redundant gap check (platoonlab.step.gapcheck) is on
 
 
 def structure(config: Config) -> Structure:
@@ -75,6 +76,7 @@ def structure(config: Config) -> Structure:
         mem_c=max(1, int(getattr(config.controller_cls, "memory", 0))),
         mem_f=max(1, int(getattr(config.fallback_cls, "memory", 0))),
         safety=config.safety.active(runtime=False),
+        gap_check=config.gap_check.active(runtime=False, faults=bool(config.faults)),
     )
 
 
@@ -103,7 +105,8 @@ def build(
         if other != st:
             raise SimulationError(
                 f"run {k}: differs from run 0 in its structure (vehicles, topology,"
-                " controller kinds, dt, duration, comms.stale, delay_own_state, safety)"
+                " controller kinds, dt, duration, comms.stale, delay_own_state, safety,"
+                " gap_check)"
             )
     r_count, n, n_links = len(configs), st.n, len(st.links)
     dt = st.dt
@@ -157,6 +160,13 @@ def build(
         )
     else:
         sf = np.zeros((r_count, n, len(safety.COLUMNS)))
+
+    width = max(len(c.faults) for c in configs)
+    fault_rows = np.stack([faults.pack(c, width) for c in configs])
+    if st.gap_check:
+        gp = np.stack([gapcheck.vehicle_rows(c) for c in configs])
+    else:
+        gp = np.zeros((r_count, n, len(gapcheck.PARAMS)))
 
     profiles = _profiles(configs, leaders)
     u0_rows: list[F] = []
@@ -231,6 +241,10 @@ def build(
         safety=bool(st.safety),
         sf=sf,
         pred_link=safety.predecessor_links(configs[0]),
+        faulty=width > 0,
+        faults=fault_rows,
+        gap_check=bool(st.gap_check),
+        gp=gp,
     )
     return st, plan, profiles
 

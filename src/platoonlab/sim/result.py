@@ -40,7 +40,10 @@ class SimulationResult:
     :mod:`platoonlab.sim.metrics`). With the safety supervisor on (``[safety]``,
     :mod:`platoonlab.step.safety`): ``safety_departure`` (T, N) its u_nominal - u held over
     each sample [m/s^2] (0: it let the law through), and ``interventions`` its episodes
-    ``{vehicle, start, duration, max_departure}``; None and ``[]`` when it is off.
+    ``{vehicle, start, duration, max_departure}``; None and ``[]`` when it is off. With
+    the gap check on (``[gap_check]``, :mod:`platoonlab.step.gapcheck`): ``detections``
+    its events ``{vehicle, condemned, test, detected, kind, onset, delay}`` (a source
+    condemned or a safe stop, matched to the injected ``[[faults]]``); None when it is off.
     """
 
     config: Config
@@ -58,6 +61,7 @@ class SimulationResult:
     vehicle_metrics: list[dict[str, Any]] = field(repr=False)
     safety_departure: F | None = field(default=None, repr=False)
     interventions: list[dict[str, Any]] = field(default_factory=list)
+    detections: list[dict[str, Any]] | None = None
 
     @property
     def n(self) -> int:
@@ -110,6 +114,7 @@ class SimulationResult:
             "fallback_episodes": self.fallback,
             "stopped_early": self.stopped_early,
             **({"interventions": self.interventions} if self.safety_departure is not None else {}),
+            **({"detections": self.detections} if self.detections is not None else {}),
             "duration": float(self.t[-1]),
             "config": redact(self.config.to_dict()),
         }

@@ -14,7 +14,11 @@ At step ``k`` (``t_k = k dt``), from the true state ``p, v, a`` (N,):
    predict``) and its range sensor; if any neighbour's data is older than ``timeout`` the
    fallback law runs on the newest own sensors and the range sensor only; with
    ``[safety]`` on, the supervisor (:func:`~platoonlab.step.safety.supervise`) then filters
-   the command on the range sensor and the predecessor's held broadcast;
+   the command on the range sensor and the predecessor's held broadcast; with
+   ``[[faults]]`` the range sensor and the predecessor's position go through the injected
+   faults (:mod:`~platoonlab.step.faults`) and with the gap check on
+   (:mod:`~platoonlab.step.gapcheck`) the law and the supervisor get the trusted gap, or
+   the vehicle makes a safe stop;
 4. the low-level loop at its ticks: jerk and acceleration limits on the held command.
 
 The output to the plants is left in ``StepState.u_ll``; step 5 (advance the plants) is the
@@ -27,6 +31,7 @@ The runtime's vehicle has its own I/O but the same view and law stages
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -37,7 +42,7 @@ from platoonlab import sensors
 from platoonlab.comms import kernel as ch
 from platoonlab.comms.models import LOSS_STATE
 from platoonlab.jit import njit
-from platoonlab.step import stages
+from platoonlab.step import faults, gapcheck, stages
 from platoonlab.step.laws import LAW_TYPE
 from platoonlab.step.safety import supervise
 
@@ -102,6 +107,9 @@ class StepState(NamedTuple):
     now: F  # (3,) the own newest p, v, a (the fallback's)
     sf: F  # (N, len(safety.COLUMNS)) the safety supervisor's parameters
     dnom: F  # (N,) u_nominal - u of the supervisor at the last controller tick [m/s^2]
+    fl: F  # (F, 5) the run's injected faults (platoonlab.step.faults)
+    gp: F  # (N, len(gapcheck.PARAMS)) the gap check's parameters
+    gs: F  # (N, len(gapcheck.STATE)) its state
 
 
 @njit(cache=True)
@@ -179,6 +187,9 @@ def fresh_state(kp: Any, r: int) -> StepState:
         now=np.zeros(3),
         sf=kp.sf[r].copy(),
         dnom=np.zeros(n),
+        fl=kp.faults[r].copy(),
+        gp=kp.gp[r].copy(),
+        gs=gapcheck.fresh_state(n),
     )
 
 
@@ -317,6 +328,20 @@ def control_step(
             )  # fmt: skip
             st.known[i] = True
             gap_m = sensors.noisy(gap[i], gap_bias, gap_std, sensors.GAP, seed, i, k)
+            plk = kp.pred_link[i]
+            off = 0.0
+            if kp.faulty:
+                gap_m = faults.radar(st.fl, i, t, dt, gap_m, st.gs, gapcheck.HELD, seed, k)
+                off = faults.v2v_offset(st.fl, i, t, dt)
+                if plk >= 0:
+                    st.vp[i - 1] += off
+            if kp.gap_check:
+                b_gap, b_age = gapcheck.v2v_gap(st.rx, plk, t, st.rx_ts, off, p[i], st.length[i - 1])
+                gap_m = gapcheck.check(i, st.gp, st.gs, t, law_dt, gap_m, b_gap, b_age, gap_rate[i])
+                if math.isnan(gap_m):
+                    gap_m = 0.0  # a safe stop: the law's command is discarded below
+                elif plk >= 0 and gapcheck.v2v_condemned(st.gs, i):
+                    st.vp[i - 1] = st.vp[i] + st.length[i - 1] + gap_m
             st.now[0] = p[i]
             st.now[1] = st.mv[i]
             st.now[2] = st.ma[i]
@@ -335,6 +360,8 @@ def control_step(
                     u_nom, i, st.sf, gap_m, gap_rate[i], st.mv[i], st.ma[i], a_pred, age
                 )
                 st.dnom[i] = u_nom - st.u_hl[i]
+            if kp.gap_check and not math.isnan(st.gs[i, gapcheck.STOP_T]):
+                st.u_hl[i] = -st.gp[i, gapcheck.DECEL]  # the gap check's safe stop
             if stale and not st.fallback[i]:
                 st.episodes[i] += 1.0
             st.fallback[i] = stale
