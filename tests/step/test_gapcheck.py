@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import sys
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,10 @@ from platoonlab.step import faults, gapcheck
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
 from simcases import make
 
+EXPERIMENT = tomllib.loads(
+    (Path(__file__).resolve().parents[2] / "examples" / "paper_experiment.toml").read_text()
+)
+"""The paper's experiment (its gentle brake: the table's gains collide at -0.2 m/s^2)."""
 NOISE = {"sensors.gap_noise": 0.05, "sensors.speed_noise": 0.02, "sensors.accel_noise": 0.02}
 """The paper's scenario with noise: its LIDAR's 5 cm, odometry 2 cm/s, IMU 2 cm/s^2."""
 SOURCE = {"stuck": "radar", "dropout": "radar", "bias": "radar", "noise": "radar", "spoof": "v2v"}
@@ -31,7 +36,9 @@ DT = 0.01
 
 
 def noisy(extra: dict[str, Any] | None = None) -> Config:
-    return make(NOISE | {"gap_check.enabled": True} | (extra or {}))
+    """The paper's experiment with noise and the check on, and ``extra`` changes."""
+    base = NOISE | {"gap_check.enabled": True, "sim.duration": 75.0}
+    return make(base | (extra or {}), segments=EXPERIMENT["leader"]["segments"])
 
 
 def fault(
@@ -174,7 +181,7 @@ def test_no_false_alarm_in_long_fault_free_runs_of_the_papers_scenario() -> None
 @pytest.mark.slow
 def test_the_fault_free_run_with_the_check_is_the_run_without_it() -> None:
     on = simulate(noisy({"comms.seed": 3}))
-    off = simulate(make(NOISE | {"comms.seed": 3}))
+    off = simulate(noisy({"comms.seed": 3, "gap_check.enabled": "auto"}))
     np.testing.assert_array_equal(on.p, off.p)
     assert on.detections == []
     assert off.detections is None

@@ -119,6 +119,13 @@ def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: f
             f"SAFETY intervention: vehicle {ep['vehicle']} at t = {ep['start']:g} s for"
             f" {ep['duration']:.2f} s, {size}"
         )
+    if result.detections is not None:
+        from platoonlab.step.gapcheck import event_line  # numba: only when it is on
+
+        faults = len(result.config.faults)
+        print(f"gap check: on, {faults} fault(s) injected, {len(result.detections)} detection(s)")
+        for event in result.detections:
+            print(f"GAP CHECK {event_line(event)}")
     print(f"trajectory: {out / ('trajectory' + suffix)}")
     print(f"summary:    {out / 'summary.json'}")
     for path in figures:

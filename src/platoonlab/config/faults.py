@@ -8,9 +8,11 @@ A fault hits follower ``vehicle`` from ``start`` for ``duration`` [s]. ``kind`` 
 (``noise``) or the offset [m] added to the predecessor's broadcast position as the vehicle
 receives it (``spoof``), and must be left out (0) for ``stuck`` and ``dropout``.
 
-``[gap_check] enabled`` is ``"auto"`` (the default), ``true`` or ``false``: ``"auto"`` is off
-in ``simulate`` and ``sweep`` unless the document has ``[[faults]]`` (so the goldens, runs
-without faults, stay bit for bit) and on in the runtime (``launch``).
+``[gap_check] enabled`` is ``"auto"`` (the default), ``true`` or ``false``: ``"auto"`` is on
+when the document has ``[[faults]]``, in ``simulate``, ``sweep`` and ``launch`` alike, and off
+otherwise (so the goldens, runs without faults, and the runtime's fault-free runs stay as
+they were: the runtime's fused positions have not been characterised for the check's
+noise model yet, ``true`` turns it on there).
 """
 
 from __future__ import annotations
@@ -66,8 +68,7 @@ class GapCheckSection(Section):
 
     enabled: Literal["auto"] | bool = Field(
         default="auto",
-        description='"auto" (on in launch, and in simulate when there are [[faults]]),'
-        " true or false",
+        description='"auto" (on when there are [[faults]]), true or false',
     )
     threshold: Sigmas = Field(
         default=20.0, description="H: the CUSUM threshold of the residual [standard deviations]"
@@ -92,8 +93,8 @@ class GapCheckSection(Section):
         default=1.0, description="V2V data older than this [s] is no gap source"
     )
 
-    def active(self, *, runtime: bool, faults: bool) -> bool:
-        """Is the check on: ``enabled``, with ``"auto"`` on in the runtime or with faults."""
+    def active(self, *, faults: bool) -> bool:
+        """Is the check on: ``enabled``, with ``"auto"`` on when there are ``faults``."""
         if self.enabled == "auto":
-            return runtime or faults
+            return faults
         return bool(self.enabled)

@@ -32,6 +32,7 @@ from typing import Protocol
 
 import numpy as np
 
+from platoonlab.comms.rng import run_seed
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
 from platoonlab.model.lag import lag_step, zoh_scalar
@@ -41,6 +42,10 @@ from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
 from platoonlab.runtime.validate import Bounds, State, StateCheck
 from platoonlab.scenario import initial_state
+from platoonlab.step import faults
+
+FAULT_EPS = 1e-3
+"""Tolerance of a fault window's edges is ``1e-9 * FAULT_EPS`` [s] on the platform."""
 
 
 @dataclass(frozen=True)
@@ -126,7 +131,9 @@ class SimAdapter:
     predecessor's truth, extrapolated to now with its speed and acceleration; the range is
     lost when that truth is older than ``[runtime] gap_timeout`` or the heartbeat timeout,
     whichever is longer; an implausible truth (:mod:`~.validate`) is ignored. Sensor noise
-    and bias from ``[sensors]``.
+    and bias from ``[sensors]``; the range reading then goes through the radar faults of
+    ``[[faults]]`` (:func:`platoonlab.step.faults.radar`, the simulator's stage; a spoof is
+    applied to the received beacon by :class:`~platoonlab.runtime.supervisor.Supervisor`).
     """
 
     def __init__(self, config: Config, index: int, bus: Bus, clock: PlatformClock) -> None:
@@ -157,6 +164,10 @@ class SimAdapter:
         self._ahead: tuple[float, float, float, float] | None = None  # (t, p, v, a) of i-1
         self._check = StateCheck(Bounds.of(config, index - 1)) if index > 0 else None
         self._lock = threading.Lock()
+        self.faults = faults.pack(config)
+        self._held = np.full((config.n, 2), np.nan)  # a stuck reading and its fault's start
+        self._seed = run_seed(config.comms.seed)
+        self._reads = 0
         if index > 0:
             bus.subscribe(keys.vehicle(config.runtime.platoon_id, index - 1, "truth"), self._rx)
 
@@ -219,12 +230,21 @@ class SimAdapter:
         s = self.config.sensors
         n = self.rng.standard_normal(3)
         gap = self._true_gap(t)
+        gap = gap + s.gap_bias + s.gap_noise * float(n[2]) if math.isfinite(gap) else gap
+        if self.index > 0:
+            gap = float(
+                faults.radar(
+                    self.faults, self.index, t, FAULT_EPS, gap, self._held, 0, self._seed,
+                    self._reads,
+                )
+            )  # fmt: skip
+        self._reads += 1
         return Readings(
             t=t,
             odom_p=self.p - self.p0,
             odom_v=self.v + s.speed_bias + s.speed_noise * float(n[0]),
             imu_a=self.a + s.accel_bias + s.accel_noise * float(n[1]),
-            gap=gap + s.gap_bias + s.gap_noise * float(n[2]) if math.isfinite(gap) else gap,
+            gap=gap,
         )
 
     def close(self) -> None:

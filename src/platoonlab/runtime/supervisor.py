@@ -27,10 +27,19 @@ The safety supervisor (``[safety]``, on in the runtime unless ``enabled = false`
 :func:`platoonlab.step.safety.supervise` on the fused gap, gap rate, own speed and
 acceleration and the predecessor's newest beacon; :attr:`Decision.departure` is its
 u_nominal - u (0 when it let the law through), which the vehicle reports as an alarm.
+
+The gap check (``[gap_check]``, :mod:`platoonlab.step.gapcheck`, on with ``[[faults]]``):
+before the law, the simulator's stage :func:`platoonlab.step.gapcheck.check` on the raw
+range reading and the predecessor's newest beacon minus the fused own position. The law,
+the fallback and the safety stage then get the trusted gap; with no trusted source the
+vehicle stops (``STOP``, latched). A ``spoof`` fault of ``[[faults]]`` is applied here, to
+the predecessor's position as received (the radar's faults are the adapter's).
+:attr:`Decision.condemned` says what the check has condemned so far.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -43,12 +52,14 @@ from platoonlab.control.base import BoolArray, FloatArray
 from platoonlab.modes import VehicleMode
 from platoonlab.runtime.fusion import Estimate
 from platoonlab.scenario import leader_profile
-from platoonlab.step import safety, stages
+from platoonlab.step import faults, gapcheck, safety, stages
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import compiled_command
 
 DEFAULT_CONTROL_RATE = 10.0
 """Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
+SPOOF_EPS = 1e-3
+"""Tolerance of a fault window's edges is ``1e-9 * SPOOF_EPS`` [s] on the platform."""
 STOPPED_SPEED = 0.01
 """Below this estimated speed a braking vehicle counts as stopped [m/s]."""
 
@@ -107,6 +118,7 @@ class Decision:
     known: BoolArray  # the view's known[] (own entry and fresh neighbours)
     stale: tuple[int, ...]  # neighbours whose data is missing or older than the timeout
     departure: float = 0.0  # u_nominal - u of the safety supervisor [m/s^2] (0: not acting)
+    condemned: tuple[str, ...] = ()  # what the gap check condemned: "radar", "v2v", "safe stop"
 
 
 class Supervisor:
@@ -157,6 +169,10 @@ class Supervisor:
         ) if self.safety else np.zeros((n, len(safety.COLUMNS)))  # fmt: skip
         pred = [lk for lk, j in enumerate(int(x) for x in self.nbrs) if j == index - 1]
         self.pred_link = pred[0] if pred else -1
+        self.gap_check = config.gap_check.active(faults=bool(config.faults)) and index > 0
+        self.gp = gapcheck.vehicle_rows(config)
+        self.gs = gapcheck.fresh_state(n)
+        self.fl = faults.pack(config)
         self._command = compiled_command()
         self._law = LawAddress(self.cls.law)
         self._fb_law = LawAddress(self.fb_cls.law)
@@ -194,7 +210,33 @@ class Supervisor:
             self.vp[j] = self.vv[j] = self.va[j] = self.vu[j] = 0.0
         self.vp[i], self.vv[i], self.va[i], self.vu[i] = own.p, own.v, own.a, u_own
         self.known[i] = True
+        if self.pred_link >= 0:  # a spoofed position (an injected fault)
+            self.vp[i - 1] += faults.v2v_offset(self.fl, i, t, SPOOF_EPS)
         return stale
+
+    def check_gap(self, t: float, dt: float, raw_gap: float, est: Estimate) -> float:
+        """The gap check's trusted gap [m] at tick ``t`` (``dt`` since the last) from the
+        raw range reading and the predecessor's held beacon; NaN: no trusted source. The
+        gap rate is the beacon's speed minus the own when the beacon is fresh, else the
+        fused one."""
+        lk, i = self.pred_link, self.i
+        off = faults.v2v_offset(self.fl, i, t, SPOOF_EPS)
+        b, age = gapcheck.v2v_gap(self.rx, lk, t, self.rx_ts, off, est.p, self.length[i - 1])
+        rate = est.gap_rate
+        if lk >= 0 and age <= self.gp[i, gapcheck.MAX_AGE]:
+            rate = float(self.rx[lk, 1] + self.rx[lk, 2] * age - est.v)
+        if not math.isfinite(rate):
+            rate = 0.0
+        gap = float(gapcheck.check(i, self.gp, self.gs, t, dt, raw_gap, b, age, rate))
+        if lk >= 0 and math.isfinite(gap) and gapcheck.v2v_condemned(self.gs, i):
+            self.vp[i - 1] = self.vp[i] + self.length[i - 1] + gap
+        return gap
+
+    def condemned(self) -> tuple[str, ...]:
+        """What the gap check has condemned so far."""
+        return tuple(
+            what for col, what in gapcheck.SOURCES if not math.isnan(float(self.gs[self.i, col]))
+        )
 
     def _tick(
         self, t: float, est: Estimate, own: Estimate, u_own: float, stale: bool, dt: float,
@@ -225,19 +267,26 @@ class Supervisor:
         stopping: bool = False,
         estop: bool = False,
         dt: float = 0.0,
+        raw_gap: float = math.nan,
     ) -> Decision:
         """One control tick at platform time ``t`` [s] (``dt`` since the previous one).
 
         ``est`` is the newest fused estimate (its gap, gap rate and speed feed ACC, STOP
         and the leader), ``own`` the estimate the law uses for the own entries (``est``
         delayed by Δ), ``u_own`` the previous command, ``newest`` the newest delivered
-        beacon per neighbour.
+        beacon per neighbour, ``raw_gap`` the newest range reading before fusion (the gap
+        check's source A).
         """
         stale_any = self._view(t, own, u_own, newest)
         departure = 0.0
         known = self.known.copy()
         stale = tuple(int(j) for j in self.nbrs if not known[j])
-        mode = self._mode(est, stale_any, running, stopping, estop)
+        safe_stop = False
+        if self.gap_check and running:
+            gap = self.check_gap(t, dt, raw_gap, est)
+            safe_stop = not math.isfinite(gap)
+            est = dataclasses.replace(est, gap=gap if not safe_stop else est.gap)
+        mode = self._mode(est, stale_any, running, stopping or safe_stop, estop)
         cmd = 0.0
         if self.leader is not None and mode == VehicleMode.LEADER:
             cmd = self.leader(t, est.v)
@@ -249,7 +298,8 @@ class Supervisor:
                 departure = u_nom - cmd
             at_rest = cmd <= 0.0 and est.v <= STOPPED_SPEED and not self.veh.allow_reverse
             mode = VehicleMode(stages.mode_code(self.i, stale_any, at_rest))
-        return Decision(mode, cmd, known, stale, departure)
+        condemned = self.condemned() if self.gap_check else ()
+        return Decision(mode, cmd, known, stale, departure, condemned)
 
     def supervise(self, t: float, est: Estimate, u_nom: float) -> float:
         """The safety stage on ``u_nom`` at platform time ``t`` [s]: the simulator's

@@ -95,7 +95,7 @@ LINKS_PERIOD = 1.0
 """Period of the link statistics and of the status [s, platform time]."""
 ALARM = {
     name: msgs.constant("VehicleStatus", f"ALARM_{name}")
-    for name in ("NONE", "FAULT", "DEADLINE", "GAINS_REFUSED", "INVALID", "SAFETY")
+    for name in ("NONE", "FAULT", "DEADLINE", "GAINS_REFUSED", "INVALID", "SAFETY", "GAP_CHECK")
 }
 MAX_EVENTS = 10_000
 """Events kept for summary.json (the oldest are dropped beyond)."""
@@ -179,6 +179,8 @@ class Vehicle:
         self.gains_refused = 0
         self.fault: str | None = None
         self.alarm = (ALARM["NONE"], "")
+        self.raw_gap = math.nan  # the newest range reading [m]
+        self.condemned: tuple[str, ...] = ()  # what the gap check has condemned
         self._safety_acting = False
         self.lifeline = Lifeline.from_env(config.runtime.gcs_timeout)
         self.failure: str | None = None
@@ -305,6 +307,7 @@ class Vehicle:
         self._t_low = t
         self.adapter.step(t)
         r = self.adapter.read(t)
+        self.raw_gap = r.gap  # the gap check's source A (before fusion)
         est = self.fusion.step(t, r.odom_p + self.p0, r.odom_v, r.imu_a, r.gap)
         if not all(math.isfinite(x) for x in (est.p, est.v, est.a)):
             self._fail(t, f"non-finite estimate p={est.p} v={est.v} a={est.a}")
@@ -373,12 +376,14 @@ class Vehicle:
             stopping=self.stopping or self.fault is not None,
             estop=self.estop,
             dt=period,
+            raw_gap=self.raw_gap,
         )
         mode = decision.mode
         if self.fault is not None and not self.estop:
             mode = VehicleMode.FAULT
         self.u_ctrl = decision.u
         self._safety_alarm(t, decision.u, decision.departure)
+        self._gap_check_alarm(t, decision.condemned)
         if not math.isfinite(self.u_ctrl):  # the law failed: the low-level stage brakes
             self._fail(t, f"the controller returned u={self.u_ctrl}")
         if mode != self.mode:
@@ -481,6 +486,16 @@ class Vehicle:
             for name, task in self.tasks.items()
             if name in ("controller", "lowlevel")
         }
+
+    def _gap_check_alarm(self, t: float, condemned: tuple[str, ...]) -> None:
+        """An event and a log line for each source the gap check condemns (and its safe
+        stop), and the alarm from then on (latched, as the condemnation is)."""
+        for what in condemned[len(self.condemned) :]:
+            self.events.append({"gap_check": what, "t": t})
+            self.log(f"GAP CHECK: {what} at t = {t:.2f} s")
+        self.condemned = condemned
+        if condemned and self.alarm[0] == ALARM["NONE"]:
+            self.alarm = (ALARM["GAP_CHECK"], f"gap check: {', '.join(condemned)} condemned")
 
     def _safety_alarm(self, t: float, u: float, departure: float) -> None:
         """An event when the safety supervisor starts or stops overriding the law, and the

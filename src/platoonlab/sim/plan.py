@@ -76,7 +76,7 @@ def structure(config: Config) -> Structure:
         mem_c=max(1, int(getattr(config.controller_cls, "memory", 0))),
         mem_f=max(1, int(getattr(config.fallback_cls, "memory", 0))),
         safety=config.safety.active(runtime=False),
-        gap_check=config.gap_check.active(runtime=False, faults=bool(config.faults)),
+        gap_check=config.gap_check.active(faults=bool(config.faults)),
     )
 
 

@@ -336,7 +336,9 @@ def control_step(
                 if plk >= 0:
                     st.vp[i - 1] += off
             if kp.gap_check:
-                b_gap, b_age = gapcheck.v2v_gap(st.rx, plk, t, st.rx_ts, off, p[i], st.length[i - 1])
+                b_gap, b_age = gapcheck.v2v_gap(
+                    st.rx, plk, t, st.rx_ts, off, p[i], st.length[i - 1]
+                )
                 gap_m = gapcheck.check(i, st.gp, st.gs, t, law_dt, gap_m, b_gap, b_age, gap_rate[i])
                 if math.isnan(gap_m):
                     gap_m = 0.0  # a safe stop: the law's command is discarded below

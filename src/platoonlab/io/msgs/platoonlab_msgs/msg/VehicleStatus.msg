@@ -5,6 +5,7 @@ uint8 ALARM_DEADLINE=2       # a loop missed deadlines in the last status period
 uint8 ALARM_GAINS_REFUSED=3  # a run-time gain change was refused
 uint8 ALARM_INVALID=4        # received messages were dropped in the last status period
 uint8 ALARM_SAFETY=5         # the safety supervisor overrode the law in the last status period
+uint8 ALARM_GAP_CHECK=6      # the gap check condemned a gap source (radar, V2V) or stopped: latched
 uint16 vehicle        # index i
 uint64 seq            # sequence number
 int64 stamp_ns        # send time, wall clock [ns]
