@@ -189,14 +189,14 @@ def test_the_fault_free_run_with_the_check_is_the_run_without_it() -> None:
 
 @pytest.mark.slow
 def test_a_spoofed_position_is_detected_the_radar_kept_and_without_the_check_it_collides() -> None:
-    spoof = {"faults": [fault("spoof", 2, 20.0, -3.0, 40.0)]}
+    spoof = {"faults": [fault("spoof", 2, 20.0, 3.0, 40.0)]}
     with_check = simulate(noisy(spoof))
     without = simulate(noisy(spoof | {"gap_check.enabled": False}))
     assert without.collisions, "the spoof did no harm: the test could not fail"
     assert not with_check.collisions
     (e,) = [e for e in with_check.detections or [] if e["vehicle"] == 2]
     assert (e["condemned"], e["kind"]) == ("v2v", "spoof")
-    assert e["delay"] <= gapcheck.detection_bound(noisy(spoof), "spoof", -3.0, 0.05, DT)
+    assert e["delay"] <= gapcheck.detection_bound(noisy(spoof), "spoof", 3.0, 0.05, DT)
 
 
 @pytest.mark.slow
