@@ -100,7 +100,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     start = time.perf_counter()
     print(f"{'kind':8} {'detected':>9} {'source ok':>9} {'median':>8} {'p95':>8} {'max':>8}"
-          f" {'bound':>8} {'stops':>6}   delays [s]")  # fmt: skip
+          f" {'bound':>8} {'stops':>6}")  # fmt: skip
     for kind in FAULT_KINDS:
         r = one_kind(base, kind, args.runs, rng)
         print(
