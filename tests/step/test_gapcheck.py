@@ -219,3 +219,18 @@ def test_faults_are_validated_with_one_line_errors() -> None:
         make({"faults": [fault("melt", 1, 1.0)]})
     with pytest.raises(ConfigError, match=r"gap_check\.threshold"):
         make({"gap_check.threshold": -1.0})
+
+
+def test_events_are_matched_to_the_latest_fault_begun_and_false_alarms_named() -> None:
+    cfg = noisy({"faults": [fault("bias", 1, 10.0, 1.0), fault("stuck", 1, 30.0)]})
+    det = np.full((cfg.n, gapcheck.N_EVENTS), np.nan)
+    det[1, 0:2] = (30.04, gapcheck.T_STUCK)  # the radar, by the stuck test
+    det[2, 4:6] = (5.0, gapcheck.T_AMBIG)  # a safe stop on a fault-free vehicle
+    events = gapcheck.detection_events(cfg, det)
+    assert [(e["vehicle"], e["condemned"], e["test"], e["kind"]) for e in events] == [
+        (2, "safe stop", "ambiguous", None),
+        (1, "radar", "stuck", "stuck"),
+    ]
+    assert events[1]["delay"] == pytest.approx(0.04)
+    assert gapcheck.event_line(events[0]).endswith("a false alarm (no fault injected)")
+    assert "stuck fault from 30.00 s, delay 0.04 s" in gapcheck.event_line(events[1])
