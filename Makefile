@@ -22,19 +22,23 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	@echo "== 1/3 analysis of the paper's platoon (table two_pf_parameters: examples/paper_tpf.toml)"
+	@echo "== 1/4 analysis of the paper's platoon (table two_pf_parameters: examples/paper_tpf.toml)"
 	$(BIN)/platoonlab analyze examples/paper_tpf.toml --plot out/string_stability.png
 	@echo
-	@echo "== 2/3 the paper's experiment: its leader command, braking at -A_0 (examples/paper_experiment.toml)"
+	@echo "== 2/4 the paper's experiment: its leader command, braking at -A_0 (examples/paper_experiment.toml)"
 	$(BIN)/platoonlab simulate examples/paper_experiment.toml -o out/paper_experiment
 	@echo
-	@echo "== 3/3 a finding: the same gains under a harder brake, -0.2 m/s^2 (examples/collision_brake.toml)"
+	@echo "== 3/4 a finding: the same gains under a harder brake, -0.2 m/s^2 (examples/collision_brake.toml)"
 	$(BIN)/platoonlab simulate examples/collision_brake.toml -o out/collision_brake
 	@echo
-	@echo "demo done. The collision in 3/3 is the expected result, not a fault: under a long constant"
+	@echo "== 4/4 the same brake with the safety supervisor on (examples/collision_brake_safe.toml)"
+	$(BIN)/platoonlab simulate examples/collision_brake_safe.toml -o out/collision_brake_safe
+	@echo
+	@echo "demo done. The collision in 3/4 is the expected result, not a fault: under a long constant"
 	@echo "brake a_0 vehicle 1 (r_1 = 1) tends to the spacing error a_0 (1 - kv h) / kp = -1.05 m, more"
-	@echo "than its gap near standstill; the paper's experiment (2/3) brakes gently and ends at rest."
-	@echo "Figures: out/string_stability.png, out/paper_experiment/*.png, out/collision_brake/*.png"
+	@echo "than its gap near standstill; the paper's experiment (2/4) brakes gently and ends at rest."
+	@echo "In 4/4 the safety supervisor (README 'Safety') trims the commands and the run completes."
+	@echo "Figures: out/string_stability.png, out/paper_experiment/*.png, out/collision_brake*/*.png"
 	@echo "(README, 'What make demo shows')."
 
 lint: $(STAMP)
