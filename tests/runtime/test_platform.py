@@ -71,7 +71,13 @@ def _config(tmp: Path, extra: str = "") -> Path:
     text = PAPER.read_text(encoding="utf-8")
     text = text.replace('kind = "linear"', 'kind = "linear"\nrate = 10.0')
     text = text.replace("[comms]", "[comms]\nrate = 10.0")
-    text += f"\n[runtime]\ntime_scale = {SCALE}\n{extra}"
+    # The law's own run, held to the simulator's: the safety supervisor (on in launch by
+    # default) switches on thresholds of fused estimates, so a run that the barrier touches
+    # differs from the simulation by whole interventions (measured: vehicle 1's gap median
+    # 0.08 m, p95 0.73 m); the supervisor has its own tests (tests/step/test_safety.py,
+    # tests/runtime/test_supervisor.py) and the bag comparison runs with it on
+    # (tests/experiment/test_launch_compare.py).
+    text += f"\n[safety]\nenabled = false\n\n[runtime]\ntime_scale = {SCALE}\n{extra}"
     path = tmp / "platoon.toml"
     path.write_text(text, encoding="utf-8")
     return path
