@@ -35,7 +35,9 @@ def launched(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     text = PAPER.read_text(encoding="utf-8")
     text = text.replace('kind = "linear"', 'kind = "linear"\nrate = 10.0')
     text = text.replace("[comms]", "[comms]\nrate = 10.0")
-    text += f"\n[runtime]\ntime_scale = {SCALE}\n"
+    # The replay simulates the config as written, where "auto" means no supervisor, as in
+    # simulate; the launch runs it unless told otherwise. Said explicitly, both run it.
+    text += f"\n[safety]\nenabled = true\n\n[runtime]\ntime_scale = {SCALE}\n"
     path = tmp / "platoon.toml"
     path.write_text(text, encoding="utf-8")
     bag = tmp / "bag"

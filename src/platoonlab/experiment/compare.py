@@ -340,9 +340,6 @@ def replay(config: Config, aligned: Aligned, leader_file: str | None = None) -> 
         "sim.dt": min(config.sim.dt, duration),
         "sim.stop_on_collision": False,
         "sim.initial": {"positions": [float(x) for x in p0], "speeds": [float(x) for x in v0]},
-        # The recording comes from the platform, whose safety supervisor is on unless the
-        # config turns it off ("auto"): the replay runs the same vehicles.
-        "safety.enabled": config.safety.active(runtime=True),
     }
     return Replay(updates, HeldCommand.of(aligned, u0), how)
 
