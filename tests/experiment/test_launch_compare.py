@@ -35,9 +35,10 @@ def launched(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     text = PAPER.read_text(encoding="utf-8")
     text = text.replace('kind = "linear"', 'kind = "linear"\nrate = 10.0')
     text = text.replace("[comms]", "[comms]\nrate = 10.0")
-    # The replay simulates the config as written, where "auto" means no supervisor, as in
-    # simulate; the launch runs it unless told otherwise. Said explicitly, both run it.
-    text += f"\n[safety]\nenabled = true\n\n[runtime]\ntime_scale = {SCALE}\n"
+    # The law's own run: the safety supervisor (on in launch by default) off in the launch
+    # and in the replay alike. Its interventions would also bias the lag identified from
+    # u -> a (measured with it on: vehicle 2's tau 0.850 s for 0.9 s).
+    text += f"\n[safety]\nenabled = false\n\n[runtime]\ntime_scale = {SCALE}\n"
     path = tmp / "platoon.toml"
     path.write_text(text, encoding="utf-8")
     bag = tmp / "bag"

@@ -90,6 +90,9 @@ gap_noise = {SCAN_NOISE}
 duration = {T_END}
 dt = 0.01
 
+[safety]
+enabled = false        # the law's own run, held to the simulation (README "Safety")
+
 [runtime]
 key = "ros1-bridge-test-key-0123456789"
 gcs_listen = "tcp/127.0.0.1:{ports[0]}"
