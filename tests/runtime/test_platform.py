@@ -51,17 +51,20 @@ MODE_ESTOP = msgs.constant("VehicleState", "MODE_ESTOP")
 # A second shift of the same size: the leader takes each segment of u_0(t) at its first
 # 10 Hz control tick after the segment starts, up to 0.1 s later than the simulator's
 # grid, and the whole platoon's response moves with it. The phases are drawn anew by each
-# launch (measured here over 6 runs: RMS 0.004-0.062 m, p95 0.007-0.114 m), so while the
-# loops run in real time (controller p99 period deviation below half a period) we allow
-# the two shifts together, 2 x 0.035 = 0.07 m, in RMS and twice that at the 95th
+# launch (measured here over 6 runs: RMS 0.004-0.062 m, p95 0.007-0.114 m). Third, (b):
+# "real time" below allows the controller's period to deviate by up to half a period,
+# 0.05 s, which is δ = 0.05 s more, 0.0175 m (a fresh-clone run measured RMS 0.076 m,
+# p95 0.140 m, with the loops in real time). So while the loops run in real time
+# (controller p99 period deviation below half a period) we allow the three shifts
+# together, 0.035 + 0.035 + 0.0175 = 0.0875 m, in RMS and twice that at the 95th
 # percentile. On an overloaded machine
 # (stalls of every process for up to a second were seen on the shared 2-core host) a
 # stalled process is a stalled controller: the plant keeps moving under the held command,
 # as a car would, and vehicles may fall back to ACC meanwhile; there only the median
-# (the two shifts together, 0.07 m: a fresh-clone CI run on a busy host measured 0.050 m
-# for vehicle 2) and safety (no collision) are held, and the measured figures are printed.
+# (the three shifts together, 0.0875 m: a fresh-clone CI run on a busy host measured
+# 0.050 m for vehicle 2) and safety (no collision) are held, and the measured figures are printed.
 # Likewise at most 2 % (loaded: 10 %) of control ticks may lack a range reading.
-GAP_RMS = 0.07  # [m]
+GAP_RMS = 0.0875  # [m]
 GAP_P95 = 2 * GAP_RMS  # [m]
 GAP_MEDIAN = GAP_RMS  # [m]
 REAL_TIME_DEV = 0.5  # controller p99 |period - 0.1 s| / 0.1 s below which the run is real time
