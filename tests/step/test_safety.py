@@ -183,7 +183,8 @@ def test_sumo_with_the_supervisor_does_not_collide() -> None:
         ({"decel": math.nan}, "safety.decel"),
         ({"decel": 4.0, "pred_decel": 3.0}, "safety.decel"),
         ({"brake": 3.0}, "safety.brake"),
-        ({"enabled": "yes"}, "safety.enabled"),
+        ({"enabled": "yes"}, 'safety.enabled: must be "auto", true or false, got \'yes\''),
+        ({"enabled": 1}, 'safety.enabled: must be "auto", true or false, got 1'),
     ],
 )
 def test_bad_safety_tables_are_one_line_errors(table: dict[str, Any], message: str) -> None:

@@ -12,9 +12,9 @@ nan in any table, the controller's gains and the ``[[vehicles]]`` overrides incl
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from platoonlab import bounds as lim
 
@@ -35,6 +35,16 @@ NonNegAccel = Annotated[float, Field(ge=0, le=lim.ACCEL_MAX)]  # [m/s^2]
 Delay = Annotated[float, Field(ge=0, le=lim.DELAY_MAX)]  # [s]
 PosDelay = Annotated[float, Field(gt=0, le=lim.DELAY_MAX)]  # [s]
 Time = Annotated[float, Field(ge=0, le=lim.DURATION_MAX)]  # [s]
+
+
+def _auto_or_bool(value: object) -> object:
+    if value == "auto" or isinstance(value, bool):
+        return value
+    raise ValueError(f'must be "auto", true or false, got {value!r}')
+
+
+AutoBool = Annotated[Literal["auto"] | bool, BeforeValidator(_auto_or_bool)]
+"""A switch whose ``"auto"`` the subsystem resolves (``[safety]``, ``[gap_check]``)."""
 PosTime = Annotated[float, Field(gt=0, le=lim.DURATION_MAX)]  # [s]
 ClockOffset = Annotated[float, Field(ge=-lim.DURATION_MAX, le=lim.DURATION_MAX)]  # [s]
 Rate = Annotated[float, Field(gt=0, le=lim.RATE_MAX)]  # [Hz]

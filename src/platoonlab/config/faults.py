@@ -22,7 +22,7 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from platoonlab import bounds as lim
-from platoonlab.config.base import Offset, PosDistance, PosTime, Section, Time
+from platoonlab.config.base import AutoBool, Offset, PosDistance, PosTime, Section, Time
 
 FAULT_KINDS = ("stuck", "dropout", "bias", "noise", "spoof")
 """The fault kinds, in the order of their codes (1, 2, ...) in :mod:`platoonlab.step.faults`."""
@@ -66,7 +66,7 @@ Sigmas = Annotated[float, Field(gt=0, le=lim.CHECK_SIGMAS_MAX)]  # [-]
 class GapCheckSection(Section):
     """``[gap_check]``: the thresholds of :mod:`platoonlab.step.gapcheck`."""
 
-    enabled: Literal["auto"] | bool = Field(
+    enabled: AutoBool = Field(
         default="auto",
         description='"auto" (on when there are [[faults]]), true or false',
     )

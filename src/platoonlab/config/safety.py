@@ -11,12 +11,12 @@ off.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from pydantic import Field, model_validator
 
 from platoonlab import bounds as lim
-from platoonlab.config.base import Delay, Distance, Section
+from platoonlab.config.base import AutoBool, Delay, Distance, Section
 
 Decel = Annotated[float, Field(gt=0, le=lim.ACCEL_MAX)]  # [m/s^2]
 DEFAULT_DECEL = 3.0
@@ -25,7 +25,7 @@ BarrierRate = Annotated[float, Field(gt=0, le=lim.BARRIER_RATE_MAX)]  # [1/s^2]
 
 
 class SafetySection(Section):
-    enabled: Literal["auto"] | bool = Field(
+    enabled: AutoBool = Field(
         default="auto", description='"auto" (off in simulate, on in launch), true or false'
     )
     decel: Decel | None = Field(
