@@ -83,10 +83,17 @@ def interventions(t: F, du: F, dt: float) -> list[dict[str, Any]]:
     return episodes
 
 
+NORM_FLOOR = 1e-9
+"""[m, m s^0.5] a spacing-error norm at or below this is round-off of a zero error (a
+follower that was never disturbed): a ratio over it says nothing and is not given."""
+
+
 def amplification(norms: F) -> list[float | None]:
-    """``norms[i] / norms[i-1]`` for followers i >= 2 (None where the denominator is 0)."""
+    """``norms[i] / norms[i-1]`` for followers i >= 2 (None where the denominator is at most
+    :data:`NORM_FLOOR`)."""
     return [
-        float(norms[i] / norms[i - 1]) if norms[i - 1] > 0 else None for i in range(2, len(norms))
+        float(norms[i] / norms[i - 1]) if norms[i - 1] > NORM_FLOOR else None
+        for i in range(2, len(norms))
     ]
 
 
