@@ -22,6 +22,7 @@ from platoonlab.config.controller import ControllerSection, FallbackSection
 from platoonlab.config.experiment import ExperimentSection
 from platoonlab.config.faults import FaultSection, GapCheckSection
 from platoonlab.config.leader import LeaderSection
+from platoonlab.config.maneuvers import ManeuverSection, check_maneuvers
 from platoonlab.config.platoon import PlatoonSection, SpacingSection
 from platoonlab.config.ros1 import Ros1Section
 from platoonlab.config.runtime import RuntimeSection
@@ -50,6 +51,7 @@ OPTIONAL_TABLES = (
     "vehicles",
     "faults",
     "gap_check",
+    "maneuvers",
 )
 """The top-level tables a document may leave out (their defaults apply)."""
 
@@ -75,6 +77,7 @@ class RawConfig(Section):
     vehicles: tuple[VehicleOverride, ...] = Field(default=(), strict=False)
     faults: tuple[FaultSection, ...] = Field(default=(), strict=False)
     gap_check: GapCheckSection = GapCheckSection()
+    maneuvers: tuple[ManeuverSection, ...] = Field(default=(), strict=False)
 
     @model_validator(mode="after")
     def _faulted_vehicles(self) -> RawConfig:
@@ -84,6 +87,18 @@ class RawConfig(Section):
                     f"faults[{k}].vehicle: must be a follower (1..{self.platoon.vehicles - 1}),"
                     f" got {fault.vehicle}"
                 )
+        return self
+
+    @model_validator(mode="after")
+    def _maneuvers(self) -> RawConfig:
+        if not self.maneuvers:
+            return self
+        check_maneuvers(self.maneuvers, self.platoon.vehicles, self.sim.duration)
+        if self.gap_check.active(faults=bool(self.faults)):
+            raise ValueError(
+                "maneuvers: not with [gap_check] on (a cut-in looks like a radar fault to the"
+                " gap check); set gap_check.enabled = false"
+            )
         return self
 
     @property
@@ -163,6 +178,10 @@ class Config:
     @property
     def gap_check(self) -> GapCheckSection:
         return self.raw.gap_check
+
+    @property
+    def maneuvers(self) -> tuple[ManeuverSection, ...]:
+        return self.raw.maneuvers
 
     @property
     def leader(self) -> LeaderSection:
