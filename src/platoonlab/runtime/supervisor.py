@@ -203,6 +203,7 @@ class Supervisor:
             stages.neighbour_view(
                 t, 0, self.nbrs.size, self.nbrs, self.rx, self.rx_ts, self.timeout,
                 self.predict, self.horizon, self.vp, self.vv, self.va, self.vu, self.known,
+                np.ones(self.nbrs.size, dtype=np.bool_),
             )
         )  # fmt: skip
         for j in self.nbrs[~self.known[self.nbrs]]:

@@ -38,7 +38,12 @@ def simulate(config: Config, leader: LeaderInput | None = None) -> SimulationRes
     (:class:`~platoonlab.sim.leader.LeaderInput`, e.g. a
     :class:`~platoonlab.scenario.LeaderProfile`), replacing ``[[leader.segments]]``; a
     profile that does not fit the config's grid raises :class:`~platoonlab.errors.InputError`.
+    A config with ``[[maneuvers]]`` runs in the stepped engine (:mod:`platoonlab.sim.stepped`).
     """
+    if config.maneuvers:
+        from platoonlab.sim.stepped import simulate_maneuvers
+
+        return simulate_maneuvers(config, leader)
     structure, plan, _ = build([config], leaders=None if leader is None else [leader])
     batch = run_plan(structure, plan, keep=True)
     return from_batch(config, batch, 0)

@@ -132,6 +132,11 @@ def run_plan(
     :func:`platoonlab.sim.kernel.compiled`). All give the same results to the last bit;
     the switches are for tests and benchmarks.
     """
+    if plan.maneuvers:
+        raise SimulationError(
+            "maneuvers: the batch kernels do not run [[maneuvers]] (their vehicles change"
+            " lanes and links); simulate() runs such a config in platoonlab.sim.stepped"
+        )
     runs, n = plan.p_init.shape
     samples = plan.n_steps + 1 if keep else 1
     shape = (runs, samples, n)

@@ -119,6 +119,7 @@ class KernelPlan(NamedTuple):
     faults: F  # (R, F, 5) the injected faults, rows of kind 0 are padding
     gap_check: bool  # the redundant gap check (platoonlab.step.gapcheck) before every law
     gp: F  # (R, N, len(gapcheck.PARAMS)) its parameters
+    maneuvers: bool  # [[maneuvers]]: only the stepped engine (platoonlab.sim.stepped) runs it
 
 
 class KernelOut(NamedTuple):

@@ -20,12 +20,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from platoonlab import bounds, sensors
+from platoonlab import bounds, sensors, topology
 from platoonlab.comms import channel, models
 from platoonlab.comms.rng import run_seed
 from platoonlab.config import Config
 from platoonlab.control.base import pack_vehicles
 from platoonlab.errors import SimulationError
+from platoonlab.maneuver.plan import build_plan
 from platoonlab.model.lag import coefficient_vector
 from platoonlab.scenario import LeaderProfile, initial_state, leader_profile
 from platoonlab.sim.kernel import KernelPlan
@@ -52,11 +53,20 @@ class Structure:
     mem_f: int
     safety: bool = False  # the safety supervisor (platoonlab.step.safety) is on
     gap_check: bool = False  # the redundant gap check (platoonlab.step.gapcheck) is on
+    maneuvers: bool = False  # [[maneuvers]]: links of the union topology, the stepped engine
+
+
+def topology_of(config: Config) -> topology.Topology:
+    """The topology the link tables are built on: the config's, or with ``[[maneuvers]]``
+    the union of every phase's (:mod:`platoonlab.maneuver.plan`)."""
+    if config.maneuvers:
+        return build_plan(config).union
+    return config.topology
 
 
 def structure(config: Config) -> Structure:
     """The shared part of ``config`` (see the module docstring)."""
-    topo = config.topology
+    topo = topology_of(config)
     links = tuple((j, i) for i in range(topo.vehicles) for j in topo.neighbors[i])
     for cls, field in ((config.controller_cls, "controller"), (config.fallback_cls, "fallback")):
         if not hasattr(cls, "law") or not hasattr(cls, "pack"):
@@ -77,6 +87,7 @@ def structure(config: Config) -> Structure:
         mem_f=max(1, int(getattr(config.fallback_cls, "memory", 0))),
         safety=config.safety.active(runtime=False),
         gap_check=config.gap_check.active(faults=bool(config.faults)),
+        maneuvers=bool(config.maneuvers),
     )
 
 
@@ -185,7 +196,7 @@ def build(
             u0_rows.append(prof.u)
         row_of[id(prof)] = int(u0_row[k])
 
-    inits = [initial_state(c) for c in configs]
+    inits = [_initial(c) for c in configs]
     engine_seeds = np.array(
         [run_seed(c.comms.seed) for c in configs]
         if seeds is None
@@ -240,13 +251,33 @@ def build(
         cap=channel.flight_capacity(rows.reshape(-1, len(channel.COLUMNS))),
         safety=bool(st.safety),
         sf=sf,
-        pred_link=safety.predecessor_links(configs[0]),
+        pred_link=_predecessor_links(st),
         faulty=width > 0,
         faults=fault_rows,
         gap_check=bool(st.gap_check),
         gp=gp,
+        maneuvers=bool(st.maneuvers),
     )
     return st, plan, profiles
+
+
+def _initial(config: Config) -> tuple[F, F]:
+    """The initial positions and speeds: the maneuver plan's with ``[[maneuvers]]`` (the
+    platoon closed over the joiners' slots), else :func:`platoonlab.scenario.initial_state`."""
+    if config.maneuvers:
+        mp = build_plan(config)
+        return np.array(mp.p_init), np.array(mp.v_init)
+    return initial_state(config)
+
+
+def _predecessor_links(st: Structure) -> npt.NDArray[np.int64]:
+    """Per vehicle, the index of the link from its predecessor in ``st.links``, -1 when it
+    does not hear it (:func:`platoonlab.step.safety.predecessor_links` on these links)."""
+    out = np.full(st.n, -1, dtype=np.int64)
+    for lk, (j, i) in enumerate(st.links):
+        if j == i - 1:
+            out[i] = lk
+    return out
 
 
 def _profiles(

@@ -17,6 +17,8 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
+    from platoonlab.maneuver.traffic import TrafficTrace
+
 F = npt.NDArray[np.float64]
 
 MODE_NAMES = {int(m): m.label for m in VehicleMode}
@@ -44,6 +46,12 @@ class SimulationResult:
     the gap check on (``[gap_check]``, :mod:`platoonlab.step.gapcheck`): ``detections``
     its events ``{vehicle, condemned, test, detected, kind, onset, delay}`` (a source
     condemned or a safe stop, matched to the injected ``[[faults]]``); None when it is off.
+    With ``[[maneuvers]]`` (:mod:`platoonlab.sim.stepped`): ``lanes`` (T, N) each slot's lane
+    (0 the platoon's, 1 the adjacent), ``gap`` and ``spacing_error`` lane-aware (to the
+    nearest vehicle ahead in the own lane, an intruder included; NaN with none),
+    ``maneuver_events`` every protocol message ``{t, maneuver, kind, code, sender,
+    receiver, value}`` (:mod:`platoonlab.maneuver.protocol`), ``traffic`` the intruders'
+    traces; None, ``[]`` and None without maneuvers.
     """
 
     config: Config
@@ -62,6 +70,9 @@ class SimulationResult:
     safety_departure: F | None = field(default=None, repr=False)
     interventions: list[dict[str, Any]] = field(default_factory=list)
     detections: list[dict[str, Any]] | None = None
+    lanes: npt.NDArray[np.int8] | None = field(default=None, repr=False)
+    maneuver_events: list[dict[str, Any]] = field(default_factory=list)
+    traffic: TrafficTrace | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -115,9 +126,26 @@ class SimulationResult:
             "stopped_early": self.stopped_early,
             **({"interventions": self.interventions} if self.safety_departure is not None else {}),
             **({"detections": self.detections} if self.detections is not None else {}),
+            **(
+                {"maneuver_events": self.maneuver_events, **self.maneuver_summary()}
+                if self.lanes is not None
+                else {}
+            ),
             "duration": float(self.t[-1]),
             "config": redact(self.config.to_dict()),
         }
+
+    def maneuver_summary(self) -> dict[str, Any]:
+        """The maneuvers' outcome: per maneuver whether it completed (DONE) and when, and
+        the intruders; ``{}`` without maneuvers."""
+        if self.lanes is None:
+            return {}
+        from platoonlab.maneuver.report import outcome
+
+        out: dict[str, Any] = {"maneuvers": outcome(self)}
+        if self.traffic is not None:
+            out["traffic"] = self.traffic.to_dict()
+        return out
 
     def plot(self) -> dict[str, Figure]:
         """The paper's figures by file stem (``states``, ``spacing_error``, ...); nothing is

@@ -18,7 +18,12 @@ At step ``k`` (``t_k = k dt``), from the true state ``p, v, a`` (N,):
    ``[[faults]]`` the range sensor and the predecessor's position go through the injected
    faults (:mod:`~platoonlab.step.faults`) and with the gap check on
    (:mod:`~platoonlab.step.gapcheck`) the law and the supervisor get the trusted gap, or
-   the vehicle makes a safe stop;
+   the vehicle makes a safe stop; with ``[[maneuvers]]`` (``kp.maneuvers``) each follower's
+   law gets *effective* arrays built from its slot weights ``w[i]`` and extra gaps ``e[i]``
+   (:mod:`platoonlab.maneuver`: ``h_eff = w h``, ``d_eff = w d + e``, ``L_eff = w L``), only
+   its links with ``l_on`` are in its view, the supervisor gets no predecessor acceleration
+   when ``no_apred[i]`` (a foreign vehicle ahead) or its link is off, and a command
+   override ``u_ovr[i]`` (NaN: none) replaces the command after the supervisor;
 4. the low-level loop at its ticks: jerk and acceleration limits on the held command.
 
 The output to the plants is left in ``StepState.u_ll``; step 5 (advance the plants) is the
@@ -110,6 +115,16 @@ class StepState(NamedTuple):
     fl: F  # (F, 5) the run's injected faults (platoonlab.step.faults)
     gp: F  # (N, len(gapcheck.PARAMS)) the gap check's parameters
     gs: F  # (N, len(gapcheck.STATE)) its state
+    # maneuvers (platoonlab.maneuver), set by the engine before each step; read only when
+    # kp.maneuvers
+    w: F  # (N, N) slot weights w[i, m] in [0, 1]
+    e: F  # (N, N) extra spacing e[i, m] in front of slot m [m]
+    l_on: B  # (Lk,) the receiver uses the link
+    u_ovr: F  # (N,) command override [m/s^2], NaN for none
+    no_apred: B  # (N,) do not trust the predecessor's broadcast acceleration
+    hw_eff: F  # (N,) scratch: the effective headway, standstill and length of the law
+    sd_eff: F
+    ln_eff: F
 
 
 @njit(cache=True)
@@ -190,6 +205,14 @@ def fresh_state(kp: Any, r: int) -> StepState:
         fl=kp.faults[r].copy(),
         gp=kp.gp[r].copy(),
         gs=gapcheck.fresh_state(n),
+        w=np.ones((n, n)),
+        e=np.zeros((n, n)),
+        l_on=np.ones(n_links, dtype=np.bool_),
+        u_ovr=np.full(n, np.nan),
+        no_apred=np.zeros(n, dtype=np.bool_),
+        hw_eff=kp.headway[r].copy(),
+        sd_eff=kp.standstill[r].copy(),
+        ln_eff=kp.length[r].copy(),
     )
 
 
@@ -324,9 +347,17 @@ def control_step(
             last = kp.rx_start[i + 1]
             stale = stages.neighbour_view(
                 t, first, last, kp.link_src, st.rx, st.rx_ts, kp.timeout[r], kp.predict,
-                horizon, st.vp, st.vv, st.va, st.vu, st.known,
+                horizon, st.vp, st.vv, st.va, st.vu, st.known, st.l_on,
             )  # fmt: skip
             st.known[i] = True
+            if kp.maneuvers:  # the law's effective arrays in vehicle i's beliefs
+                for m in range(n):
+                    st.hw_eff[m] = st.w[i, m] * st.headway[m]
+                    st.sd_eff[m] = st.w[i, m] * st.standstill[m] + st.e[i, m]
+                    st.ln_eff[m] = st.w[i, m] * st.length[m]
+                hw, sd, ln = st.hw_eff, st.sd_eff, st.ln_eff
+            else:
+                hw, sd, ln = st.headway, st.standstill, st.length
             gap_m = sensors.noisy(gap[i], gap_bias, gap_std, sensors.GAP, seed, i, k)
             plk = kp.pred_link[i]
             off = 0.0
@@ -350,13 +381,17 @@ def control_step(
             st.u_hl[i] = stages.command(
                 law, fb_law, i, stale, kp.nbr_idx, first, last, kp.fb_nbr,
                 st.vp, st.vv, st.va, st.vu, st.known, st.now, gap_m, gap_rate[i],
-                st.headway, st.standstill, st.length, st.params, st.pbuf, st.mem, st.mbuf,
+                hw, sd, ln, st.params, st.pbuf, st.mem, st.mbuf,
                 st.fb_params, st.fpbuf, st.fmem, st.fmbuf, law_dt,
             )  # fmt: skip
             if kp.safety:
                 lk = kp.pred_link[i]
                 a_pred = st.rx[lk, 2] if lk >= 0 else np.nan
                 age = t - st.rx_ts[lk] if lk >= 0 else np.inf
+                if kp.maneuvers and (st.no_apred[i] or (lk >= 0 and not st.l_on[lk])):
+                    a_pred = np.nan  # a foreign vehicle ahead, or a link the phase ignores
+                    if lk >= 0 and not st.l_on[lk]:
+                        age = np.inf
                 u_nom = st.u_hl[i]
                 st.u_hl[i] = supervise(
                     u_nom, i, st.sf, gap_m, gap_rate[i], st.mv[i], st.ma[i], a_pred, age
@@ -364,6 +399,8 @@ def control_step(
                 st.dnom[i] = u_nom - st.u_hl[i]
             if kp.gap_check and not math.isnan(st.gs[i, gapcheck.STOP_T]):
                 st.u_hl[i] = -st.gp[i, gapcheck.DECEL]  # the gap check's safe stop
+            if kp.maneuvers and not math.isnan(st.u_ovr[i]):
+                st.u_hl[i] = st.u_ovr[i]  # a maneuver's command (a leaver in lane 1)
             if stale and not st.fallback[i]:
                 st.episodes[i] += 1.0
             st.fallback[i] = stale

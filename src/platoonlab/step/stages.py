@@ -114,6 +114,7 @@ def neighbour_view(
     va: Any,
     vu: Any,
     known: Any,
+    on: Any,
 ) -> bool:
     """The neighbour entries of a law's view from the held data of links ``first:last``.
 
@@ -122,10 +123,13 @@ def neighbour_view(
     most ``timeout`` old; returns whether any is older (the view is stale). With
     ``predict`` the held state is extrapolated with its acceleration to ``t - horizon``,
     the time of the own entries the law gets (Δ when ``controller.delay_own_state``, else
-    0), never backwards.
+    0), never backwards. A link with ``on[lk]`` false is ignored (a maneuver's phase has
+    switched it off): its neighbour is not ``known`` and it never makes the view stale.
     """
     stale = False
     for lk in range(first, last):
+        if not on[lk]:
+            continue
         j = link_src[lk]
         age = t - rx_ts[lk]
         fresh = age <= timeout
