@@ -61,15 +61,27 @@ def run(args: argparse.Namespace) -> int:
             from platoonlab.analysis.sampled import with_sampled
 
             report = with_sampled(report)
+        phases = []
+        if config.maneuvers:  # a time-varying topology, analysed phase by phase
+            from platoonlab.maneuver.phases import phase_reports
+
+            phases = phase_reports(config, criterion)
     if args.plot is not None:
         from platoonlab.plot import save
 
         save(report.plot(), args.plot)
     if args.json:
-        json.dump(report.to_dict(), sys.stdout, indent=2, allow_nan=False)
+        doc = report.to_dict()
+        if config.maneuvers:
+            doc["maneuvers"] = [ph.to_dict() for ph in phases]
+        json.dump(doc, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
         sys.stdout.write(report.render())
+        if phases:
+            sys.stdout.write("maneuver phases (each phase's sub-platoon, analysed on its own):\n")
+            for ph in phases:
+                sys.stdout.write(f"  {ph.line()}\n")
         if args.plot is not None:
             sys.stdout.write(f"figure: {args.plot}\n")
     if args.strict and not (report.chosen.holds and report.internally_stable):

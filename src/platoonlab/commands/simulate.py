@@ -63,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
         with atomic_dir(args.output) as out:
             write_table(result.to_frame(), out.path(f"trajectory{suffix}"), args.format)
             write_json(result.summary(), out.path("summary.json"))
+            if result.traffic is not None:
+                write_table(result.traffic_frame(), out.path(f"traffic{suffix}"), args.format)
             progress.step("drawing figures")
             figures: list[Path] = []
             if not args.no_plots:
@@ -79,6 +81,21 @@ def _run_sumo(config: Any) -> Any:
     from platoonlab import sumo
 
     return sumo.simulate(config, sumo.sumo_options(config.sumo, config.base_dir))
+
+
+def _report_maneuvers(result: Any) -> None:
+    """The maneuvers' lines: each one's outcome and messages, then each phase's verdicts."""
+    from platoonlab.maneuver.phases import phase_reports
+
+    for m in result.maneuver_summary()["maneuvers"]:
+        state = f"DONE at {m['done_t']:g} s" if m["done"] else "NOT completed"
+        print(
+            f"MANEUVER {m['maneuver']}: {m['kind']} of slot {m['vehicle']} from"
+            f" {m['start']:g} s, {state}"
+        )
+        print(f"  messages: {', '.join(m['messages']) or 'none'}")
+    for ph in phase_reports(result.config):
+        print(f"phase {ph.line()}")
 
 
 def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: float) -> None:
@@ -98,10 +115,15 @@ def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: f
         fmt = ", ".join("-" if x is None else f"{x:.3f}" for x in amp["l2"])
         print(f"string amplification ||e_i||_2/||e_(i-1)||_2 (i >= 2): {fmt}")
     for ev in result.collisions:
-        print(
-            f"COLLISION at t = {ev['t']:g} s: vehicle {ev['vehicle']} hit vehicle"
-            f" {ev['predecessor']} (gap {ev['gap']:.3f} m)"
-        )
+        who = f"vehicle {ev['vehicle']}" if ev["vehicle"] is not None else "the intruder"
+        hit = f"vehicle {ev['predecessor']}" if ev["predecessor"] is not None else "the intruder"
+        if ev.get("intruder") is not None:
+            who, hit = (
+                (who, f"intruder {ev['intruder']}")
+                if ev["vehicle"] is not None
+                else (f"intruder {ev['intruder']}", hit)
+            )
+        print(f"COLLISION at t = {ev['t']:g} s: {who} hit {hit} (gap {ev['gap']:.3f} m)")
     if result.stopped_early:
         print("the run stopped at the first collision (sim.stop_on_collision = true)")
     for ep in result.fallback:
@@ -126,8 +148,12 @@ def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: f
         print(f"gap check: on, {faults} fault(s) injected, {len(result.detections)} detection(s)")
         for event in result.detections:
             print(f"GAP CHECK {event_line(event)}")
+    if result.lanes is not None:
+        _report_maneuvers(result)
     print(f"trajectory: {out / ('trajectory' + suffix)}")
     print(f"summary:    {out / 'summary.json'}")
+    if result.traffic is not None:
+        print(f"traffic:    {out / ('traffic' + suffix)}")
     for path in figures:
         print(f"figure:     {path}")
     sys.stdout.flush()

@@ -12,9 +12,9 @@ a cut-in, the follower the intruder cuts in front of. The keys that only one kin
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from platoonlab.config.base import Accel, PosDistance, PosTime, Section, Time
 
@@ -71,6 +71,15 @@ class ManeuverSection(Section):
                     f"{key}: only a {' or '.join(kinds)} maneuver takes it, not a {self.kind}"
                 )
         return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """As parsed, without the keys another kind reads (so a dump parses again)."""
+        data: dict[str, Any] = handler(self)
+        for key, kinds in KIND_KEYS.items():
+            if self.kind not in kinds:
+                data.pop(key, None)
+        return data
 
     @property
     def changes_slots(self) -> bool:

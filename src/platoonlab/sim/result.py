@@ -91,7 +91,8 @@ class SimulationResult:
 
     def to_frame(self) -> pd.DataFrame:
         """Long form: one row per sample and vehicle, columns ``t, vehicle, p, v, a, u, gap,
-        spacing_error, mode`` (gap and spacing_error NaN for the leader)."""
+        spacing_error, mode`` (gap and spacing_error NaN for the leader), and ``lane`` in a
+        maneuver run."""
         import pandas as pd
 
         steps, n = self.p.shape
@@ -106,8 +107,29 @@ class SimulationResult:
                 "gap": self.gap.ravel(),
                 "spacing_error": self.spacing_error.ravel(),
                 "mode": self.mode.ravel().astype(np.int64),
+                **({"lane": self.lanes.ravel().astype(np.int64)} if self.lanes is not None else {}),
             }
         )
+
+    def traffic_frame(self) -> pd.DataFrame:
+        """The intruders in long form: ``t, intruder, p, v, lane`` (rows where it is on the
+        road); empty without intruders."""
+        import pandas as pd
+
+        tr = self.traffic
+        if tr is None:
+            return pd.DataFrame({"t": [], "intruder": [], "p": [], "v": [], "lane": []})
+        steps, k = tr.p.shape
+        frame = pd.DataFrame(
+            {
+                "t": np.repeat(self.t, k),
+                "intruder": np.tile(np.arange(k, dtype=np.int64), steps),
+                "p": tr.p.ravel(),
+                "v": tr.v.ravel(),
+                "lane": tr.lane.ravel().astype(np.int64),
+            }
+        )
+        return frame[frame["lane"] >= 0].reset_index(drop=True)
 
     def amplification(self) -> dict[str, list[float | None]]:
         """String amplification ||e_i|| / ||e_{i-1}|| for i = 2..N-1, in L2 and L∞."""
@@ -148,8 +170,14 @@ class SimulationResult:
         return out
 
     def plot(self) -> dict[str, Figure]:
-        """The paper's figures by file stem (``states``, ``spacing_error``, ...); nothing is
+        """The paper's figures by file stem (``states``, ``spacing_error``, ...; and
+        ``maneuvers`` for a maneuver run, :mod:`platoonlab.plot.maneuvers`); nothing is
         written: ``platoonlab.plot.save(result.plot(), folder)`` writes the PNG files."""
         from platoonlab.plot.sim import draw_all
 
-        return draw_all(self)
+        figures = draw_all(self)
+        if self.lanes is not None:
+            from platoonlab.plot.maneuvers import maneuver_figure
+
+            figures["maneuvers"] = maneuver_figure(self)
+        return figures

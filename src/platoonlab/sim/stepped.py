@@ -154,7 +154,7 @@ class _Run:
                     )
                 self._last_hit[c] = bool(gc <= 0.0)
                 hit = hit or gc <= 0.0
-            hit = hit or bool(np.any(np.nan_to_num(g.physical[:n], nan=1.0) <= 0.0))
+            hit = hit or bool(np.any(g.physical[:n] <= 0.0))  # NaN (nothing ahead): False
             if hit and kp.stop_on_collision:
                 done = k + 1
                 break
@@ -203,7 +203,9 @@ class _Run:
                 held_p[j] = float(st.rx[lk, 0])
                 held_v[j] = float(st.rx[lk, 1])
                 held_age[j] = max(t - float(st.rx_ts[lk]), 0.0)
-            gap = float(sensors.noisy(sensed[i], bias, std, sensors.GAP, seed, i, k))
+            gap = float(sensed[i])
+            if bias != 0.0 or std != 0.0:  # the law's own draw (platoonlab.sensors.noisy)
+                gap = float(sensors.noisy(gap, bias, std, sensors.GAP, seed, i, k))
             obs = Observation(t, float(p[i]), float(st.mv[i]), gap, held_p, held_v, held_age)
             sent = ag.tick(obs, [m for m in due if m.to(i)])
             for msg in sent:
