@@ -47,6 +47,7 @@ class Summary:
     dt: float  # [s]
     engine: str
     tables: tuple[str, ...]  # optional tables set in the file
+    maneuvers: tuple[str, ...] = ()  # "join of slot 3 at 5 s", in [[maneuvers]] order
 
     @classmethod
     def of(cls, config: Config, source: str | None = None) -> Summary:
@@ -86,6 +87,9 @@ class Summary:
             dt=raw.sim.dt,
             engine=raw.sim.engine,
             tables=raw.tables,
+            maneuvers=tuple(
+                f"{m.kind} of slot {m.vehicle} at {m.start:g} s" for m in raw.maneuvers
+            ),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -93,6 +97,7 @@ class Summary:
         out = asdict(self)
         out["leader"] = list(self.leader)
         out["tables"] = list(self.tables)
+        out["maneuvers"] = list(self.maneuvers)
         return out
 
     def render(self) -> str:
@@ -124,5 +129,7 @@ class Summary:
             f" {followers} follower{'s' if followers != 1 else ''}), topology {topology}"
             f" ({self.links} links); {law}, fallback {self.fallback}; {channel}; leader:"
             f" {leader}; simulation of {self.duration:g} s at dt {self.dt:g} s on the"
-            f" {self.engine} engine. Optional tables set: {tables}."
+            f" {self.engine} engine"
+            + (f"; maneuvers: {', '.join(self.maneuvers)}" if self.maneuvers else "")
+            + f". Optional tables set: {tables}."
         )
