@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from mcases import maneuver_config
 
@@ -35,7 +35,9 @@ def scenarios(draw: st.DrawFn) -> tuple[dict[str, Any], dict[str, Any], int, flo
         "start": draw(st.floats(1.0, 5.0)),
         "rate": draw(st.floats(0.5, 2.0)),
     }
-    updates = dict(TOPOLOGIES[draw(st.sampled_from(sorted(TOPOLOGIES)))])
+    topology = draw(st.sampled_from(sorted(TOPOLOGIES)))
+    event(f"{kind} on {topology}")
+    updates = dict(TOPOLOGIES[topology])
     speed = 10.0
     if kind == "join":
         man["behind"] = draw(st.floats(3.0, 12.0))

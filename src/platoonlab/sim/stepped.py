@@ -147,7 +147,7 @@ class _Run:
             hit = False
             for c in range(k_cars):
                 gc = g.physical[n + c]
-                if gc <= 0.0 and not (k > 0 and self._hit_before(c)):
+                if gc <= 0.0 and not self._last_hit.get(c, False):  # an onset
                     ahead = int(g.ahead[n + c])
                     car_collisions.append(
                         {"t": t, "vehicle": None, "intruder": c, "predecessor": ahead, "gap": gc}
@@ -176,9 +176,6 @@ class _Run:
         return self.result(
             done, rec, rec_gap, rec_ahead, lanes_rec, mode, tp_rec, tv_rec, tl_rec, car_collisions
         )
-
-    def _hit_before(self, c: int) -> bool:
-        return self._last_hit.get(c, False)
 
     def spawn(self, t: float, p: F, v: F) -> None:
         """Intruders appear at their start beside their follower's gap."""
