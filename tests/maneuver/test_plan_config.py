@@ -8,6 +8,7 @@ import pytest
 from mcases import maneuver_config
 
 from platoonlab.errors import ConfigError
+from platoonlab.maneuver.phases import sub_config
 from platoonlab.maneuver.plan import build_plan
 
 JOIN = {"kind": "join", "vehicle": 2, "start": 1.0}
@@ -95,3 +96,24 @@ def test_a_cut_in_needs_the_follower_to_hear_its_predecessor() -> None:
     )  # fmt: skip
     with pytest.raises(ConfigError, match=r"maneuvers\[0\].vehicle: slot 2 does not hear slot 1"):
         build_plan(cfg)
+
+
+def test_a_phase_sub_config_keeps_each_vehicles_parameters_and_links() -> None:
+    cfg = maneuver_config(
+        [{"kind": "leave", "vehicle": 2, "start": 5.0}],
+        {
+            "vehicles": [{"index": 3, "tau": 0.5}, {"index": 2, "tau": 0.7}],
+            "comms.links": [
+                {"from": 1, "to": 3, "delay": 0.08},
+                {"from": 2, "to": 3, "delay": 0.2},
+            ],
+        },
+        vehicles=5,
+    )
+    after = build_plan(cfg).phases[1]
+    sub = sub_config(cfg, after)
+    assert sub.n == 4
+    assert sub.topology.neighbors == ((), (0,), (1, 0), (2, 1))
+    assert [v.tau for v in sub.vehicles] == [0.9, 0.9, 0.5, 0.9]  # slot 3 is vehicle 2 now
+    assert [(ln.sender, ln.receiver, ln.delay) for ln in sub.comms.links] == [(1, 2, 0.08)]
+    assert sub.maneuvers == ()
