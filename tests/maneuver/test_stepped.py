@@ -170,3 +170,22 @@ def test_the_batch_kernels_refuse_maneuvers() -> None:
     cfg = load_config(EXAMPLES / "join_tail.toml")
     with pytest.raises(SimulationError, match="maneuvers: the batch kernels do not run"):
         run_batch([cfg])
+
+
+@pytest.mark.parametrize("updates", [{}, {"safety.enabled": True, "controller.rate": 10.0}])
+def test_the_stepped_engine_is_the_kernel_when_no_maneuver_acts(updates: dict[str, Any]) -> None:
+    """A cut-in that starts at the last step changes nothing: the stepped engine's
+    trajectories are then the batch kernel's to the last bit (the same pipeline, plant and
+    gaps), on the paper's scenario."""
+    paper = load_config(EXAMPLES / "paper_tpf.toml").replace(
+        {"sim.duration": 20.0, "vehicle.length": 0.45, **updates}
+    )
+    last = paper.sim.duration - paper.sim.dt
+    cfg = paper.replace({"maneuvers": [{"kind": "cut_in", "vehicle": 2, "start": last}]})
+    ref = simulate(paper)
+    got = simulate(cfg)
+    assert got.maneuver_events == []
+    for name in ("p", "v", "a", "u", "mode", "gap"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
+    if ref.safety_departure is not None:
+        np.testing.assert_array_equal(got.safety_departure, ref.safety_departure)

@@ -55,7 +55,7 @@ def lane_gaps(
                 best = j
         if best != NOBODY:
             ahead[i] = best
-            physical[i] = p[best] - length[best] - p[i]
+            physical[i] = p[best] - p[i] - length[best]  # the kernel's order of operations
     sensed = np.full(n, RANGE_MAX)
     rate = np.zeros(n)
     for i in range(n):
@@ -64,6 +64,6 @@ def lane_gaps(
             front = [s for s in range(i) if lanes[s] == 0]
             j = max(front) if front else NOBODY
         if j != NOBODY:
-            sensed[i] = min(p[j] - length[j] - p[i], RANGE_MAX)
+            sensed[i] = min(p[j] - p[i] - length[j], RANGE_MAX)
             rate[i] = v[j] - v[i]
     return Gaps(physical, ahead, sensed, rate)
