@@ -40,7 +40,7 @@ the held broadcasts extrapolated to ``t`` with their speeds, as the law sees the
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import NamedTuple
 
@@ -163,8 +163,8 @@ class VehicleAgent:
                 del self._duty[k]
                 self._send(out, obs, k, code, COORDINATOR)
         if self._own is not None:
-            kind = self.plan.maneuvers[self._own].kind
-            getattr(self, f"_{kind}")(self._own, obs, out)
+            role = ROLES[self.plan.maneuvers[self._own].kind]
+            role(self, self._own, obs, out)
         self._refresh_listens()
         return out
 
@@ -374,6 +374,15 @@ class VehicleAgent:
             nbrs = ()
         for j in nbrs:
             self.listens[j] = True
+
+
+Role = Callable[[VehicleAgent, int, Observation, list[ManeuverMessage]], None]
+ROLES: dict[str, Role] = {
+    "join": VehicleAgent._join,
+    "leave": VehicleAgent._leave,
+    "cut_in": VehicleAgent._cut_in,
+}
+"""The own maneuver's state machine by kind (the slot it names: joiner, leaver, follower)."""
 
 
 def _toward(x: float, target: float, step: float) -> float:

@@ -16,7 +16,9 @@ batch kernels (:mod:`platoonlab.sim.kernel`, :mod:`platoonlab.sim.lockstep`) do 
    plants with the kernel's exact ZOH step (:func:`platoonlab.model.limits.advance_c`, its
    coefficients), the intruders' with their follower's.
 
-Without maneuvers the step is bit-for-bit the kernel's (``tests/sim/test_pipeline.py``).
+While no maneuver acts the run is the batch kernel's to the last bit (the same pipeline,
+plant and gaps: ``tests/maneuver/test_stepped.py``; the pipeline itself is held to the
+kernel by ``tests/sim/test_pipeline.py``).
 """
 
 from __future__ import annotations
