@@ -115,6 +115,7 @@ class VehicleAgent:
         self._rear: dict[int, int | None] = {}  # the leader: R of each maneuver
         self._heard: dict[int, set[Code]] = {}  # the leader: codes heard per maneuver
         self._duty: dict[int, Code] = {}  # as R: what to report per maneuver, when settled
+        self._listens_key: tuple[frozenset[int], int] | None = None
         self._refresh_listens()
 
     # ------------------------------------------------------------------ geometry
@@ -361,6 +362,11 @@ class VehicleAgent:
 
     # ------------------------------------------------------------------ links
     def _refresh_listens(self) -> None:
+        """``listens`` from the present slots and the own lane (recomputed on a change)."""
+        key = (frozenset(self.present), self.lane)
+        if key == self._listens_key:
+            return
+        self._listens_key = key
         i, plan = self.index, self.plan
         self.listens[:] = False
         if i == COORDINATOR or (self.lane == 1 and i in self.present):
