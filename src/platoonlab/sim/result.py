@@ -17,6 +17,8 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
+    from platoonlab.maneuver.traffic import TrafficTrace
+
 F = npt.NDArray[np.float64]
 
 MODE_NAMES = {int(m): m.label for m in VehicleMode}
@@ -44,6 +46,12 @@ class SimulationResult:
     the gap check on (``[gap_check]``, :mod:`platoonlab.step.gapcheck`): ``detections``
     its events ``{vehicle, condemned, test, detected, kind, onset, delay}`` (a source
     condemned or a safe stop, matched to the injected ``[[faults]]``); None when it is off.
+    With ``[[maneuvers]]`` (:mod:`platoonlab.sim.stepped`): ``lanes`` (T, N) each slot's lane
+    (0 the platoon's, 1 the adjacent), ``gap`` and ``spacing_error`` lane-aware (to the
+    nearest vehicle ahead in the own lane, an intruder included; NaN with none),
+    ``maneuver_events`` every protocol message ``{t, maneuver, kind, code, sender,
+    receiver, value}`` (:mod:`platoonlab.maneuver.protocol`), ``traffic`` the intruders'
+    traces; None, ``[]`` and None without maneuvers.
     """
 
     config: Config
@@ -62,6 +70,9 @@ class SimulationResult:
     safety_departure: F | None = field(default=None, repr=False)
     interventions: list[dict[str, Any]] = field(default_factory=list)
     detections: list[dict[str, Any]] | None = None
+    lanes: npt.NDArray[np.int8] | None = field(default=None, repr=False)
+    maneuver_events: list[dict[str, Any]] = field(default_factory=list)
+    traffic: TrafficTrace | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -80,7 +91,8 @@ class SimulationResult:
 
     def to_frame(self) -> pd.DataFrame:
         """Long form: one row per sample and vehicle, columns ``t, vehicle, p, v, a, u, gap,
-        spacing_error, mode`` (gap and spacing_error NaN for the leader)."""
+        spacing_error, mode`` (gap and spacing_error NaN for the leader), and ``lane`` in a
+        maneuver run."""
         import pandas as pd
 
         steps, n = self.p.shape
@@ -95,8 +107,29 @@ class SimulationResult:
                 "gap": self.gap.ravel(),
                 "spacing_error": self.spacing_error.ravel(),
                 "mode": self.mode.ravel().astype(np.int64),
+                **({"lane": self.lanes.ravel().astype(np.int64)} if self.lanes is not None else {}),
             }
         )
+
+    def traffic_frame(self) -> pd.DataFrame:
+        """The intruders in long form: ``t, intruder, p, v, lane`` (rows where it is on the
+        road); empty without intruders."""
+        import pandas as pd
+
+        tr = self.traffic
+        if tr is None:
+            return pd.DataFrame({"t": [], "intruder": [], "p": [], "v": [], "lane": []})
+        steps, k = tr.p.shape
+        frame = pd.DataFrame(
+            {
+                "t": np.repeat(self.t, k),
+                "intruder": np.tile(np.arange(k, dtype=np.int64), steps),
+                "p": tr.p.ravel(),
+                "v": tr.v.ravel(),
+                "lane": tr.lane.ravel().astype(np.int64),
+            }
+        )
+        return frame[frame["lane"] >= 0].reset_index(drop=True)
 
     def amplification(self) -> dict[str, list[float | None]]:
         """String amplification ||e_i|| / ||e_{i-1}|| for i = 2..N-1, in L2 and L∞."""
@@ -115,13 +148,36 @@ class SimulationResult:
             "stopped_early": self.stopped_early,
             **({"interventions": self.interventions} if self.safety_departure is not None else {}),
             **({"detections": self.detections} if self.detections is not None else {}),
+            **(
+                {"maneuver_events": self.maneuver_events, **self.maneuver_summary()}
+                if self.lanes is not None
+                else {}
+            ),
             "duration": float(self.t[-1]),
             "config": redact(self.config.to_dict()),
         }
 
+    def maneuver_summary(self) -> dict[str, Any]:
+        """The maneuvers' outcome: per maneuver whether it completed (DONE) and when, and
+        the intruders; ``{}`` without maneuvers."""
+        if self.lanes is None:
+            return {}
+        from platoonlab.maneuver.report import outcome
+
+        out: dict[str, Any] = {"maneuvers": outcome(self)}
+        if self.traffic is not None:
+            out["traffic"] = self.traffic.to_dict()
+        return out
+
     def plot(self) -> dict[str, Figure]:
-        """The paper's figures by file stem (``states``, ``spacing_error``, ...); nothing is
+        """The paper's figures by file stem (``states``, ``spacing_error``, ...; and
+        ``maneuvers`` for a maneuver run, :mod:`platoonlab.plot.maneuvers`); nothing is
         written: ``platoonlab.plot.save(result.plot(), folder)`` writes the PNG files."""
         from platoonlab.plot.sim import draw_all
 
-        return draw_all(self)
+        figures = draw_all(self)
+        if self.lanes is not None:
+            from platoonlab.plot.maneuvers import maneuver_figure
+
+            figures["maneuvers"] = maneuver_figure(self)
+        return figures
