@@ -53,6 +53,7 @@ from platoonlab.sumo.drivers import DRIVERS, Driver
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
 from platoonlab.sumo.routes import ROUTE_ID, write_routes
+from platoonlab.sumo.scene import Scene
 from platoonlab.sumo.traffic import (
     Traffic,
     add_cut_in,
@@ -106,6 +107,11 @@ def simulate(config: Config, options: SumoOptions | None = None) -> SimulationRe
         return _run(config, opts, structure.law, structure.fb_law, plan, profiles[0], Path(tmp))
 
 
+def platoon_ids(n: int) -> list[str]:
+    """The SUMO ids of the platoon's ``n`` vehicles (``v0`` the leader)."""
+    return [f"v{i}" for i in range(n)]
+
+
 def road_needed(config: Config, plan: KernelPlan, profile: LeaderProfile) -> tuple[float, float]:
     """``(offset, length)`` [m]: where our p = 0 lies on the road and how long the road must
     be (the leader's distance with its profile and no lag, never reversing, plus margins)."""
@@ -117,8 +123,7 @@ def road_needed(config: Config, plan: KernelPlan, profile: LeaderProfile) -> tup
     return offset, offset + float(p0[0]) + travel + END_MARGIN
 
 
-def _network(opts: SumoOptions, workdir: Path, length: float) -> Network:
-    lanes = opts.traffic.lanes
+def _network(opts: SumoOptions, workdir: Path, length: float, lanes: int) -> Network:
     if opts.net is None:
         return straight_road(workdir, length, lanes)
     net = load_network(opts.net, opts.route)
@@ -127,7 +132,9 @@ def _network(opts: SumoOptions, workdir: Path, length: float) -> Network:
             f"{opts.net}: the route is {net.length:.0f} m long, the scenario needs {length:.0f} m"
         )
     if net.lanes < lanes:
-        raise SimulationError(f"{opts.net}: traffic beside the platoon needs {lanes} lanes")
+        raise SimulationError(
+            f"{opts.net}: traffic or maneuvers beside the platoon need {lanes} lanes"
+        )
     return net
 
 
@@ -139,11 +146,13 @@ def _run(
     plan: KernelPlan,
     profile: LeaderProfile,
     workdir: Path,
+    scene: Scene | None = None,
 ) -> SimulationResult:
     n, dt, steps = config.n, plan.dt, plan.n_steps
     check_traffic(opts.traffic, n, config.sim.duration)
     offset, length = road_needed(config, plan, profile)
-    net = _network(opts, workdir, length)
+    lanes = max(opts.traffic.lanes, 1 if scene is None else 2)
+    net = _network(opts, workdir, length, lanes)
     driver = DRIVERS[opts.driver](config)
     vtypes = [
         cc.vtype(f"platoon{i}", veh, net.lanes, driver.vtype_extra(i))
@@ -151,6 +160,8 @@ def _run(
     ]
     if opts.traffic.lanes > 1:
         vtypes.append(human_vtype(opts.traffic.humans, opts.traffic.cut_in))
+    if scene is not None:
+        vtypes.extend(scene.vtypes())
     routes = write_routes(workdir / "platoon.rou.xml", vtypes, net.route)
     args = [
         "--net-file", str(net.file),
@@ -165,13 +176,14 @@ def _run(
         "--error-log", str(workdir / "sumo-errors.log"),
         "--seed", str(config.comms.seed),
     ]  # fmt: skip
-    ids = [f"v{i}" for i in range(n)]
+    ids = platoon_ids(n)
     p0, v0 = plan.p_init[0], plan.v_init[0]
-    rec = Recorder(steps + 1, ids)
+    rec = Recorder(steps + 1, ids, lanes=scene is not None)
+    lane0 = scene.lanes if scene is not None else np.zeros(n, dtype=np.int64)
     with session(args) as ls:
         for i, vid in enumerate(ids):
             ls.vehicle.add(
-                vid, ROUTE_ID, typeID=f"platoon{i}", depart="now", departLane="0",
+                vid, ROUTE_ID, typeID=f"platoon{i}", depart="now", departLane=str(lane0[i]),
                 departPos=repr(float(p0[i] + offset)), departSpeed=repr(float(v0[i])),
             )  # fmt: skip
         humans = add_humans(ls, opts.traffic, float(p0[0] + offset))
@@ -185,7 +197,7 @@ def _run(
             ls.vehicle.setLaneChangeMode(hid, 0)
         driver.start(ls, ids)
         st: StepState = fresh_state(plan, 0)
-        done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec)
+        done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec, scene)
     return rec.result(config, done, dt, driver.u_lag)
 
 
@@ -201,6 +213,7 @@ def _loop(
     ids: list[str],
     p0: F,
     rec: Recorder,
+    scene: Scene | None,
 ) -> int:
     n, dt = config.n, plan.dt
     length = plan.length[0]
@@ -216,11 +229,10 @@ def _loop(
         vid: cc.sumo_length(veh) - veh.length for vid, veh in zip(ids, config.vehicles, strict=True)
     }
     tc = ls.constants
-    index = {vid: i for i, vid in enumerate(ids)}
-    for i, vid in enumerate(ids):  # one call per step instead of five per vehicle
-        ls.vehicle.subscribe(vid, (tc.VAR_DISTANCE, tc.VAR_SPEED, tc.VAR_ACCELERATION))
-        if i > 0:
-            ls.vehicle.subscribeLeader(vid, RADAR_RANGE)
+    if scene is None:
+        _subscribe(ls, ids)
+    else:
+        scene.subscribe(ls)
     for k in range(plan.n_steps + 1):
         if opts.progress is not None and k % PROGRESS_EVERY == 0:
             opts.progress(k, plan.n_steps)
@@ -236,25 +248,22 @@ def _loop(
             v[i] = state[tc.VAR_SPEED]
             a[i] = state[tc.VAR_ACCELERATION]
             stopped[i] = v[i] <= 0.0
-        for i in range(1, n):
-            ahead = got[ids[i]].get(tc.VAR_LEADER)
-            if ahead is not None and ahead[0]:
-                # SUMO needs a length > 0: undo the padding of a platoon vehicle.
-                gap[i] = ahead[1] + pad.get(ahead[0], 0.0)
-                j = index.get(ahead[0])
-                v_ahead = v[j] if j is not None else ls.vehicle.getSpeed(ahead[0])
-                gap_rate[i] = v_ahead - v[i]
-            else:  # nothing within range: the platoon predecessor by geometry
-                gap[i] = p[i - 1] - p[i] - length[i - 1]
-                gap_rate[i] = v[i - 1] - v[i]
+        if scene is None:
+            _sense(ls, got, ids, p, v, length, pad, gap, gap_rate)
+        else:
+            scene.read(ls, k, dt, got)
+            scene.sense(ls, got, p, v, length, pad, gap, gap_rate)
         step(law, fb_law, plan, 0, k, k % plan.ring, p, v, a, stopped, gap, gap_rate, st)
         u = driver.commands(ls, ids, st.u_ll, t0 + k * dt)
-        collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation)
+        lanes = None if scene is None else scene.lanes
+        collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation, lanes)
         if collided and config.sim.stop_on_collision:
             return k + 1
         if k == plan.n_steps:
             break
         driver.actuate(ls, ids, st.u_ll, v)
+        if scene is not None:
+            scene.steer(ls, k, dt, scene.lanes, (p, v, a, length))
         if cut_in is not None and abs(k * dt - cut_in.at) < 0.5 * dt:
             add_cut_in(ls, ids, cut_in, p, v, length)
             cutting = True
@@ -263,3 +272,41 @@ def _loop(
             # SUMO inserts a vehicle during the next step; only then can it change lanes.
             cutting = not change_lane(ls, cut_in, dt)
     return plan.n_steps + 1
+
+
+def _subscribe(ls: ModuleType, ids: list[str]) -> None:
+    """Without maneuvers: state of every vehicle, leader of every follower (one call per
+    step instead of five per vehicle)."""
+    tc = ls.constants
+    for i, vid in enumerate(ids):
+        ls.vehicle.subscribe(vid, (tc.VAR_DISTANCE, tc.VAR_SPEED, tc.VAR_ACCELERATION))
+        if i > 0:
+            ls.vehicle.subscribeLeader(vid, RADAR_RANGE)
+
+
+def _sense(
+    ls: ModuleType,
+    got: dict[str, Any],
+    ids: list[str],
+    p: F,
+    v: F,
+    length: F,
+    pad: dict[str, float],
+    gap: F,
+    gap_rate: F,
+) -> None:
+    """Without maneuvers: each follower's range is SUMO's leader (an intruder of
+    ``[sumo.cut_in]``, a platoon vehicle), else its predecessor by geometry."""
+    tc = ls.constants
+    index = {vid: i for i, vid in enumerate(ids)}
+    for i in range(1, len(ids)):
+        ahead = got[ids[i]].get(tc.VAR_LEADER)
+        if ahead is not None and ahead[0]:
+            # SUMO needs a length > 0: undo the padding of a platoon vehicle.
+            gap[i] = ahead[1] + pad.get(ahead[0], 0.0)
+            j = index.get(ahead[0])
+            v_ahead = v[j] if j is not None else ls.vehicle.getSpeed(ahead[0])
+            gap_rate[i] = v_ahead - v[i]
+        else:  # nothing within range: the platoon predecessor by geometry
+            gap[i] = p[i - 1] - p[i] - length[i - 1]
+            gap_rate[i] = v[i - 1] - v[i]
