@@ -5,15 +5,17 @@ SUMO moves it and changes its lanes; its script is the design's (issue 18, item 
 * at ``start`` [s] it is on lane 1 beside the gap in front of follower ``F``, centred in
   that gap (front bumper at ``p_F + g/2 + L/2`` with ``g = p_{F-1} - L_{F-1} - p_F``), at
   ``F``'s speed, which it keeps;
-* at ``t_in = start + lane_change`` it is on lane 0 (the lane change ends there: SUMO's
-  lane change is instantaneous and is requested one step before, so that from ``t_in`` on
+* at ``enter = start + lane_change`` it is on lane 0 (the lane change ends there: SUMO's
+  lane change is instantaneous and is requested one step before, so that from ``enter`` on
   SUMO's range sensors of the platoon see it, the "physics lane" of the native engine);
 * on lane 0 it commands ``accel`` [m/s^2] for ``brake`` [s], then 0 (keeps its speed;
   never reverses), as ``v_{k+1} = max(0, v_k + a_k dt)`` through ``setSpeed`` with SUMO's
   speed checks off (speed mode 0: a human's Krauss model would not hold a script), so SUMO's
   ballistic update gives ``p_{k+1} = p_k + (v_k + v_{k+1}) dt / 2``, exact for a piecewise
   constant acceleration;
-* with ``stay`` [s] it goes back to lane 1 at ``t_out = t_in + stay`` ("pass").
+* with ``stay`` [s] it starts back after ``stay`` on lane 0 and is on lane 1 at ``exit =
+  enter + stay + lane_change`` ("pass"), both times as
+  :class:`platoonlab.maneuver.plan.Intruder` defines them for every engine.
 
 It is inserted one step before ``start`` (SUMO inserts a vehicle during the next step, at
 rest in that step, exactly at ``departPos``), at the place ``F`` reaches at ``start``
@@ -34,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.errors import SimulationError
+from platoonlab.maneuver.plan import Intruder as IntruderScript
 from platoonlab.sumo.routes import ROUTE_ID
 
 F = npt.NDArray[np.float64]
@@ -41,33 +44,10 @@ F = npt.NDArray[np.float64]
 INTRUDER_SPEED = 100.0  # maxSpeed of the intruders' vType: never caps the script [m/s]
 
 
-@dataclass(frozen=True)
-class IntruderScript:
-    """One cut-in: follower ``follower`` (1..N-1), times [s], ``accel`` [m/s^2],
-    ``brake`` [s], ``stay`` [s] (None: it stays), ``length`` [m]."""
-
-    follower: int
-    start: float
-    lane_change: float
-    accel: float
-    brake: float
-    stay: float | None
-    length: float
-
-    @property
-    def t_in(self) -> float:
-        """When it is on the platoon's lane [s]."""
-        return self.start + self.lane_change
-
-    @property
-    def t_out(self) -> float:
-        """When it is back on lane 1 [s] (inf: never)."""
-        return math.inf if self.stay is None else self.t_in + self.stay
-
-    def accel_at(self, t: float, dt: float) -> float:
-        """Its command over ``[t, t + dt)`` [m/s^2]."""
-        tol = 0.5 * dt
-        return self.accel if self.t_in - tol <= t < self.t_in + self.brake - tol else 0.0
+def accel_at(script: IntruderScript, t: float, dt: float) -> float:
+    """The intruder's command over ``[t, t + dt)`` [m/s^2]."""
+    tol = 0.5 * dt
+    return script.accel if script.enter - tol <= t < script.enter + script.brake - tol else 0.0
 
 
 def vtype(type_id: str, length: float) -> dict[str, str]:
@@ -113,11 +93,11 @@ class Intruder:
         if not self.present:
             return
         t = k * dt
-        v_next = max(0.0, self.v + s.accel_at(t, dt) * dt)
+        v_next = max(0.0, self.v + accel_at(s, t, dt) * dt)
         ls.vehicle.setSpeed(self.sid, v_next)
-        if k == round(s.t_in / dt) - 1:
+        if k == round(s.enter / dt) - 1:
             ls.vehicle.changeLane(self.sid, 0, dt)
-        if math.isfinite(s.t_out) and k == round(s.t_out / dt) - 1:
+        if s.exit is not None and k == round(s.exit / dt) - 1:
             ls.vehicle.changeLane(self.sid, 1, dt)
 
     def _insert(self, ls: ModuleType, dt: float, ref: tuple[str, F, F, F, F]) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.errors import SimulationError
+from platoonlab.maneuver.plan import Intruder as IntruderScript
 from platoonlab.sumo import intruder as intr
 from platoonlab.sumo.lanes import lane_ranges, leaders
 
@@ -36,7 +37,7 @@ class Scene:
         self,
         ids: Sequence[str],
         lanes0: Sequence[int],
-        scripts: Sequence[intr.IntruderScript],
+        scripts: Sequence[IntruderScript],
         range_max: float,
     ) -> None:
         self.ids = list(ids)
@@ -44,8 +45,8 @@ class Scene:
         self.range_max = range_max
         self._asked: I64 = self.lanes.copy()  # the lane each vehicle was last sent to
         self.intruders = [
-            intr.Intruder(script=s, sid=f"intruder{m}", type_id=f"intruder{m}")
-            for m, s in enumerate(scripts)
+            intr.Intruder(script=s, sid=f"intruder{s.maneuver}", type_id=f"intruder{s.maneuver}")
+            for s in scripts
         ]
 
     def vtypes(self) -> list[dict[str, str]]:
@@ -103,13 +104,14 @@ class Scene:
             x.before_step(ls, k, dt, (self.ids[x.script.follower], *state))
 
     def traffic(self) -> list[dict[str, Any]]:
-        """The intruders' traces: ``{id, follower, t, p, v, lane}`` (lists, from its start)."""
+        """The intruders' traces: ``{id, maneuver, follower, length, t, p, v, lane}``
+        (lists, from its start)."""
         out = []
         for x in self.intruders:
             cols = list(zip(*x.trace, strict=True)) if x.trace else [(), (), (), ()]
             out.append(
-                {"id": x.sid, "follower": x.script.follower, "length": x.script.length,
-                 "t": list(cols[0]), "p": list(cols[1]), "v": list(cols[2]),
+                {"id": x.sid, "maneuver": x.script.maneuver, "follower": x.script.follower,
+                 "length": x.script.length, "t": list(cols[0]), "p": list(cols[1]), "v": list(cols[2]),
                  "lane": list(cols[3])}
             )  # fmt: skip
         return out

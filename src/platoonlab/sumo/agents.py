@@ -1,0 +1,84 @@
+"""The platoon's maneuver agents in a co-simulation: ticks, messages, the step's inputs.
+
+At every controller tick (the pipeline's own clock, :func:`platoonlab.step.stages.due`),
+before the step, each slot's :class:`~platoonlab.maneuver.agent.VehicleAgent` gets its
+:class:`~platoonlab.maneuver.agent.Observation` (own position and speed, its range sensor
+as the law gets it, and the broadcasts its links hold) and the messages delivered to it:
+those sent at least Δ earlier (reliable, :mod:`platoonlab.maneuver.protocol`). What the
+agents then hold goes into the :class:`~platoonlab.step.pipeline.StepState` the step reads:
+``w[i, :]``, ``e[i, :]``, the mask ``l_on`` of the links into ``i``, the override
+``u_ovr[i]`` and ``no_apred[i]``; their lanes go to SUMO (:mod:`platoonlab.sumo.scene`).
+Every message sent is a ``maneuver_events`` record.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from platoonlab import sensors
+from platoonlab.maneuver.agent import Observation, VehicleAgent
+from platoonlab.maneuver.plan import ManeuverPlan
+from platoonlab.maneuver.protocol import ManeuverMessage
+from platoonlab.step import stages
+from platoonlab.step.pipeline import NEXT_CTRL, StepState
+
+F = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+
+class Agents:
+    """Slot agents of ``plan`` on the kernel plan ``kp`` (its links, clock and sensors)."""
+
+    def __init__(self, plan: ManeuverPlan, kp: Any) -> None:
+        self.plan = plan
+        self.kp = kp
+        self.n = plan.n
+        self.agents = [VehicleAgent(plan, i) for i in range(plan.n)]
+        self._pending: list[list[ManeuverMessage]] = [[] for _ in range(plan.n)]
+        self.events: list[dict[str, Any]] = []
+        self.lanes: I64 = np.array(plan.lanes0, dtype=np.int64)
+
+    def before_step(self, k: int, p: F, v: F, gap: F, st: StepState) -> None:
+        """At step ``k``: if it is a controller tick, tick every agent and write their
+        outputs into ``st`` (``p, v, gap`` (N,) the true positions, speeds and ranges)."""
+        kp, dt = self.kp, self.kp.dt
+        t = k * dt
+        period = kp.ctrl_period[0]
+        if not (period == 0.0 or t >= st.clock[NEXT_CTRL] - stages.EPS * dt):
+            return
+        seed = kp.seeds[0]
+        bias, std = kp.sensors[0, sensors.GAP], kp.sensors[0, sensors.GAP + 1]
+        sent: list[ManeuverMessage] = []
+        for i, agent in enumerate(self.agents):
+            first, last = kp.rx_start[i], kp.rx_start[i + 1]
+            held_p, held_v, held_age = {}, {}, {}
+            for lk in range(first, last):
+                j = int(kp.link_src[lk])
+                held_p[j] = float(st.rx[lk, 0])
+                held_v[j] = float(st.rx[lk, 1])
+                held_age[j] = t - float(st.rx_ts[lk])
+            gap_m = sensors.noisy(float(gap[i]), bias, std, sensors.GAP, seed, i, k)
+            obs = Observation(t, float(p[i]), float(v[i]), gap_m, held_p, held_v, held_age)
+            due = [m for m in self._pending[i] if m.t + self.plan.delay <= t + stages.EPS * dt]
+            self._pending[i] = [m for m in self._pending[i] if m not in due]
+            sent.extend(agent.tick(obs, due))
+            st.w[i, :] = agent.weights
+            st.e[i, :] = agent.extra
+            for lk in range(first, last):
+                st.l_on[lk] = bool(agent.listens[int(kp.link_src[lk])])
+            st.u_ovr[i] = agent.override
+            st.no_apred[i] = not agent.trust_pred_accel
+            self.lanes[i] = agent.lane
+        for msg in sent:
+            kind = self.plan.maneuvers[msg.maneuver].kind
+            self.events.append(msg.event(kind))
+            for r in range(self.n):
+                if msg.to(r):
+                    self._pending[r].append(msg)
+
+    def phases(self) -> list[str]:
+        """Each slot's phase name (for the record)."""
+        return [a.phase for a in self.agents]
