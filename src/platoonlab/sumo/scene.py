@@ -111,8 +111,8 @@ class Scene:
             cols = list(zip(*x.trace, strict=True)) if x.trace else [(), (), (), ()]
             out.append(
                 {"id": x.sid, "maneuver": x.script.maneuver, "follower": x.script.follower,
-                 "length": x.script.length, "t": list(cols[0]), "p": list(cols[1]), "v": list(cols[2]),
-                 "lane": list(cols[3])}
+                 "length": x.script.length, "t": list(cols[0]), "p": list(cols[1]),
+                 "v": list(cols[2]), "lane": list(cols[3])}
             )  # fmt: skip
         return out
 
