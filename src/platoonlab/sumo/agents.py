@@ -2,13 +2,15 @@
 
 At every controller tick (the pipeline's own clock, :func:`platoonlab.step.stages.due`),
 before the step, each slot's :class:`~platoonlab.maneuver.agent.VehicleAgent` gets its
-:class:`~platoonlab.maneuver.agent.Observation` (own position and speed, its range sensor
-as the law gets it, and the broadcasts its links hold) and the messages delivered to it:
-those sent at least Δ earlier (reliable, :mod:`platoonlab.maneuver.protocol`). What the
-agents then hold goes into the :class:`~platoonlab.step.pipeline.StepState` the step reads:
-``w[i, :]``, ``e[i, :]``, the mask ``l_on`` of the links into ``i``, the override
-``u_ovr[i]`` and ``no_apred[i]``; their lanes go to SUMO (:mod:`platoonlab.sumo.scene`).
-Every message sent is a ``maneuver_events`` record.
+:class:`~platoonlab.maneuver.agent.Observation` (own position and measured speed, its
+range sensor with the law's own noise draw, the broadcasts its links hold) and the
+messages delivered to it: those sent at least Δ earlier (reliable,
+:mod:`platoonlab.maneuver.protocol`). What the agents then hold goes into the
+:class:`~platoonlab.step.pipeline.StepState` the step reads: ``w[i, :]``, ``e[i, :]``, the
+mask ``l_on`` of the links into ``i``, the override ``u_ovr[i]`` and ``no_apred[i]``; their
+lanes go to SUMO (:mod:`platoonlab.sumo.scene`). Every message sent is a
+``maneuver_events`` record. This is what the native maneuver engine does at a tick
+(:mod:`platoonlab.sim.stepped`), on SUMO's state.
 """
 
 from __future__ import annotations
@@ -41,9 +43,10 @@ class Agents:
         self.events: list[dict[str, Any]] = []
         self.lanes: I64 = np.array(plan.lanes0, dtype=np.int64)
 
-    def before_step(self, k: int, p: F, v: F, gap: F, st: StepState) -> None:
+    def before_step(self, k: int, p: F, gap: F, st: StepState) -> None:
         """At step ``k``: if it is a controller tick, tick every agent and write their
-        outputs into ``st`` (``p, v, gap`` (N,) the true positions, speeds and ranges)."""
+        outputs into ``st`` (``p, gap`` (N,) the true positions and ranges; the own speed
+        is the one measured at the last step, ``st.mv``, as in the native engine)."""
         kp, dt = self.kp, self.kp.dt
         t = k * dt
         period = kp.ctrl_period[0]
@@ -59,9 +62,9 @@ class Agents:
                 j = int(kp.link_src[lk])
                 held_p[j] = float(st.rx[lk, 0])
                 held_v[j] = float(st.rx[lk, 1])
-                held_age[j] = t - float(st.rx_ts[lk])
+                held_age[j] = max(t - float(st.rx_ts[lk]), 0.0)
             gap_m = sensors.noisy(float(gap[i]), bias, std, sensors.GAP, seed, i, k)
-            obs = Observation(t, float(p[i]), float(v[i]), gap_m, held_p, held_v, held_age)
+            obs = Observation(t, float(p[i]), float(st.mv[i]), gap_m, held_p, held_v, held_age)
             due = [m for m in self._pending[i] if m.t + self.plan.delay <= t + stages.EPS * dt]
             self._pending[i] = [m for m in self._pending[i] if m not in due]
             sent.extend(agent.tick(obs, due))

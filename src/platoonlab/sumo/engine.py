@@ -41,6 +41,7 @@ import numpy.typing as npt
 
 from platoonlab.config import Config
 from platoonlab.errors import SimulationError
+from platoonlab.maneuver.plan import ManeuverPlan, build_plan
 from platoonlab.scenario import LeaderProfile
 from platoonlab.sim.kernel import KernelPlan
 from platoonlab.sim.plan import build
@@ -48,8 +49,10 @@ from platoonlab.sim.result import SimulationResult
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import StepState, compiled_step, fresh_state
 from platoonlab.sumo import cc
+from platoonlab.sumo.agents import Agents
 from platoonlab.sumo.backend import session
 from platoonlab.sumo.drivers import DRIVERS, Driver
+from platoonlab.sumo.lanerecord import LaneRecorder
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
 from platoonlab.sumo.routes import ROUTE_ID, write_routes
@@ -99,12 +102,19 @@ def simulate(config: Config, options: SumoOptions | None = None) -> SimulationRe
     opts = options or SumoOptions()
     if opts.driver not in DRIVERS:
         raise SimulationError(f"unknown SUMO driver {opts.driver!r} (known: {', '.join(DRIVERS)})")
+    mplan = build_plan(config) if config.maneuvers else None
+    if mplan is not None and opts.driver != "platoonlab":
+        raise SimulationError(
+            f"sumo.driver = {opts.driver!r} cannot run [[maneuvers]] (Plexe's controllers"
+            " ignore the slot weights, links and overrides); use driver = 'platoonlab'"
+        )
     structure, plan, profiles = build([config])
+    law, fb_law, profile = structure.law, structure.fb_law, profiles[0]
     if opts.workdir is not None:
         opts.workdir.mkdir(parents=True, exist_ok=True)
-        return _run(config, opts, structure.law, structure.fb_law, plan, profiles[0], opts.workdir)
+        return _run(config, opts, law, fb_law, plan, profile, opts.workdir, mplan)
     with tempfile.TemporaryDirectory(prefix="platoonlab-sumo-") as tmp:
-        return _run(config, opts, structure.law, structure.fb_law, plan, profiles[0], Path(tmp))
+        return _run(config, opts, law, fb_law, plan, profile, Path(tmp), mplan)
 
 
 def platoon_ids(n: int) -> list[str]:
@@ -146,9 +156,15 @@ def _run(
     plan: KernelPlan,
     profile: LeaderProfile,
     workdir: Path,
-    scene: Scene | None = None,
+    mplan: ManeuverPlan | None,
 ) -> SimulationResult:
     n, dt, steps = config.n, plan.dt, plan.n_steps
+    ids = platoon_ids(n)
+    scene = agents = None
+    if mplan is not None:
+        joiners = [m.vehicle for m in mplan.maneuvers if m.kind == "join"]
+        scene = Scene(ids, mplan.lanes0, mplan.traffic, config.vehicles, joiners)
+        agents = Agents(mplan, plan)
     check_traffic(opts.traffic, n, config.sim.duration)
     offset, length = road_needed(config, plan, profile)
     lanes = max(opts.traffic.lanes, 1 if scene is None else 2)
@@ -176,9 +192,8 @@ def _run(
         "--error-log", str(workdir / "sumo-errors.log"),
         "--seed", str(config.comms.seed),
     ]  # fmt: skip
-    ids = platoon_ids(n)
     p0, v0 = plan.p_init[0], plan.v_init[0]
-    rec = Recorder(steps + 1, ids, lanes=scene is not None)
+    rec = Recorder(steps + 1, ids) if scene is None else LaneRecorder(steps + 1, ids, scene)
     lane0 = scene.lanes if scene is not None else np.zeros(n, dtype=np.int64)
     with session(args) as ls:
         for i, vid in enumerate(ids):
@@ -197,7 +212,9 @@ def _run(
             ls.vehicle.setLaneChangeMode(hid, 0)
         driver.start(ls, ids)
         st: StepState = fresh_state(plan, 0)
-        done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec, scene)
+        done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec, scene, agents)
+    if isinstance(rec, LaneRecorder) and agents is not None:
+        return rec.maneuver_result(config, done, dt, driver.u_lag, agents)
     return rec.result(config, done, dt, driver.u_lag)
 
 
@@ -214,6 +231,7 @@ def _loop(
     p0: F,
     rec: Recorder,
     scene: Scene | None,
+    agents: Agents | None,
 ) -> int:
     n, dt = config.n, plan.dt
     length = plan.length[0]
@@ -253,17 +271,18 @@ def _loop(
         else:
             scene.read(ls, k, dt, got)
             scene.sense(ls, got, p, v, length, pad, gap, gap_rate)
+        if agents is not None:
+            agents.before_step(k, p, gap, st)
         step(law, fb_law, plan, 0, k, k % plan.ring, p, v, a, stopped, gap, gap_rate, st)
         u = driver.commands(ls, ids, st.u_ll, t0 + k * dt)
-        lanes = None if scene is None else scene.lanes
-        collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation, lanes)
+        collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation)
         if collided and config.sim.stop_on_collision:
             return k + 1
         if k == plan.n_steps:
             break
         driver.actuate(ls, ids, st.u_ll, v)
-        if scene is not None:
-            scene.steer(ls, k, dt, scene.lanes, (p, v, a, length))
+        if scene is not None and agents is not None:
+            scene.steer(ls, k, dt, agents.lanes, (p, v, a, length), driver.hold)
         if cut_in is not None and abs(k * dt - cut_in.at) < 0.5 * dt:
             add_cut_in(ls, ids, cut_in, p, v, length)
             cutting = True

@@ -14,7 +14,6 @@ from platoonlab.sim.kernel import FALLBACK, METRICS
 from platoonlab.sim.result import SimulationResult
 from platoonlab.step.pipeline import StepState
 from platoonlab.step.stages import mode_codes
-from platoonlab.sumo.lanes import same_lane_gaps
 
 F = npt.NDArray[np.float64]
 
@@ -22,14 +21,13 @@ F = npt.NDArray[np.float64]
 class Recorder:
     """Trajectories step by step; the native engine's metrics from them at the end."""
 
-    def __init__(self, samples: int, ids: list[str], lanes: bool = False) -> None:
+    def __init__(self, samples: int, ids: list[str]) -> None:
         n = len(ids)
         self.ids = {vid: i for i, vid in enumerate(ids)}
         self._pairs: set[tuple[str, str]] = set()
         shape = (samples, n)
         self.p, self.v, self.a, self.u = (np.full(shape, np.nan) for _ in range(4))
         self.mode = np.zeros(shape, dtype=np.int8)
-        self.lanes = np.zeros(shape, dtype=np.int8) if lanes else None
         self.sumo_collisions: list[dict[str, Any]] = []
 
     def record(
@@ -43,23 +41,15 @@ class Recorder:
         stopped: Any,
         length: F,
         simulation: Any,
-        lanes: Any = None,
     ) -> bool:
-        """Store step ``k``; true on a collision (a platoon gap <= 0, between vehicles on
-        the same lane when ``lanes`` (N,) are given, or SUMO's report of a platoon vehicle
-        hitting or hit by another vehicle: an intruder, a human)."""
+        """Store step ``k``; true on a collision (a platoon gap <= 0, or SUMO's report of
+        a platoon vehicle hitting or hit by another vehicle: an intruder, a human)."""
         self.p[k], self.v[k], self.a[k], self.u[k] = p, v, a, u
         mode = self.mode[k]
         mode_codes(st.fallback, stopped, mode)
-        if lanes is None:
-            own = bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
-        else:
-            if self.lanes is not None:
-                self.lanes[k] = lanes
-            own = bool(np.any(same_lane_gaps(p, length, lanes)[1:] <= 0.0))
         hit = False
         if simulation.getCollidingVehiclesNumber() == 0:  # the cheap question first
-            return own
+            return bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
         for c in simulation.getCollisions():
             pair = (c.collider, c.victim)
             if pair in self._pairs or not (c.collider in self.ids or c.victim in self.ids):
@@ -74,7 +64,7 @@ class Recorder:
                  "gap": None}
             )  # fmt: skip
             hit = True
-        return hit or own
+        return hit or bool(np.any(p[:-1] - p[1:] - length[:-1] <= 0.0))
 
     def metrics(self, samples: int, gap: F, err: F, dt: float) -> F:
         """The accumulators of :data:`platoonlab.sim.kernel.METRICS` per vehicle, as the

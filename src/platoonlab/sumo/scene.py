@@ -19,39 +19,56 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from platoonlab.config import VehicleParams
 from platoonlab.errors import SimulationError
 from platoonlab.maneuver.plan import Intruder as IntruderScript
+from platoonlab.maneuver.sensing import NOBODY
+from platoonlab.maneuver.traffic import ABSENT, TrafficTrace
 from platoonlab.sumo import intruder as intr
-from platoonlab.sumo.lanes import lane_ranges, leaders
+from platoonlab.sumo.lanes import Seen, lane_ranges, leaders
 
 F = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+
+LOOKAHEAD = 1000.0
+"""[m] how far SUMO looks for each platoon vehicle's leader; nothing within it is
+"nothing ahead" (:data:`platoonlab.maneuver.plan.RANGE_MAX` to the law)."""
+OTHER = -2
+"""Who is ahead: a vehicle of SUMO's traffic (a human), neither a slot nor an intruder."""
 
 
 class Scene:
     """The lanes of the platoon ``ids`` and the ``scripts``' intruders in one SUMO run.
 
-    ``lanes0`` (N,): each vehicle's lane at t = 0; ``range_max`` [m] the radar's reach."""
+    ``lanes0`` (N,): each vehicle's lane at t = 0; ``vehicles`` the platoon's parameters
+    (an intruder has its follower's plant); ``joiners`` the slots that join (on lane 1
+    their range sensor tracks the lane-0 vehicle ahead of their slot)."""
 
     def __init__(
         self,
         ids: Sequence[str],
         lanes0: Sequence[int],
         scripts: Sequence[IntruderScript],
-        range_max: float,
+        vehicles: Sequence[VehicleParams],
+        joiners: Sequence[int],
     ) -> None:
         self.ids = list(ids)
         self.lanes: I64 = np.array(lanes0, dtype=np.int64)
-        self.range_max = range_max
+        self.joiner = np.zeros(len(ids), dtype=np.bool_)
+        self.joiner[list(joiners)] = True
         self._asked: I64 = self.lanes.copy()  # the lane each vehicle was last sent to
         self.intruders = [
-            intr.Intruder(script=s, sid=f"intruder{s.maneuver}", type_id=f"intruder{s.maneuver}")
+            intr.Intruder(script=s, sid=f"intruder{s.maneuver}", vehicle=vehicles[s.follower])
             for s in scripts
         ]
+        n = len(self.ids)
+        self._code = {vid: i for i, vid in enumerate(self.ids)}
+        self._code.update({x.sid: n + c for c, x in enumerate(self.intruders)})
+        self.seen: list[Seen | None] = [None] * n
 
     def vtypes(self) -> list[dict[str, str]]:
-        """The intruders' ``<vType>`` entries."""
-        return [intr.vtype(x.type_id, x.script.length) for x in self.intruders]
+        """The intruders' ``<vType>`` entries (one each, named as the vehicle)."""
+        return [intr.vtype(x.sid, x.vehicle, x.script.length) for x in self.intruders]
 
     def subscribe(self, ls: ModuleType) -> None:
         """After insertion: every platoon vehicle's leader (all of them, the leader
@@ -61,7 +78,7 @@ class Scene:
             ls.vehicle.subscribe(
                 vid, (tc.VAR_DISTANCE, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LANE_INDEX)
             )
-            ls.vehicle.subscribeLeader(vid, self.range_max)
+            ls.vehicle.subscribeLeader(vid, LOOKAHEAD)
 
     def read(self, ls: ModuleType, k: int, dt: float, got: Mapping[str, Any]) -> None:
         """At step ``k``: the platoon's lanes and the intruders' states from SUMO."""
@@ -87,13 +104,35 @@ class Scene:
         for x in self.intruders:
             if x.present:
                 speed[x.sid] = x.v
-        seen = leaders(got, self.ids, ls.constants.VAR_LEADER, pad, _SpeedOf(ls, speed))
-        lane_ranges(seen, self.lanes, p, v, length, self.range_max, gap, gap_rate)
+        self.seen = leaders(got, self.ids, ls.constants.VAR_LEADER, pad, _SpeedOf(ls, speed))
+        tracks = self.joiner & (self.lanes == 1)
+        lane_ranges(self.seen, self.lanes, tracks, p, v, length, gap, gap_rate)
 
-    def steer(self, ls: ModuleType, k: int, dt: float, wanted: I64, state: tuple[Any, ...]) -> None:
+    def physical(self) -> tuple[F, I64]:
+        """Of the last :meth:`sense`: each platoon vehicle's gap [m] to the nearest vehicle
+        ahead on its own lane (NaN: none) and who that is (the native engine's code: a
+        slot ``j``, ``N + c`` for intruder ``c``, :data:`OTHER` for a human)."""
+        n = len(self.ids)
+        gap = np.full(n, np.nan)
+        who = np.full(n, NOBODY, dtype=np.int64)
+        for i, seen in enumerate(self.seen):
+            if seen is not None:
+                gap[i] = seen.gap
+                who[i] = self._code.get(seen.vid, OTHER)
+        return gap, who
+
+    def steer(
+        self,
+        ls: ModuleType,
+        k: int,
+        dt: float,
+        wanted: I64,
+        state: tuple[F, F, F, F],
+        hold: intr.Hold,
+    ) -> None:
         """Before SUMO advances from step ``k``: send platoon vehicles to the ``wanted``
-        lanes (N,) and script the intruders (``state``: see
-        :meth:`platoonlab.sumo.intruder.Intruder.before_step`)."""
+        lanes (N,) and script the intruders (``state``: the platoon's ``p, v, a,
+        length``, see :meth:`platoonlab.sumo.intruder.Intruder.before_step`)."""
         for i, vid in enumerate(self.ids):
             if wanted[i] != self._asked[i]:
                 if wanted[i] not in (0, 1):
@@ -101,20 +140,26 @@ class Scene:
                 ls.vehicle.changeLane(vid, int(wanted[i]), dt)
                 self._asked[i] = wanted[i]
         for x in self.intruders:
-            x.before_step(ls, k, dt, (self.ids[x.script.follower], *state))
+            x.before_step(ls, k, dt, (self.ids[x.script.follower], *state), hold)
 
-    def traffic(self) -> list[dict[str, Any]]:
-        """The intruders' traces: ``{id, maneuver, follower, length, t, p, v, lane}``
-        (lists, from its start)."""
-        out = []
-        for x in self.intruders:
-            cols = list(zip(*x.trace, strict=True)) if x.trace else [(), (), (), ()]
-            out.append(
-                {"id": x.sid, "maneuver": x.script.maneuver, "follower": x.script.follower,
-                 "length": x.script.length, "t": list(cols[0]), "p": list(cols[1]),
-                 "v": list(cols[2]), "lane": list(cols[3])}
-            )  # fmt: skip
-        return out
+    def traffic(self, samples: int) -> TrafficTrace:
+        """The intruders' traces over the run's ``samples`` steps (the native engine's
+        :class:`~platoonlab.maneuver.traffic.TrafficTrace`)."""
+        k = len(self.intruders)
+        p, v = np.full((samples, k), np.nan), np.full((samples, k), np.nan)
+        lane = np.full((samples, k), ABSENT, dtype=np.int8)
+        for c, x in enumerate(self.intruders):
+            for step, pc, vc, lc in x.trace:
+                if step < samples:
+                    p[step, c], v[step, c], lane[step, c] = pc, vc, lc
+        return TrafficTrace(
+            p=p,
+            v=v,
+            lane=lane,
+            length=tuple(x.script.length for x in self.intruders),
+            follower=tuple(x.script.follower for x in self.intruders),
+            maneuver=tuple(x.script.maneuver for x in self.intruders),
+        )
 
 
 class _SpeedOf(dict[str, float]):
