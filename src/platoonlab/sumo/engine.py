@@ -24,7 +24,21 @@ what ``controller.rate`` already models on our side.
 
 Who computes the followers' commands is a driver of :mod:`platoonlab.sumo.drivers`
 (``platoonlab``: our laws; ``plexe``: Plexe's PLOEG or ACC inside CC); human traffic and
-the cut-in are in :mod:`platoonlab.sumo.traffic`, the record in :mod:`platoonlab.sumo.record`.
+the scripted ``[sumo.cut_in]`` are in :mod:`platoonlab.sumo.traffic`, the record in
+:mod:`platoonlab.sumo.record`.
+
+``[[maneuvers]]`` (join, leave, cut-in; driver ``platoonlab`` only): the road has two
+lanes, a joiner departs on lane 1 (:mod:`platoonlab.maneuver.plan`'s initial state), and at
+step 1 the ranges are lane aware, from SUMO's leaders (:mod:`platoonlab.sumo.scene`); before
+step 2 every slot's agent runs at the controller ticks and sets the step's slot weights,
+extra gaps, link mask, override and trust in the predecessor's acceleration
+(:mod:`platoonlab.sumo.agents`); before SUMO advances, a vehicle whose agent is on another
+lane is changed there by SUMO, and a cut-in's intruder, a SUMO vehicle, follows its script
+and SUMO's lane changes (:mod:`platoonlab.sumo.intruder`). The result has the native
+maneuver engine's fields (:mod:`platoonlab.sumo.lanerecord`). ``[sumo.cut_in]`` stays what
+it was, a driver that changes into the lane without any protocol (it may be combined with
+maneuvers; the platoon then detects it as any foreign vehicle only if a cut-in names its
+follower).
 """
 
 from __future__ import annotations
