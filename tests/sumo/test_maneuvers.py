@@ -12,7 +12,8 @@ the exact ZOH, :mod:`platoonlab.sumo.crossval`), so:
   tick in both), and SUMO's intruder changes lanes at the native intruder's steps;
 * each follower's minimum lane-aware range agrees within the plant tolerance of the
   cross-validation: ``plant_rtol`` (3 %) of that range's excursion over the run, plus
-  ``PLANT_ATOL`` (1 mm), plus one step's shift of the range (``dt`` times its largest rate).
+  ``PLANT_ATOL`` (1 mm), plus one step's shift of the range (its largest change in one
+  step, lane changes aside).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from platoonlab.maneuver.traffic import ABSENT
 from platoonlab.sim import SimulationResult
 from platoonlab.sumo import SumoOptions, simulate
 from platoonlab.sumo.crossval import PLANT_ATOL, plant_rtol
+from platoonlab.sumo.network import straight_road
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -182,20 +184,31 @@ def test_lanes_and_the_intruder_lane_changes_are_the_native_ones(
         assert cosim.traffic is None
 
 
+JUMP = 1.0
+"""[m] a range change in one step (0.01 s) larger than this is another vehicle ahead (a lane
+change), not motion: no relative speed below 100 m/s moves it that far."""
+
+
+def range_tolerance(result: SimulationResult, i: int) -> float:
+    """The plant tolerance on follower ``i``'s range [m] (see the module docstring): its
+    rate from the steps without a change of the vehicle ahead."""
+    g = result.gap[:, i]
+    ok = np.isfinite(g)
+    step = np.abs(np.diff(g))
+    motion = step[np.isfinite(step) & (step < JUMP)]
+    excursion = float(np.max(g[ok]) - np.min(g[ok]))
+    return plant_rtol(result.config) * excursion + PLANT_ATOL + float(np.max(motion))
+
+
 @pytest.mark.slow
 def test_minimum_ranges_agree_within_the_plant_tolerance(
     runs: tuple[str, SimulationResult, SimulationResult],
 ) -> None:
     _, native, cosim = runs
-    dt = native.config.sim.dt
-    rtol = plant_rtol(native.config)
     for i in range(1, native.n):
-        g = native.gap[:, i]
-        ok = np.isfinite(g)
-        excursion = float(np.max(g[ok]) - np.min(g[ok]))
-        rate = float(np.nanmax(np.abs(np.diff(g)))) / dt
-        tol = rtol * excursion + PLANT_ATOL + dt * rate
-        assert np.nanmin(cosim.gap[:, i]) == pytest.approx(np.min(g[ok]), abs=tol), i
+        tol = range_tolerance(native, i)
+        assert tol < 1.0  # the bound means something next to gaps of 2-20 m
+        assert np.nanmin(cosim.gap[:, i]) == pytest.approx(np.nanmin(native.gap[:, i]), abs=tol)
 
 
 def test_plexe_driver_refuses_maneuvers() -> None:
@@ -203,6 +216,12 @@ def test_plexe_driver_refuses_maneuvers() -> None:
         SimulationError, match=r"sumo.driver = 'plexe' cannot run \[\[maneuvers\]\]"
     ):
         simulate(config("cut_in_stay"), SumoOptions(driver="plexe"))
+
+
+def test_a_one_lane_network_cannot_hold_a_maneuver(tmp_path: Path) -> None:
+    net = straight_road(tmp_path, 3000.0, lanes=1)
+    with pytest.raises(SimulationError, match="maneuvers beside the platoon need 2 lanes"):
+        simulate(config("join_middle"), SumoOptions(net=net.file))
 
 
 @pytest.mark.slow
