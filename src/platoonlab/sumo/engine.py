@@ -228,7 +228,7 @@ def _run(
         st: StepState = fresh_state(plan, 0)
         done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec, scene, agents)
     if isinstance(rec, LaneRecorder) and agents is not None:
-        return rec.maneuver_result(config, done, dt, driver.u_lag, agents)
+        return rec.maneuver_result(config, done, dt, driver.u_lag, agents, bool(plan.safety))
     return rec.result(config, done, dt, driver.u_lag)
 
 

@@ -40,6 +40,7 @@ class LaneRecorder(Recorder):
         self.lanes = np.zeros((samples, n), dtype=np.int8)
         self.gap = np.full((samples, n), np.nan)
         self.who = np.full((samples, n), -1, dtype=np.int64)
+        self.du = np.zeros((samples, n))  # the supervisor's u_nominal - u [m/s^2]
         self._sids = {x.sid: c for c, x in enumerate(scene.intruders)}
 
     def record(
@@ -59,6 +60,7 @@ class LaneRecorder(Recorder):
         self.p[k], self.v[k], self.a[k], self.u[k] = p, v, a, u
         self.lanes[k] = self.scene.lanes
         self.gap[k], self.who[k] = self.scene.physical()
+        self.du[k] = st.dnom
         mode_codes(st.fallback, stopped, self.mode[k])
         hit = bool(np.any(np.nan_to_num(self.gap[k], nan=1.0) <= 0.0))
         if simulation.getCollidingVehiclesNumber() == 0:
@@ -82,9 +84,16 @@ class LaneRecorder(Recorder):
         return hit
 
     def maneuver_result(
-        self, config: Config, samples: int, dt: float, u_lag: int, agents: Agents
+        self,
+        config: Config,
+        samples: int,
+        dt: float,
+        u_lag: int,
+        agents: Agents,
+        safety: bool,
     ) -> SimulationResult:
-        """The :class:`SimulationResult` with the maneuver fields."""
+        """The :class:`SimulationResult` with the maneuver fields, and with ``safety`` (the
+        supervisor on) its departures and interventions, as the native engine reports them."""
         base = self.result(config, samples, dt, u_lag)
         n = base.n
         gap = self.gap[:samples].copy()
@@ -100,26 +109,37 @@ class LaneRecorder(Recorder):
                 ev["intruder"] = j - n
         collisions += [c for c in self.sumo_collisions if c["t"] <= base.t[-1]]
         collisions.sort(key=lambda ev: ev["t"])
+        du = self.du[:samples].copy() if safety else None
         return dataclasses.replace(
             base,
             gap=gap,
             spacing_error=err,
             collisions=collisions,
             vehicle_metrics=mx.vehicle_metrics(
-                self.lane_metrics(samples, gap, err, dt), samples, dt
+                self.lane_metrics(samples, gap, err, dt, du), samples, dt, safety=safety
             ),
+            safety_departure=du,
+            interventions=[] if du is None else mx.interventions(base.t, du, dt),
             lanes=self.lanes[:samples].copy(),
             maneuver_events=list(agents.events),
             traffic=self.scene.traffic(samples) if self.scene.intruders else None,
         )
 
-    def lane_metrics(self, samples: int, gap: F, err: F, dt: float) -> F:
+    def lane_metrics(self, samples: int, gap: F, err: F, dt: float, du: F | None) -> F:
         """:meth:`Recorder.metrics` on lane-aware gaps (samples without a vehicle ahead
-        left out, as the native maneuver engine does)."""
+        left out, as the native maneuver engine does), with the supervisor's ``du``."""
         met = self.metrics(samples, np.nan_to_num(gap, nan=np.inf), np.nan_to_num(err), dt)
         col = METRICS.index
         for i in range(1, gap.shape[1]):
             e = err[:, i][np.isfinite(err[:, i])]
             met[i, col("max_abs_spacing_error")] = np.max(np.abs(e)) if e.size else 0.0
             met[i, col("sum_sq_spacing_error")] = float(np.sum(e * e))
+        if du is not None:
+            on = du != 0.0
+            onset = on & ~np.vstack([np.zeros((1, on.shape[1]), dtype=np.bool_), on[:-1]])
+            met[:, col("interventions")] = onset.sum(axis=0)
+            met[:, col("intervention_time")] = on.sum(axis=0) * dt
+            met[:, col("max_intervention")] = np.nan_to_num(
+                np.nanmax(np.abs(np.where(on, du, 0.0)), axis=0)
+            )
         return met
