@@ -68,7 +68,9 @@ initial = {{ speeds = [10.0, 10.0, 10.0, 10.0] }}
 """
 
 # The intruder cuts in front of slot 2 at 5 s (in lane 0 at 7 s) and passes after 30 s;
-# the gap opens at 2 m/s for the intruder (E = 4.5 + 0.6 + 0.78 x 10 = 12.9 m).
+# the gap opens at 2 m/s for the intruder (E = 4.5 + 0.6 + 0.78 x 10 = 12.9 m). The other
+# cuts in front of slot 1, brakes at -0.3 m/s^2 for 1 s and stays; the safety supervisor
+# holds slot 1's range while the gap opens (the linear law follows V2V only).
 CUT_IN_PASS = """
 [[maneuvers]]
 kind = "cut_in"
@@ -80,6 +82,9 @@ length = 4.5
 stay = 30.0
 """
 CUT_IN_STAY = """
+[safety]
+enabled = true
+
 [[maneuvers]]
 kind = "cut_in"
 vehicle = 1
@@ -156,6 +161,13 @@ def test_the_same_messages_in_the_same_order(
         if a["code"] in ("cut_in_detected", "cut_out_detected"):
             assert abs(a["t"] - b["t"]) <= 2 * tick + 1e-9, (a, b)
     assert cosim.collisions == native.collisions == []
+    # with the supervisor on (cut_in_stay), it steps in for the same vehicles at the same ticks
+    assert [x["vehicle"] for x in cosim.interventions] == [
+        x["vehicle"] for x in native.interventions
+    ]
+    for a, b in zip(native.interventions, cosim.interventions, strict=True):
+        assert abs(a["start"] - b["start"]) <= 2 * tick + 1e-9, (a, b)
+    assert bool(native.interventions) == case.endswith("stay")
 
 
 @pytest.mark.slow

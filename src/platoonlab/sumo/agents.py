@@ -81,7 +81,3 @@ class Agents:
             for r in range(self.n):
                 if msg.to(r):
                     self._pending[r].append(msg)
-
-    def phases(self) -> list[str]:
-        """Each slot's phase name (for the record)."""
-        return [a.phase for a in self.agents]

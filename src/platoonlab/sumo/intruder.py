@@ -4,7 +4,8 @@ SUMO moves it and changes its lanes; its script is the native engine's
 (:mod:`platoonlab.maneuver.traffic`, times of :class:`platoonlab.maneuver.plan.Intruder`):
 
 * at ``start`` [s] it is on lane 1 beside the gap in front of follower ``F``, centred in
-  that gap (front bumper at ``p_F + g/2 + L/2``, ``g = p_{F-1} - L_{F-1} - p_F``,
+  that gap (front bumper at ``p_F + g/2 + L/2``, ``g = p_j - L_j - p_F`` with ``j`` the
+  nearest slot ahead on lane 0,
   :func:`platoonlab.maneuver.traffic.spawn`), at ``F``'s speed with zero acceleration;
 * at ``enter = start + lane_change`` it is on lane 0 (the lane change ends there: SUMO's
   lane change is instantaneous and is requested one step before, so that from ``enter`` on
@@ -47,6 +48,7 @@ from platoonlab.sumo import cc
 from platoonlab.sumo.routes import ROUTE_ID
 
 F = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
 
 
 def vtype(type_id: str, follower: VehicleParams, length: float) -> dict[str, str]:
@@ -84,10 +86,11 @@ class Intruder:
         return self.lane != traffic.ABSENT
 
     def before_step(
-        self, ls: ModuleType, k: int, dt: float, ref: tuple[str, F, F, F, F], hold: Hold
+        self, ls: ModuleType, k: int, dt: float, ref: tuple[str, F, F, F, F, I64], hold: Hold
     ) -> None:
         """At step ``k`` (before SUMO advances to ``k + 1``): insert, command, change lanes.
-        ``ref`` is ``(sumo id of F, p, v, a, length)`` of the platoon (N,) at ``t_k``."""
+        ``ref`` is ``(sumo id of F, p, v, a, length, lanes)`` of the platoon (N,) at
+        ``t_k``."""
         s = self.script
         if k == round(s.start / dt) - 1:
             self._insert(ls, dt, ref)
@@ -100,14 +103,13 @@ class Intruder:
         if s.exit is not None and k == round(s.exit / dt) - 1:
             ls.vehicle.changeLane(self.sid, 1, dt)
 
-    def _insert(self, ls: ModuleType, dt: float, ref: tuple[str, F, F, F, F]) -> None:
-        fid, p, v, a, length = ref
+    def _insert(self, ls: ModuleType, dt: float, ref: tuple[str, F, F, F, F, I64]) -> None:
+        fid, p, v, a, length, lanes = ref
         i = self.script.follower
-        ahead = p[i - 1] + v[i - 1] * dt + 0.5 * a[i - 1] * dt * dt
+        j = max(s for s in range(i) if lanes[s] == 0)  # the slot ahead on lane 0
+        ahead = p[j] + v[j] * dt + 0.5 * a[j] * dt * dt
         here = p[i] + v[i] * dt + 0.5 * a[i] * dt * dt
-        front, speed = traffic.spawn(
-            self.script, here, v[i] + a[i] * dt, ahead - length[i - 1] - here
-        )
+        front, speed = traffic.spawn(self.script, here, v[i] + a[i] * dt, ahead - length[j] - here)
         self.p, self.v = float(front), float(max(0.0, speed))
         lane_pos = ls.vehicle.getLanePosition(fid) + (self.p - p[i])
         ls.vehicle.add(

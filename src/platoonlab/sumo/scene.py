@@ -20,7 +20,6 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab.config import VehicleParams
-from platoonlab.errors import SimulationError
 from platoonlab.maneuver.plan import Intruder as IntruderScript
 from platoonlab.maneuver.sensing import NOBODY
 from platoonlab.maneuver.traffic import ABSENT, TrafficTrace
@@ -135,12 +134,10 @@ class Scene:
         length``, see :meth:`platoonlab.sumo.intruder.Intruder.before_step`)."""
         for i, vid in enumerate(self.ids):
             if wanted[i] != self._asked[i]:
-                if wanted[i] not in (0, 1):
-                    raise SimulationError(f"vehicle {i}: no lane {wanted[i]} (0 or 1)")
                 ls.vehicle.changeLane(vid, int(wanted[i]), dt)
                 self._asked[i] = wanted[i]
         for x in self.intruders:
-            x.before_step(ls, k, dt, (self.ids[x.script.follower], *state), hold)
+            x.before_step(ls, k, dt, (self.ids[x.script.follower], *state, self.lanes), hold)
 
     def traffic(self, samples: int) -> TrafficTrace:
         """The intruders' traces over the run's ``samples`` steps (the native engine's
