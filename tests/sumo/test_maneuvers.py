@@ -25,6 +25,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import platoonlab
@@ -236,18 +237,28 @@ def test_a_one_lane_network_cannot_hold_a_maneuver(tmp_path: Path) -> None:
         simulate(config("join_middle"), SumoOptions(net=net.file))
 
 
-@pytest.mark.slow
-def test_cli_cut_in_with_the_sumo_engine(tmp_path: Path) -> None:
-    path = tmp_path / "cut_in.toml"
-    maneuver, duration = CASES["cut_in_stay"]
-    path.write_text(PLATOON.format(duration=duration) + maneuver)
-    out = tmp_path / "out"
-    proc = subprocess.run(
-        [sys.executable, "-m", "platoonlab", "simulate", str(path), "--engine", "sumo",
-         "-o", str(out), "--no-plots"],
+def _cli(config: Path, out: Path, *extra: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "platoonlab", "simulate", str(config), "-o", str(out),
+         "--no-plots", *extra],
         capture_output=True, text=True, check=False, cwd=ROOT,
     )  # fmt: skip
+
+
+@pytest.mark.slow
+def test_cli_example_cut_in_with_the_sumo_engine(tmp_path: Path) -> None:
+    # The done-when: `platoonlab simulate examples/cut_in.toml --engine sumo`.
+    example = ROOT / "examples" / "cut_in.toml"
+    sumo_out, native_out = tmp_path / "sumo", tmp_path / "native"
+    proc = _cli(example, sumo_out, "--engine", "sumo")
     assert proc.returncode == 0, proc.stderr
-    summary = json.loads((out / "summary.json").read_text())
-    assert [e["code"] for e in summary["maneuver_events"]] == EXPECTED["cut_in_stay"]
-    assert summary["maneuvers"][0]["done"] is True
+    assert "MANEUVER 0: cut_in of slot 2 from 5 s, DONE at" in proc.stdout
+    assert _cli(example, native_out).returncode == 0
+    ours, theirs = (json.loads((d / "summary.json").read_text()) for d in (sumo_out, native_out))
+    assert ours["maneuvers"][0]["done"] is True
+    codes = [[e["code"] for e in s["maneuver_events"]] for s in (ours, theirs)]
+    assert codes[0] == codes[1]
+    for name in ("trajectory", "traffic"):  # the same files, columns and rows
+        a, b = (pd.read_parquet(d / f"{name}.parquet") for d in (sumo_out, native_out))
+        assert list(a.columns) == list(b.columns)
+        assert len(a) == len(b)
