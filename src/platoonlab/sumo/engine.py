@@ -24,7 +24,21 @@ what ``controller.rate`` already models on our side.
 
 Who computes the followers' commands is a driver of :mod:`platoonlab.sumo.drivers`
 (``platoonlab``: our laws; ``plexe``: Plexe's PLOEG or ACC inside CC); human traffic and
-the cut-in are in :mod:`platoonlab.sumo.traffic`, the record in :mod:`platoonlab.sumo.record`.
+the scripted ``[sumo.cut_in]`` are in :mod:`platoonlab.sumo.traffic`, the record in
+:mod:`platoonlab.sumo.record`.
+
+``[[maneuvers]]`` (join, leave, cut-in; driver ``platoonlab`` only): the road has two
+lanes, a joiner departs on lane 1 (:mod:`platoonlab.maneuver.plan`'s initial state), and at
+step 1 the ranges are lane aware, from SUMO's leaders (:mod:`platoonlab.sumo.scene`); before
+step 2 every slot's agent runs at the controller ticks and sets the step's slot weights,
+extra gaps, link mask, override and trust in the predecessor's acceleration
+(:mod:`platoonlab.sumo.agents`); before SUMO advances, a vehicle whose agent is on another
+lane is changed there by SUMO, and a cut-in's intruder, a SUMO vehicle, follows its script
+and SUMO's lane changes (:mod:`platoonlab.sumo.intruder`). The result has the native
+maneuver engine's fields (:mod:`platoonlab.sumo.lanerecord`). ``[sumo.cut_in]`` stays what
+it was, a driver that changes into the lane without any protocol (it may be combined with
+maneuvers; the platoon then detects it as any foreign vehicle only if a cut-in names its
+follower).
 """
 
 from __future__ import annotations
@@ -41,6 +55,7 @@ import numpy.typing as npt
 
 from platoonlab.config import Config
 from platoonlab.errors import SimulationError
+from platoonlab.maneuver.plan import ManeuverPlan, build_plan
 from platoonlab.scenario import LeaderProfile
 from platoonlab.sim.kernel import KernelPlan
 from platoonlab.sim.plan import build
@@ -48,11 +63,14 @@ from platoonlab.sim.result import SimulationResult
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import StepState, compiled_step, fresh_state
 from platoonlab.sumo import cc
+from platoonlab.sumo.agents import Agents
 from platoonlab.sumo.backend import session
 from platoonlab.sumo.drivers import DRIVERS, Driver
+from platoonlab.sumo.lanerecord import LaneRecorder
 from platoonlab.sumo.network import Network, load_network, straight_road
 from platoonlab.sumo.record import Recorder
 from platoonlab.sumo.routes import ROUTE_ID, write_routes
+from platoonlab.sumo.scene import Scene
 from platoonlab.sumo.traffic import (
     Traffic,
     add_cut_in,
@@ -98,12 +116,24 @@ def simulate(config: Config, options: SumoOptions | None = None) -> SimulationRe
     opts = options or SumoOptions()
     if opts.driver not in DRIVERS:
         raise SimulationError(f"unknown SUMO driver {opts.driver!r} (known: {', '.join(DRIVERS)})")
+    mplan = build_plan(config) if config.maneuvers else None
+    if mplan is not None and opts.driver != "platoonlab":
+        raise SimulationError(
+            f"sumo.driver = {opts.driver!r} cannot run [[maneuvers]] (Plexe's controllers"
+            " ignore the slot weights, links and overrides); use driver = 'platoonlab'"
+        )
     structure, plan, profiles = build([config])
+    law, fb_law, profile = structure.law, structure.fb_law, profiles[0]
     if opts.workdir is not None:
         opts.workdir.mkdir(parents=True, exist_ok=True)
-        return _run(config, opts, structure.law, structure.fb_law, plan, profiles[0], opts.workdir)
+        return _run(config, opts, law, fb_law, plan, profile, opts.workdir, mplan)
     with tempfile.TemporaryDirectory(prefix="platoonlab-sumo-") as tmp:
-        return _run(config, opts, structure.law, structure.fb_law, plan, profiles[0], Path(tmp))
+        return _run(config, opts, law, fb_law, plan, profile, Path(tmp), mplan)
+
+
+def platoon_ids(n: int) -> list[str]:
+    """The SUMO ids of the platoon's ``n`` vehicles (``v0`` the leader)."""
+    return [f"v{i}" for i in range(n)]
 
 
 def road_needed(config: Config, plan: KernelPlan, profile: LeaderProfile) -> tuple[float, float]:
@@ -117,8 +147,7 @@ def road_needed(config: Config, plan: KernelPlan, profile: LeaderProfile) -> tup
     return offset, offset + float(p0[0]) + travel + END_MARGIN
 
 
-def _network(opts: SumoOptions, workdir: Path, length: float) -> Network:
-    lanes = opts.traffic.lanes
+def _network(opts: SumoOptions, workdir: Path, length: float, lanes: int) -> Network:
     if opts.net is None:
         return straight_road(workdir, length, lanes)
     net = load_network(opts.net, opts.route)
@@ -127,7 +156,9 @@ def _network(opts: SumoOptions, workdir: Path, length: float) -> Network:
             f"{opts.net}: the route is {net.length:.0f} m long, the scenario needs {length:.0f} m"
         )
     if net.lanes < lanes:
-        raise SimulationError(f"{opts.net}: traffic beside the platoon needs {lanes} lanes")
+        raise SimulationError(
+            f"{opts.net}: traffic or maneuvers beside the platoon need {lanes} lanes"
+        )
     return net
 
 
@@ -139,11 +170,19 @@ def _run(
     plan: KernelPlan,
     profile: LeaderProfile,
     workdir: Path,
+    mplan: ManeuverPlan | None,
 ) -> SimulationResult:
     n, dt, steps = config.n, plan.dt, plan.n_steps
+    ids = platoon_ids(n)
+    scene = agents = None
+    if mplan is not None:
+        joiners = [m.vehicle for m in mplan.maneuvers if m.kind == "join"]
+        scene = Scene(ids, mplan.lanes0, mplan.traffic, config.vehicles, joiners)
+        agents = Agents(mplan, plan)
     check_traffic(opts.traffic, n, config.sim.duration)
     offset, length = road_needed(config, plan, profile)
-    net = _network(opts, workdir, length)
+    lanes = max(opts.traffic.lanes, 1 if scene is None else 2)
+    net = _network(opts, workdir, length, lanes)
     driver = DRIVERS[opts.driver](config)
     vtypes = [
         cc.vtype(f"platoon{i}", veh, net.lanes, driver.vtype_extra(i))
@@ -151,6 +190,8 @@ def _run(
     ]
     if opts.traffic.lanes > 1:
         vtypes.append(human_vtype(opts.traffic.humans, opts.traffic.cut_in))
+    if scene is not None:
+        vtypes.extend(scene.vtypes())
     routes = write_routes(workdir / "platoon.rou.xml", vtypes, net.route)
     args = [
         "--net-file", str(net.file),
@@ -165,13 +206,13 @@ def _run(
         "--error-log", str(workdir / "sumo-errors.log"),
         "--seed", str(config.comms.seed),
     ]  # fmt: skip
-    ids = [f"v{i}" for i in range(n)]
     p0, v0 = plan.p_init[0], plan.v_init[0]
-    rec = Recorder(steps + 1, ids)
+    rec = Recorder(steps + 1, ids) if scene is None else LaneRecorder(steps + 1, ids, scene)
+    lane0 = scene.lanes if scene is not None else np.zeros(n, dtype=np.int64)
     with session(args) as ls:
         for i, vid in enumerate(ids):
             ls.vehicle.add(
-                vid, ROUTE_ID, typeID=f"platoon{i}", depart="now", departLane="0",
+                vid, ROUTE_ID, typeID=f"platoon{i}", depart="now", departLane=str(lane0[i]),
                 departPos=repr(float(p0[i] + offset)), departSpeed=repr(float(v0[i])),
             )  # fmt: skip
         humans = add_humans(ls, opts.traffic, float(p0[0] + offset))
@@ -185,7 +226,9 @@ def _run(
             ls.vehicle.setLaneChangeMode(hid, 0)
         driver.start(ls, ids)
         st: StepState = fresh_state(plan, 0)
-        done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec)
+        done = _loop(ls, config, opts, law, fb_law, plan, st, driver, ids, p0, rec, scene, agents)
+    if isinstance(rec, LaneRecorder) and agents is not None:
+        return rec.maneuver_result(config, done, dt, driver.u_lag, agents, bool(plan.safety))
     return rec.result(config, done, dt, driver.u_lag)
 
 
@@ -201,6 +244,8 @@ def _loop(
     ids: list[str],
     p0: F,
     rec: Recorder,
+    scene: Scene | None,
+    agents: Agents | None,
 ) -> int:
     n, dt = config.n, plan.dt
     length = plan.length[0]
@@ -216,11 +261,10 @@ def _loop(
         vid: cc.sumo_length(veh) - veh.length for vid, veh in zip(ids, config.vehicles, strict=True)
     }
     tc = ls.constants
-    index = {vid: i for i, vid in enumerate(ids)}
-    for i, vid in enumerate(ids):  # one call per step instead of five per vehicle
-        ls.vehicle.subscribe(vid, (tc.VAR_DISTANCE, tc.VAR_SPEED, tc.VAR_ACCELERATION))
-        if i > 0:
-            ls.vehicle.subscribeLeader(vid, RADAR_RANGE)
+    if scene is None:
+        _subscribe(ls, ids)
+    else:
+        scene.subscribe(ls)
     for k in range(plan.n_steps + 1):
         if opts.progress is not None and k % PROGRESS_EVERY == 0:
             opts.progress(k, plan.n_steps)
@@ -236,17 +280,13 @@ def _loop(
             v[i] = state[tc.VAR_SPEED]
             a[i] = state[tc.VAR_ACCELERATION]
             stopped[i] = v[i] <= 0.0
-        for i in range(1, n):
-            ahead = got[ids[i]].get(tc.VAR_LEADER)
-            if ahead is not None and ahead[0]:
-                # SUMO needs a length > 0: undo the padding of a platoon vehicle.
-                gap[i] = ahead[1] + pad.get(ahead[0], 0.0)
-                j = index.get(ahead[0])
-                v_ahead = v[j] if j is not None else ls.vehicle.getSpeed(ahead[0])
-                gap_rate[i] = v_ahead - v[i]
-            else:  # nothing within range: the platoon predecessor by geometry
-                gap[i] = p[i - 1] - p[i] - length[i - 1]
-                gap_rate[i] = v[i - 1] - v[i]
+        if scene is None:
+            _sense(ls, got, ids, p, v, length, pad, gap, gap_rate)
+        else:
+            scene.read(ls, k, dt, got)
+            scene.sense(ls, got, p, v, length, pad, gap, gap_rate)
+        if agents is not None:
+            agents.before_step(k, p, gap, st)
         step(law, fb_law, plan, 0, k, k % plan.ring, p, v, a, stopped, gap, gap_rate, st)
         u = driver.commands(ls, ids, st.u_ll, t0 + k * dt)
         collided = rec.record(k, p, v, a, u, st, stopped, length, ls.simulation)
@@ -255,6 +295,8 @@ def _loop(
         if k == plan.n_steps:
             break
         driver.actuate(ls, ids, st.u_ll, v)
+        if scene is not None and agents is not None:
+            scene.steer(ls, k, dt, agents.lanes, (p, v, a, length), driver.hold)
         if cut_in is not None and abs(k * dt - cut_in.at) < 0.5 * dt:
             add_cut_in(ls, ids, cut_in, p, v, length)
             cutting = True
@@ -263,3 +305,41 @@ def _loop(
             # SUMO inserts a vehicle during the next step; only then can it change lanes.
             cutting = not change_lane(ls, cut_in, dt)
     return plan.n_steps + 1
+
+
+def _subscribe(ls: ModuleType, ids: list[str]) -> None:
+    """Without maneuvers: state of every vehicle, leader of every follower (one call per
+    step instead of five per vehicle)."""
+    tc = ls.constants
+    for i, vid in enumerate(ids):
+        ls.vehicle.subscribe(vid, (tc.VAR_DISTANCE, tc.VAR_SPEED, tc.VAR_ACCELERATION))
+        if i > 0:
+            ls.vehicle.subscribeLeader(vid, RADAR_RANGE)
+
+
+def _sense(
+    ls: ModuleType,
+    got: dict[str, Any],
+    ids: list[str],
+    p: F,
+    v: F,
+    length: F,
+    pad: dict[str, float],
+    gap: F,
+    gap_rate: F,
+) -> None:
+    """Without maneuvers: each follower's range is SUMO's leader (an intruder of
+    ``[sumo.cut_in]``, a platoon vehicle), else its predecessor by geometry."""
+    tc = ls.constants
+    index = {vid: i for i, vid in enumerate(ids)}
+    for i in range(1, len(ids)):
+        ahead = got[ids[i]].get(tc.VAR_LEADER)
+        if ahead is not None and ahead[0]:
+            # SUMO needs a length > 0: undo the padding of a platoon vehicle.
+            gap[i] = ahead[1] + pad.get(ahead[0], 0.0)
+            j = index.get(ahead[0])
+            v_ahead = v[j] if j is not None else ls.vehicle.getSpeed(ahead[0])
+            gap_rate[i] = v_ahead - v[i]
+        else:  # nothing within range: the platoon predecessor by geometry
+            gap[i] = p[i - 1] - p[i] - length[i - 1]
+            gap_rate[i] = v[i - 1] - v[i]
