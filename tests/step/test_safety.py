@@ -183,7 +183,7 @@ def test_sumo_with_the_supervisor_does_not_collide() -> None:
         ({"decel": math.nan}, "safety.decel"),
         ({"decel": 4.0, "pred_decel": 3.0}, "safety.decel"),
         ({"brake": 3.0}, "safety.brake"),
-        ({"enabled": "yes"}, 'safety.enabled: must be "auto", true or false, got \'yes\''),
+        ({"enabled": "yes"}, "safety.enabled: must be \"auto\", true or false, got 'yes'"),
         ({"enabled": 1}, 'safety.enabled: must be "auto", true or false, got 1'),
     ],
 )
