@@ -40,15 +40,18 @@ gain ``E_i/E_{i-1}`` (i >= 2) <= 1, the ``error`` criterion of ``analyze``.
 Gilbert-Elliott loss: :mod:`~platoonlab.analysis.mean_square_ge` (Markov modes; stability
 only, the gains and the loss margin are Bernoulli's).
 
-Left out: other loss models (distance: its probability moves with the gap), prediction of
-stale data (its horizon depends on the loss history) and the timeout fallback; each is
-named in the reason or the notes when the config has it.
+The timeout fallback and prediction of stale data make the law depend on each link's age:
+:mod:`~platoonlab.analysis.mean_square_age` (stability and the loss margin; no gains).
+The largest loss with mean-square string stability: :mod:`~platoonlab.analysis.mean_square_string`.
+
+Left out: other loss models (distance: its probability moves with the gap); named in the
+reason when the config has it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -67,6 +70,9 @@ from platoonlab.analysis.sampled_model import (
 from platoonlab.comms import channel, models
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
+
+if TYPE_CHECKING:
+    from platoonlab.analysis.mean_square_string import StringLossMargin
 
 F = npt.NDArray[np.float64]
 
@@ -255,6 +261,9 @@ class MeanSquare:
     model: str = "bernoulli"  # or "gilbert-elliott" (on some link)
     vehicles: tuple[MSVehicle, ...] | None = None  # None: gains not computed (GE)
     modes: int = 1  # modes of the jump system's Markov chain (1: i.i.d.)
+    age_chain: bool = False  # timeout fallback / prediction: modes are the links' ages
+    # largest uniform Bernoulli q with mean-square string stability (mean_square_string)
+    string_margin: StringLossMargin | None = None
 
     @property
     def stable(self) -> bool:
@@ -275,6 +284,7 @@ class MeanSquare:
             "applies": True,
             "loss_model": self.model,
             "markov_modes": self.modes,
+            "age_chain": self.age_chain,
             "mean_square_stable": self.stable,
             "second_moment_radius": self.second_moment_radius,
             "loss_free_radius": self.loss_free_radius,
@@ -282,6 +292,12 @@ class MeanSquare:
             "loss_per_link": list(self.loss),
             "loss_margin": self.loss_margin,
             "ms_string_stable": self.string_stable,
+            "ms_string_loss_margin": None
+            if self.string_margin is None
+            else self.string_margin.overall,
+            "ms_string_loss_margins": None
+            if self.string_margin is None
+            else self.string_margin.to_dict(),
             "ms_string_definition": "mean-square stable and sup over 0 < ω < π/T_H of"
             " sqrt(E|e_i|² / E|e_(i-1)|²) <= 1 for every i >= 2 (time-averaged second moments"
             " of the stationary response to a sinusoidal leader)",
@@ -303,11 +319,6 @@ def _reason(config: Config) -> str | None:
         return (
             "a loss model other than Bernoulli or Gilbert-Elliott: the jump system here has"
             " i.i.d. or Markov modes"
-        )
-    if config.comms.stale == "predict":
-        return (
-            'comms.stale = "predict": the extrapolation horizon depends on the loss history,'
-            " which the i.i.d. jump system does not carry"
         )
     return None
 
@@ -397,7 +408,33 @@ def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> Mea
     rho0 = second_moment_radius(js, uniform(js, 0.0))
     notes = []
     vehicles: tuple[MSVehicle, ...] | None = None
-    if chains:
+    string_margin: StringLossMargin | None = None
+    aged = config.comms.timeout is not None or (spec.predict and any(q > 0 for q in loss))
+    if aged:
+        from platoonlab.analysis import mean_square_age as msa
+
+        if chains:
+            raise AnalysisError(
+                "Gilbert-Elliott loss with comms.timeout or prediction: the age chain is"
+                " built for Bernoulli loss only"
+            )
+        model = msa.age_model(config)
+        nl = len(spec.links)
+        ags = msa.age_system(model, [q > 0 for q in loss])
+        rho2 = msa.radius(ags, loss)
+        rho0 = msa.radius(msa.age_system(model, np.zeros(nl)), np.zeros(nl))
+        q_star = msa.age_loss_margin(model) if full else None
+        biggest = max((c.modes for c in ags.components), default=1)
+        notes.append(
+            "Mean square: Bernoulli loss with each link's age in packets as a Markov chain"
+            " (capped where it exceeds comms.timeout and the [fallback] law runs"
+            + (", prediction over the age" if spec.predict else "")
+            + f"), on {len(ags.components)} strongly connected block(s) of the sampled loop,"
+            f" the largest with {biggest} age modes; exact for the linear loop (Costa,"
+            " Fragoso and Marques 2005, ch. 3, Theorem 3.9). With prediction the mean-square"
+            " gains are not computed."
+        )
+    elif chains:
         rho2 = markov_radius(js, bern, chains)
         q_star = None
         notes.append(
@@ -417,18 +454,31 @@ def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> Mea
             " jump linear system on the sampled grid; exact for the linear loop (Costa,"
             " Fragoso and Marques 2005, Theorem 3.9)."
         )
-        if gains:
-            stable = rho2 <= 1.0 - STABLE_TOL
-            vehicles = ms_vehicles(spec, loss, full) if stable else unbounded_vehicles(spec.n)
-            notes.append(
-                "Mean-square gains: sqrt of the ratio of time-averaged second moments under a"
-                " sinusoidal leader, sup over 0 < ω < π/T_H; without loss they are the RMS"
-                " ratios of the steady response (its harmonics included)."
-            )
-    if config.comms.timeout is not None:
+    if gains and not chains and not (aged and spec.predict):
+        # with a timeout: the gains of the loop without its fallback (CACC at every tick)
+        q_bern = loss_margin(js) if aged and full else q_star
+        stable = second_moment_radius(js, loss) <= 1.0 - STABLE_TOL
+        vehicles = ms_vehicles(spec, loss, full) if stable else unbounded_vehicles(spec.n)
+        if full and q_bern is not None:
+            from platoonlab.analysis.mean_square_string import string_loss_margin
+
+            string_margin = string_loss_margin(spec, js, q_bern)
+            if string_margin is not None and string_margin.unsolved:
+                notes.append(
+                    "Mean-square string loss margin: a gain's fixed point did not converge"
+                    " next to the mean-square boundary and counted as a failure, so the"
+                    " margin is a lower bound."
+                )
         notes.append(
-            "comms.timeout is set: a run of losses longer than it switches to the fallback,"
-            " which the mean-square verdict (CACC at every tick) does not model."
+            "Mean-square gains: sqrt of the ratio of time-averaged second moments under a"
+            " sinusoidal leader, sup over 0 < ω < π/T_H; without loss they are the RMS"
+            " ratios of the steady response (its harmonics included)."
+            + (
+                " With comms.timeout they (and ms_string_loss_margin) are the loop's without"
+                " its fallback (CACC at every tick): the age chain gives stability only."
+                if aged
+                else ""
+            )
         )
     if not any(q > 0 for q in loss):
         notes.append("No loss configured: ρ₂ is the loss-free ρ².")
@@ -440,7 +490,9 @@ def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> Mea
         notes=tuple(notes),
         model=GE_MODEL if chains else "bernoulli",
         vehicles=vehicles,
-        modes=1 << len(chains),
+        modes=(max((c.modes for c in ags.components), default=1) if aged else 1 << len(chains)),
+        age_chain=aged,
+        string_margin=string_margin,
     )
 
 

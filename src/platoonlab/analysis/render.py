@@ -274,7 +274,8 @@ def _mean_square(m: MeanSquare) -> Table:
     """The mean-square verdicts ``m`` under the configured loss."""
     ge = m.model != "bernoulli"
     t = Table(
-        title=f"Mean square under {'Gilbert-Elliott' if ge else 'Bernoulli'} loss with hold"
+        title=f"Mean square under {'Gilbert-Elliott' if ge else 'Bernoulli'} loss with"
+        f" {'timeout fallback / prediction by age' if m.age_chain else 'hold'}"
         " (EXACT for the linear sampled loop)",
         box=box.SIMPLE_HEAD,
         title_justify="left",
@@ -286,7 +287,9 @@ def _mean_square(m: MeanSquare) -> Table:
         f"mean-square stable at {'stationary ' if ge else ''}loss {loss:g}",
         _yes(m.stable),
         f"second-moment radius {m.second_moment_radius:.6f} vs 1"
-        f" (loss-free {m.loss_free_radius:.6f} = ρ²)" + (f"; {m.modes} Markov modes" if ge else ""),
+        f" (loss-free {m.loss_free_radius:.6f} = ρ²)"
+        + (f"; {m.modes} Markov modes" if ge else "")
+        + (f"; age chain, largest block {m.modes} modes" if m.age_chain else ""),
     )
     if m.loss_margin is not None:
         margin = "every q < 1" if m.loss_margin >= 1.0 else f"q < {m.loss_margin:.4g}"
@@ -305,7 +308,23 @@ def _mean_square(m: MeanSquare) -> Table:
                         f"{_norm(g.norm)} {_omega(g.omega)}",
                         f"loss-free {_norm(g.loss_free)} {_omega(g.loss_free_omega)}",
                     )
+    sm = m.string_margin
+    if sm is not None:
+        per = ", ".join(f"veh {i}: {_loss_bound(q)}" for i, q in sm.per_vehicle)
+        t.add_row(
+            "largest uniform loss, MS string stable",
+            _loss_bound(sm.overall),
+            f"scan and bisection of each E_i/E_(i-1) gain = 1 ({per})"
+            + ("; a lower bound" if sm.unsolved else ""),
+        )
     return t
+
+
+def _loss_bound(q: float) -> str:
+    """A loss margin as the set of q it covers."""
+    if q >= 1.0:
+        return "every q < 1"
+    return "none (fails at q = 0)" if q <= 0.0 else f"q < {q:.4g}"
 
 
 def _omega(w: float) -> str:

@@ -56,6 +56,7 @@ followers' block, whose monodromy decides internal stability.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from fractions import Fraction
 
@@ -138,7 +139,7 @@ def _constant(poly: tuple[float, ...], what: str) -> float:
     return poly[0] if poly else 0.0
 
 
-def _row(lin: Linearization, i: int, kind: str) -> dict[str, dict[int, float]]:
+def constant_row(lin: Linearization, i: int, kind: str) -> dict[str, dict[int, float]]:
     where = f"controller.kind: {kind!r} (vehicle {i})"
     if lin.den != (1.0,):
         den = _constant(lin.den, where)
@@ -185,7 +186,8 @@ def spec_of(config: Config) -> SampledSpec:
         predict=config.comms.stale == "predict",
         links=links,
         rows=tuple(
-            _row(linearization(config, i), i, config.controller.kind) for i in range(1, config.n)
+            constant_row(linearization(config, i), i, config.controller.kind)
+            for i in range(1, config.n)
         ),
     )
 
@@ -395,10 +397,24 @@ def arrivals(spec: SampledSpec, t: Timing, phase: int) -> B:
 
 
 def step_matrices(
-    spec: SampledSpec, t: Timing, lay: Layout, phase: int, received: B | None = None
+    spec: SampledSpec,
+    t: Timing,
+    lay: Layout,
+    phase: int,
+    received: B | None = None,
+    *,
+    ages: Sequence[float] | None = None,
+    stale: Sequence[bool] | None = None,
+    fallback: Sequence[dict[str, dict[int, float]]] | None = None,
 ) -> tuple[F, F]:
     """``(A, b)`` of base step ``phase``; ``received[l]`` false drops link l's update
-    (a lost packet: the receiver holds its copy). Default: every due update arrives."""
+    (a lost packet: the receiver holds its copy). Default: every due update arrives.
+
+    For the timeout and prediction analysis (:mod:`~platoonlab.analysis.mean_square_age`):
+    ``ages[l]`` [s] replaces the loss-free age of link l's held copy (prediction horizon);
+    ``stale[i]`` puts follower i at a controller tick in its ``fallback[i - 1]`` law
+    (coefficients as :attr:`SampledSpec.rows`) on its current own state, held command and
+    range sensor only, as :func:`platoonlab.step.stages.command` does."""
     n, nx = spec.n, lay.size
     base = t.base
     due = arrivals(spec, t, phase)
@@ -448,12 +464,33 @@ def step_matrices(
         else:
             rx_new.append(delayed(lk.sender, lk.delay) if got[m] else old)
             age.append(lk.delay)
+        if ages is not None:
+            age[m] = float(ages[m])
     horizon = spec.own_delay if spec.delay_own else 0.0
 
     uhl_new: dict[int, F] = {0: w}
     for i in range(1, n):
         if not t.ctrl[phase]:
             uhl_new[i] = unit(lay.uhl(i))
+            continue
+        if stale is not None and stale[i]:
+            if fallback is None:
+                raise AnalysisError(f"vehicle {i}: stale view without a fallback law")
+            now = sample(i, 0)
+            fview = [now[0], now[1], now[2], unit(lay.uhl(i))]
+            fb = fallback[i - 1]
+            cmd = np.zeros(nx + 1)
+            for c, sig in enumerate(SIGNALS):
+                for j, k in fb[sig].items():
+                    if j != i:
+                        raise AnalysisError(
+                            f"vehicle {i}: its fallback law reads vehicle {j}; with stale data"
+                            " it has only its own sensors and the range sensor"
+                        )
+                    cmd += k * fview[c]
+            cmd += fb["gap"][0] * (unit(lay.plant(i - 1, 0)) - unit(lay.plant(i, 0)))
+            cmd += fb["gap_rate"][0] * (unit(lay.plant(i - 1, 1)) - unit(lay.plant(i, 1)))
+            uhl_new[i] = spec.gain * cmd
             continue
         own = delayed(i, spec.own_delay) if spec.delay_own else sample(i, 0)
         view: dict[int, list[F]] = {i: [own[0], own[1], own[2], unit(lay.uhl(i))]}
