@@ -115,6 +115,6 @@ def test_report_json_and_text_carry_the_mean_square_block() -> None:
     assert block["loss"] == 0.05
     assert block["loss_margin"] == 1.0
     assert "Mean square under Bernoulli loss" in rep.render()
-    other = with_sampled(analyze(platform({"comms.stale": "predict"})))
+    other = with_sampled(analyze(platform({"comms.stale": "predict", "comms.loss": 0.05})))
     assert other.to_dict()["mean_square"]["applies"] is False
     assert "predict" in other.to_dict()["mean_square"]["reason"]

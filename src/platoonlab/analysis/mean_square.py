@@ -431,8 +431,8 @@ def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> Mea
             + (", prediction over the age" if spec.predict else "")
             + f"), on {len(ags.components)} strongly connected block(s) of the sampled loop,"
             f" the largest with {biggest} age modes; exact for the linear loop (Costa,"
-            " Fragoso and Marques 2005, ch. 3, Theorem 3.9). With prediction the mean-square"
-            " gains are not computed."
+            " Fragoso and Marques 2005, ch. 3, Theorem 3.9)."
+            + (" With prediction the mean-square gains are not computed." if spec.predict else "")
         )
     elif chains:
         rho2 = markov_radius(js, bern, chains)

@@ -11,8 +11,8 @@ crosses 1 at its own loss probability ``q*_i``:
     q*_i = sup { q : for every q' in [0, q): ρ₂(q') < 1 and gain_i(q') <= 1 }
 
 and the platoon's ``ms_string_loss_margin`` is ``min_i q*_i``. Each is found as
-``loss_margin`` is: a scan of q on :data:`~platoonlab.analysis.mean_square.LOSS_SCAN`
-points of [0, LOSS_TOP] (every follower's gains from one evaluation), then bisection to
+``loss_margin`` is: a scan of q on :data:`STRING_SCAN` points of [0, LOSS_TOP] (every
+follower's gains from one evaluation), then bisection to
 :data:`~platoonlab.analysis.mean_square.LOSS_TOL` between the last grid point that holds
 and the first that fails. The scan stops at the mean-square ``loss_margin`` (beyond it
 there are no stationary moments) and once every follower has failed. A gain that exceeds 1
@@ -35,7 +35,6 @@ import numpy.typing as npt
 from platoonlab.analysis import mean_square_gain as msg
 from platoonlab.analysis.mean_square import (
     GAIN_TOL,
-    LOSS_SCAN,
     LOSS_TOL,
     LOSS_TOP,
     STABLE_TOL,
@@ -47,6 +46,10 @@ from platoonlab.analysis.sampled_model import SampledSpec
 from platoonlab.errors import AnalysisError
 
 B = npt.NDArray[np.bool_]
+
+STRING_SCAN = 10
+"""Grid points of the scan on [0, LOSS_TOP] [-]: every point costs one evaluation of all
+the gains (about 1-5 s on the paper's platform), half the stability scan's density."""
 
 
 @dataclass(frozen=True)
@@ -106,7 +109,7 @@ def string_loss_margin(
             margins[j] = 0.0
     prev = 0.0
     top = min(LOSS_TOP, stable_margin + LOSS_TOL) if stable_margin < 1.0 else LOSS_TOP
-    for q in np.linspace(0.0, LOSS_TOP, LOSS_SCAN + 1)[1:]:
+    for q in np.linspace(0.0, LOSS_TOP, STRING_SCAN + 1)[1:]:
         if len(margins) == spec.n - 2:
             break
         qq = float(min(q, top))
