@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import pytest
 from sampled_cases import platform
-from test_mean_square import bd, mc_growth
+from test_mean_square import AT_REST, KICK, bd, mc_growth
 
 from platoonlab.analysis import mean_square_age as msa
 from platoonlab.analysis.mean_square import (
@@ -24,6 +24,7 @@ from platoonlab.analysis.mean_square import (
 )
 from platoonlab.analysis.sampled import radius
 from platoonlab.analysis.sampled_model import spec_of
+from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
 
 # 2 Hz beacons, Δ = 0.05 s, 10 Hz controller: the held packet is 0.1..0.5 s old at the
@@ -87,3 +88,37 @@ def test_the_fallback_verdict_matches_monte_carlo() -> None:
     assert mean_square(with_timeout, gains=False, full=False).stable
     assert mc_growth(with_timeout) < 1.0
     assert mc_growth(bd(0.2)) > 1.0
+
+
+# The paper's platform (MPF r = 2, 10 Hz beacons) with a fallback that is unstable on its
+# own (ACC kp = 1.5, kv = 0: kv + kp h = 1.17 < tau kp = 1.35, Routh on tau s^3 + s^2 +
+# (kv + kp h) s + kp) after one lost beacon (0.15 s): rare fallbacks decay, frequent ones
+# grow, so the timeout creates a loss boundary where hold alone has none (predecessors only).
+BAD_FALLBACK = {"fallback.kp": 1.5, "fallback.kv": 0.0, "comms.timeout": 0.15}
+
+
+def mpf_fallback(loss: float) -> Config:
+    return platform(
+        {**AT_REST, "comms.rate": 10.0, **BAD_FALLBACK, "comms.loss": loss,
+         "sim.duration": 100.0, "sim.stop_on_collision": False},
+        segments=KICK,
+    )  # fmt: skip
+
+
+def test_an_unstable_fallback_gives_predecessor_topologies_a_loss_margin() -> None:
+    model = msa.age_model(mpf_fallback(0.1))
+    q_star = msa.age_loss_margin(model)
+    assert 0.4 < q_star < 0.8
+    assert mean_square(mpf_fallback(0.4), gains=False, full=False).stable
+    assert not mean_square(mpf_fallback(0.8), gains=False, full=False).stable
+    js = jump_system(model.spec)  # without the timeout: rho_2 = max(rho^2, q) < 1
+    assert second_moment_radius(js, uniform(js, 0.8)) < 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("loss", "grows"), [(0.4, False), (0.8, True)])
+def test_the_unstable_fallback_boundary_matches_monte_carlo(loss: float, grows: bool) -> None:
+    cfg = mpf_fallback(loss)
+    assert mean_square(cfg, gains=False, full=False).stable is not grows
+    growth = mc_growth(cfg)
+    assert (growth > 1.0) is grows, growth

@@ -16,13 +16,14 @@ from sampled_cases import platform
 from test_mean_square import bd, mc_growth
 
 from platoonlab.analysis.mean_square import (
+    LOSS_TOL,
     ge_chains,
     jump_system,
     mean_square,
     second_moment_radius,
     uniform,
 )
-from platoonlab.analysis.mean_square_ge import MAX_GE_LINKS, GELink, markov_radius
+from platoonlab.analysis.mean_square_ge import MAX_GE_LINKS, GELink, markov_radius, p_gb_margin
 from platoonlab.analysis.sampled_model import spec_of
 from platoonlab.config import Config
 from platoonlab.errors import AnalysisError
@@ -87,3 +88,28 @@ def test_markov_verdict_matches_monte_carlo_second_moments(
     assert mean_square(cfg).stable is not grows
     growth = mc_growth(cfg)
     assert (growth > 1.0) is grows, growth
+
+
+@pytest.mark.slow
+def test_p_gb_margin_lies_between_the_probed_chains() -> None:
+    # The same BD loop with p_bg = 0.5 and the bad state losing everything: p_gb = 0.02 is
+    # stable (rho_2 = 0.968, decays in Monte-Carlo above), p_gb = 0.3 is not (1.0049).
+    cfg = ge(bd(0.0), 0.1, 0.5)
+    spec = spec_of(cfg)
+    js = jump_system(spec)
+    chains = ge_chains(cfg)
+    bern = [0.0] * len(spec.links)
+    x = p_gb_margin(js, bern, chains)
+    assert 0.02 < x < 0.3
+    below = {m: GELink(x - 2 * LOSS_TOL, 0.5, 0.0, 1.0) for m in chains}
+    above = {m: GELink(x + 2 * LOSS_TOL, 0.5, 0.0, 1.0) for m in chains}
+    assert markov_radius(js, bern, below) < 1.0 < markov_radius(js, bern, above)
+    assert mean_square(cfg).to_dict()["ge_p_gb_margin"] == pytest.approx(x)
+
+
+def test_a_stable_chain_with_no_bad_state_has_the_whole_range() -> None:
+    # Both states lose nothing: the loop is the loss-free one whatever p_gb (rho_2 = rho^2).
+    spec = spec_of(platform(topology="bd"))
+    js = jump_system(spec)
+    chains = {0: GELink(0.1, 0.5, 0.0, 0.0)}
+    assert p_gb_margin(js, [0.0] * len(spec.links), chains) == 1.0

@@ -38,7 +38,7 @@ time-averaged second moments under a sinusoidal leader, peaked below π/T_H), ne
 same gains without loss; ``ms_string_stable`` is mean-square stability and every spacing
 gain ``E_i/E_{i-1}`` (i >= 2) <= 1, the ``error`` criterion of ``analyze``.
 Gilbert-Elliott loss: :mod:`~platoonlab.analysis.mean_square_ge` (Markov modes; stability
-only, the gains and the loss margin are Bernoulli's).
+and ``ge_p_gb_margin``, the largest good-to-bad probability with it; no gains).
 
 The timeout fallback and prediction of stale data make the law depend on each link's age:
 :mod:`~platoonlab.analysis.mean_square_age` (stability and the loss margin; no gains).
@@ -264,6 +264,8 @@ class MeanSquare:
     age_chain: bool = False  # timeout fallback / prediction: modes are the links' ages
     # largest uniform Bernoulli q with mean-square string stability (mean_square_string)
     string_margin: StringLossMargin | None = None
+    # Gilbert-Elliott: the largest p_gb (every GE link, its p_bg kept) with ρ₂ < 1
+    ge_margin: float | None = None
 
     @property
     def stable(self) -> bool:
@@ -291,6 +293,7 @@ class MeanSquare:
             "loss": max(self.loss, default=0.0),
             "loss_per_link": list(self.loss),
             "loss_margin": self.loss_margin,
+            "ge_p_gb_margin": self.ge_margin,
             "ms_string_stable": self.string_stable,
             "ms_string_loss_margin": None
             if self.string_margin is None
@@ -409,6 +412,7 @@ def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> Mea
     notes = []
     vehicles: tuple[MSVehicle, ...] | None = None
     string_margin: StringLossMargin | None = None
+    ge_margin: float | None = None
     aged = config.comms.timeout is not None or (spec.predict and any(q > 0 for q in loss))
     if aged:
         from platoonlab.analysis import mean_square_age as msa
@@ -435,13 +439,16 @@ def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> Mea
             + (" With prediction the mean-square gains are not computed." if spec.predict else "")
         )
     elif chains:
+        from platoonlab.analysis.mean_square_ge import p_gb_margin
+
         rho2 = markov_radius(js, bern, chains)
         q_star = None
+        ge_margin = p_gb_margin(js, bern, chains) if full else None
         notes.append(
             f"Mean square: Gilbert-Elliott loss on {len(chains)} link(s), a Markov jump linear"
             f" system with {2 ** len(chains)} modes on the sampled grid; exact for the linear"
             " loop (Costa, Fragoso and Marques 2005, ch. 3, Markov case, Theorem 3.9). The"
-            " gains and the loss margin are Bernoulli's and not given here. Monte-Carlo"
+            " gains are not given here; the margin is in p_gb (ge_p_gb_margin). Monte-Carlo"
             " agrees on both sides (BD: rho_2 = 0.968 decays, 1.060 grows ×11.7 per 20 s"
             " against ×10.4 predicted); just above 1 the growth comes from rare long bursts"
             " that a finite batch of runs may not show."
@@ -493,6 +500,7 @@ def mean_square(config: Config, *, gains: bool = True, full: bool = True) -> Mea
         modes=(max((c.modes for c in ags.components), default=1) if aged else 1 << len(chains)),
         age_chain=aged,
         string_margin=string_margin,
+        ge_margin=ge_margin,
     )
 
 

@@ -42,10 +42,15 @@ from platoonlab.analysis.mean_square import (
     second_moment_radius,
     uniform,
 )
+from platoonlab.analysis.peaks import log_grid
 from platoonlab.analysis.sampled_model import SampledSpec
 from platoonlab.errors import AnalysisError
 
 B = npt.NDArray[np.bool_]
+
+CLOSE = 1e-3
+"""A grid sup this close below 1 is refined before it counts as holding [-]: the golden
+refinement of a peak between the grid's points (60 per decade) moves it by less."""
 
 STRING_SCAN = 10
 """Grid points of the scan on [0, LOSS_TOP] [-]: every point costs one evaluation of all
@@ -68,6 +73,22 @@ class StringLossMargin:
             "evaluations": self.evaluations,
             "lower_bound_only": self.unsolved,
         }
+
+
+def spacing_holds(adj: msg.Adjoint) -> B:
+    """Whether each spacing gain ``E_i/E_(i-1)`` (i >= 2) is <= 1 at ``adj``'s loss.
+
+    The gains on :func:`~platoonlab.analysis.mean_square_gain.gain_peaks`' grid decide
+    alone when one exceeds 1 (then the sup does) or every one stays below 1 - CLOSE; only
+    a follower within CLOSE of 1 needs the refined peak (most of the cost).
+    """
+    top = adj.fj.nyquist * (1.0 - 1e-6)
+    grid = log_grid(lo=min(msg.OMEGA_LOW, top / 10.0), hi=top, per_decade=msg.PER_DECADE)
+    grid_max = np.max(msg.gains(adj, grid)[1], axis=0)
+    out = np.asarray(grid_max <= 1.0 + GAIN_TOL, dtype=np.bool_)
+    if np.any(out & (grid_max > 1.0 - CLOSE)):
+        out = np.asarray(msg.gain_peaks(adj).spacing.norm <= 1.0 + GAIN_TOL, dtype=np.bool_)
+    return out
 
 
 def string_loss_margin(
@@ -94,8 +115,7 @@ def string_loss_margin(
             out = fail
         else:
             try:
-                peaks = msg.gain_peaks(msg.adjoint(fj, np.full(links, q)))
-                out = np.asarray(peaks.spacing.norm <= 1.0 + GAIN_TOL, dtype=np.bool_)
+                out = spacing_holds(msg.adjoint(fj, np.full(links, q)))
             except AnalysisError:
                 unsolved = True
                 out = fail

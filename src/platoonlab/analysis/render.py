@@ -294,6 +294,12 @@ def _mean_square(m: MeanSquare) -> Table:
     if m.loss_margin is not None:
         margin = "every q < 1" if m.loss_margin >= 1.0 else f"q < {m.loss_margin:.4g}"
         t.add_row("largest uniform loss, MS stable", margin, "scan and bisection of ρ₂ = 1")
+    if m.ge_margin is not None:
+        t.add_row(
+            "largest p_gb (good -> bad), MS stable",
+            "every p_gb <= 1" if m.ge_margin >= 1.0 else f"p_gb < {m.ge_margin:.4g}",
+            "every Gilbert-Elliott link, its p_bg kept; scan and bisection of ρ₂ = 1",
+        )
     if m.vehicles is not None:
         t.add_row(
             "mean-square string stable",
