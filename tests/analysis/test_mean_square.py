@@ -114,7 +114,14 @@ def test_report_json_and_text_carry_the_mean_square_block() -> None:
     assert block["mean_square_stable"] is True
     assert block["loss"] == 0.05
     assert block["loss_margin"] == 1.0
-    assert "Mean square under Bernoulli loss" in rep.render()
+    # E3/E2 = 1.475 > 1 without loss already (its sup at ω -> 0), E2/E1 <= 1 at every q
+    assert block["ms_string_loss_margin"] == 0.0
+    per = block["ms_string_loss_margins"]["per_vehicle"]
+    assert per == [{"index": 2, "loss_margin": 1.0}, {"index": 3, "loss_margin": 0.0}]
+    assert block["age_chain"] is False
+    text = rep.render()
+    assert "Mean square under Bernoulli loss" in text
+    assert "largest uniform loss, MS string stable" in text
     other = with_sampled(analyze(platform({"comms.stale": "predict", "comms.loss": 0.05})))
     assert other.to_dict()["mean_square"]["applies"] is False
     assert "predict" in other.to_dict()["mean_square"]["reason"]

@@ -122,3 +122,16 @@ def test_the_unstable_fallback_boundary_matches_monte_carlo(loss: float, grows: 
     assert mean_square(cfg, gains=False, full=False).stable is not grows
     growth = mc_growth(cfg)
     assert (growth > 1.0) is grows, growth
+
+
+def test_prediction_with_a_timeout_is_analysed_and_loss_free_is_the_sampled_loop() -> None:
+    # comms.stale = "predict" extrapolates over the loss-free age at a = 0: the lifted loop's.
+    cfg = platform({"comms.timeout": 0.5, "comms.stale": "predict"})
+    model = msa.age_model(cfg)
+    nl = len(model.spec.links)
+    free = msa.age_system(model, [0.0] * nl)
+    assert msa.radius(free, [0.0] * nl) == pytest.approx(radius(spec_of(cfg)) ** 2, rel=1e-7)
+    ms = mean_square(cfg.replace({"comms.loss": 0.3}), gains=False, full=False)
+    assert ms.age_chain
+    assert ms.vehicles is None  # no gains with prediction
+    assert "prediction" in " ".join(ms.notes)

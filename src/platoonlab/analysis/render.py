@@ -274,9 +274,9 @@ def _mean_square(m: MeanSquare) -> Table:
     """The mean-square verdicts ``m`` under the configured loss."""
     ge = m.model != "bernoulli"
     t = Table(
-        title=f"Mean square under {'Gilbert-Elliott' if ge else 'Bernoulli'} loss with"
-        f" {'timeout fallback / prediction by age' if m.age_chain else 'hold'}"
-        " (EXACT for the linear sampled loop)",
+        title=f"Mean square under {'Gilbert-Elliott' if ge else 'Bernoulli'} loss with hold"
+        + (", each link's age a mode (timeout fallback, prediction)" if m.age_chain else "")
+        + " (EXACT for the linear sampled loop)",
         box=box.SIMPLE_HEAD,
         title_justify="left",
     )
