@@ -252,10 +252,16 @@ def age_system(model: AgeModel, lossy: npt.ArrayLike) -> AgeSystem:
     """The :class:`AgeSystem` of ``model`` when the links flagged in ``lossy`` lose
     packets (the modes and the step matrices do not depend on how often)."""
     spec = model.spec
-    t = timing(spec, fine_links=True, followers=True)
+    flags = np.asarray(lossy, dtype=np.float64)
+    # a lossy continuous link draws its loss at every dt step: the grid must be dt
+    grid = replace(
+        spec,
+        links=tuple(replace(lk, loss=float(f)) for lk, f in zip(spec.links, flags, strict=True)),
+    )
+    t = timing(grid, fine_links=True, followers=True)
     lay = Layout(n=spec.n, links=len(spec.links), hist=history_needed(spec, t))
     fol = lay.follower_block()
-    kcap = caps(model, t, np.asarray(lossy, dtype=np.float64))
+    kcap = caps(model, t, flags)
     pattern, single, base = _reach(model, t, lay, kcap)
     pat = pattern[np.ix_(fol, fol)]
     count, labels = connected_components(csr_matrix(pat), directed=True, connection="strong")
