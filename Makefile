@@ -8,7 +8,7 @@ comma := ,
 STAMP := $(VENV)/.installed-$(subst $(comma),-,$(EXTRAS))
 # Kernels compiled into Numba's disk cache at install (python -m platoonlab.warmup --help);
 # add "lockstep" to also prepare the sweeps' batch kernel (1-3 min more).
-WARMUP ?= linear any
+WARMUP ?= linear any stepped
 
 .PHONY: demo test test-fast lint typecheck unit install bench clean
 

@@ -15,6 +15,10 @@ Kernels (``--kernels``; by default those of a single run, :data:`DEFAULT`):
 ``any``
     the run-by-run kernel for every other law (``acc``, ``ploeg``, a user's
     ``file.py:Class``, whose own law then compiles in a fraction of a second);
+``stepped``
+    the shared step pipeline (:func:`platoonlab.step.pipeline.control_step`) that a
+    ``[[maneuvers]]`` run (:mod:`platoonlab.sim.stepped`) and ``--engine sumo`` call step by
+    step from Python, for every law;
 ``lockstep``
     the lockstep batch kernel of ``sweep`` batches of the linear law (32 runs or more);
     the slowest to compile (1-3 min), so only on request
@@ -73,6 +77,17 @@ def _lockstep() -> None:
     _run(_config({"kind": "linear", "kp": 0.1, "kv": 0.61, "ka": 0.41}), lockstep=True)
 
 
+def _stepped() -> None:
+    from platoonlab.sim.stepped import simulate_maneuvers
+
+    doc = {
+        **_PLATOON,
+        "controller": {"kind": "linear", "kp": 0.1, "kv": 0.61, "ka": 0.41},
+        "maneuvers": [{"kind": "leave", "vehicle": 1, "start": 0.05}],
+    }
+    simulate_maneuvers(parse(doc))
+
+
 def _byte_code() -> None:
     import compileall
 
@@ -113,10 +128,12 @@ STEPS: dict[str, Step] = {
     "linear": Step("linear", "kernel of the linear law (simulate)", _linear),
     "any": Step("any", "kernel for any other law (acc, ploeg, your own)", _any),
     "lockstep": Step("lockstep", "lockstep batch kernel (sweep)", _lockstep),
+    "stepped": Step("stepped", "step pipeline of maneuver runs and --engine sumo", _stepped),
 }
 
-DEFAULT = ("linear", "any")
-"""What ``make install`` compiles: the kernels of ``simulate``, ``compare`` and ``launch``."""
+DEFAULT = ("linear", "any", "stepped")
+"""What ``make install`` compiles: the kernels of ``simulate``, ``compare`` and ``launch``
+and the step pipeline of maneuver runs."""
 
 
 def warm(names: Sequence[str], report: Callable[[str], None] = print) -> dict[str, float]:

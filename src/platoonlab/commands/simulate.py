@@ -96,6 +96,10 @@ def _report_maneuvers(result: Any) -> None:
         print(f"  messages: {', '.join(m['messages']) or 'none'}")
     for ph in phase_reports(result.config):
         print(f"phase {ph.line()}")
+    print(
+        "  (e above is against the nominal spacing h v + d to the vehicle ahead in the lane:"
+        " a gap a maneuver opens on purpose counts in it)"
+    )
 
 
 def _report(result: Any, out: Path, suffix: str, figures: list[Path], elapsed: float) -> None:

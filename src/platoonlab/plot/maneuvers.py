@@ -2,8 +2,9 @@
 
 ``maneuvers.png`` (drawn by :meth:`~platoonlab.sim.result.SimulationResult.plot` when the
 run has ``[[maneuvers]]``): the top panel is each slot's gap to the nearest vehicle ahead
-in its own lane [m], drawn while the slot is in lane 0 (a joiner's gap starts when it has
-merged, a leaver's ends when it has left), the intruders' gaps in black; the bottom panel
+in its own lane [m], drawn while the slot is in lane 0 (a leaver's ends when it has left),
+dashed before a joiner has merged: its longitudinal gap to the lane-0 slot ahead of it, the
+one it tracks and will follow; the intruders' gaps in black; the bottom panel
 is each slot's and intruder's lane. Every protocol message is a vertical line labelled
 with its code and ``sender -> receiver`` (``all`` for a broadcast). Nothing is written.
 """
@@ -43,6 +44,25 @@ def _labels(events: list[dict[str, Any]]) -> list[tuple[float, str]]:
     return [(t, " " + " | ".join(texts)) for t, texts in out]
 
 
+def _tracked_gap(res: SimulationResult, i: int) -> Any:
+    """Slot ``i``'s longitudinal gap [m] to the nearest lane-0 slot ahead of it while it is
+    in lane 1 before it is first in lane 0 (a joiner's approach), else NaN; None when the
+    slot never is."""
+    assert res.lanes is not None
+    lane0 = res.lanes[:, i] == 0
+    first = int(np.argmax(lane0)) if lane0.any() else len(res.t)
+    before = np.arange(len(res.t)) < first
+    if not before.any() or not (res.lanes[before, i] == 1).any():
+        return None
+    out = np.full(len(res.t), np.nan)
+    for k in np.flatnonzero(before & (res.lanes[:, i] == 1)):
+        ahead = [j for j in range(i - 1, -1, -1) if res.lanes[k, j] == 0]
+        if ahead:
+            j = ahead[0]
+            out[k] = res.p[k, j] - res.config.vehicles[j].length - res.p[k, i]
+    return out
+
+
 def maneuver_figure(res: SimulationResult) -> Figure:
     """The figure described in the module docstring."""
     assert res.lanes is not None  # only drawn for maneuver runs
@@ -53,6 +73,9 @@ def maneuver_figure(res: SimulationResult) -> Figure:
     for i in range(1, res.n):
         g = np.where(res.lanes[:, i] == 0, res.gap[:, i], np.nan)
         gap_ax.plot(res.t, g, color=pal.color(i), label=pal.label(f"slot {i}"))
+        tracked = _tracked_gap(res, i)
+        if tracked is not None:
+            gap_ax.plot(res.t, tracked, color=pal.color(i), linestyle="--")
         lane_ax.step(res.t, res.lanes[:, i] + 0.03 * i, where="post", color=pal.color(i))
     tr = res.traffic
     if tr is not None:
@@ -65,13 +88,12 @@ def maneuver_figure(res: SimulationResult) -> Figure:
             gap_ax.plot(res.t, g, color="black", linestyle="--", label=f"intruder {c}")
             lane = np.where(tr.lane[:, c] < 0, np.nan, tr.lane[:, c])
             lane_ax.step(res.t, lane - 0.05, where="post", color="black", linestyle="--")
-    top = np.nanmax(np.where(res.lanes[:, 1:] == 0, res.gap[:, 1:], np.nan))
-    for k, (t, text) in enumerate(_labels(res.maneuver_events)):
+    for t, text in _labels(res.maneuver_events):
         for ax in (gap_ax, lane_ax):
             ax.axvline(t, color="grey", linestyle=":", linewidth=0.8)
         gap_ax.text(
-            t, top * (1.0 - 0.04 * (k % 3)), text, rotation=90, va="top", ha="right",
-            fontsize=7, color="dimgrey",
+            t, 0.98, text, rotation=90, va="top", ha="right", fontsize=7, color="dimgrey",
+            transform=gap_ax.get_xaxis_transform(),  # x in data, y in axes fractions
         )  # fmt: skip
     for ev in res.collisions:
         gap_ax.axvline(ev["t"], color="red", linestyle="-", linewidth=1.0)
