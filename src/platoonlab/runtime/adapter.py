@@ -9,7 +9,7 @@ A vehicle process talks to its vehicle only through a :class:`HardwareAdapter`, 
   acceleration ``u`` [m/s²] and the speed reference ``v_ref`` [m/s] it integrates to;
 - :meth:`~HardwareAdapter.read` — the *sensors* node: odometry (distance travelled [m]
   and speed [m/s]), IMU (longitudinal acceleration [m/s²]) and the range sensor (gap to the
-  predecessor [m], NaN when it sees nothing).
+  vehicle ahead [m], NaN when it sees nothing).
 
 How a ROS robot plugs in (the paper's Magni; the ROS 1 bridge registers ``"ros1"``): the
 adapter sends ``v_ref`` as ``geometry_msgs/Twist`` (``linear.x`` = ``v_ref``, all else 0)
@@ -35,13 +35,14 @@ import numpy as np
 from platoonlab.comms.rng import run_seed
 from platoonlab.config import Config
 from platoonlab.errors import ConfigError
+from platoonlab.maneuver.plan import RANGE_MAX
 from platoonlab.model.lag import lag_step, zoh_scalar
 from platoonlab.modes import VehicleMode
 from platoonlab.runtime import keys
 from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.clock import PlatformClock
 from platoonlab.runtime.validate import Bounds, State, StateCheck
-from platoonlab.scenario import initial_state
+from platoonlab.runtime.world import has_maneuvers, initial_world, traffic_bounds, traffic_lengths
 from platoonlab.step import faults
 
 FAULT_EPS = 1e-3
@@ -56,7 +57,7 @@ class Readings:
     odom_p: float  # distance travelled [m]
     odom_v: float  # speed [m/s]
     imu_a: float  # acceleration [m/s^2]
-    gap: float  # range to the predecessor [m]; NaN when lost or none
+    gap: float  # range to the vehicle ahead [m]; NaN when lost
 
 
 class HardwareAdapter(Protocol):
@@ -123,14 +124,64 @@ def open_adapter(config: Config, index: int, bus: Bus, clock: PlatformClock) -> 
     return factory(config, index, bus, clock)
 
 
+@dataclass(frozen=True)
+class Body:
+    """A vehicle's truth as the simulated world holds it: sampled at ``t`` [s]."""
+
+    t: float
+    p: float  # front bumper [m]
+    v: float  # [m/s]
+    a: float  # [m/s^2]
+    lane: int
+    length: float  # [m]
+    slot: int  # platoon vehicle index; -1 for traffic
+
+    def at(self, t: float) -> float:
+        """The front bumper extrapolated to ``t`` with v and a (never backwards past rest)."""
+        dt = max(0.0, t - self.t)
+        if self.a < 0 and self.v + self.a * dt < 0:  # it comes to rest within dt
+            dt = -self.v / self.a
+        return self.p + self.v * dt + 0.5 * self.a * dt * dt
+
+
+def range_ahead(
+    t: float, p: float, lane: int, slot: int, bodies: list[Body], *, tracks: bool = False
+) -> float:
+    """The true range [m] of a vehicle at ``p`` in ``lane`` (platoon ``slot``) at ``t`` to the
+    body it senses among ``bodies`` (the maneuver design's rules, as
+    :mod:`platoonlab.maneuver.sensing`): the nearest body of its lane whose front is ahead,
+    ``gap = p_ahead - length_ahead - p``; a joiner in lane 1 (``tracks``) the nearest lane-0
+    platoon vehicle ahead of its slot. ``inf`` when there is none."""
+    best = math.inf
+    if not tracks:
+        for b in bodies:
+            pb = b.at(t)
+            if b.lane == lane and pb >= p:
+                best = min(best, pb - b.length - p)
+        return best
+    ahead = [b for b in bodies if b.lane == 0 and 0 <= b.slot < slot]
+    if not ahead:
+        return best
+    b = max(ahead, key=lambda x: x.slot)
+    return b.at(t) - b.length - p
+
+
 class SimAdapter:
     """A simulated vehicle: the exact ZOH lag (eq. ``vehicel_model``) stepped in real time.
 
-    Publishes its ground truth on ``vehicle/<i>/truth`` at ``[runtime] truth_rate`` (the
-    plant itself steps at every low-level tick) and measures the gap from the
-    predecessor's truth, extrapolated to now with its speed and acceleration; the range is
-    lost when that truth is older than ``[runtime] gap_timeout`` or the heartbeat timeout,
-    whichever is longer; an implausible truth (:mod:`~.validate`) is ignored. Sensor noise
+    Publishes its ground truth (with its lane) on ``vehicle/<i>/truth`` at ``[runtime]
+    truth_rate`` (the plant itself steps at every low-level tick) and measures the gap from
+    the truth of the vehicle ahead, extrapolated to now with its speed and acceleration; a
+    body whose truth is older than ``[runtime] gap_timeout`` or the heartbeat timeout,
+    whichever is longer, has vanished; an implausible truth (:mod:`~.validate`) is ignored.
+    Without ``[[maneuvers]]`` the vehicle ahead is the predecessor ``i - 1`` and the range is
+    lost (NaN) when it has vanished. With them the sensing is lane-aware
+    (:func:`range_ahead`, the maneuver design's rules): a lane-0 vehicle sees the nearest
+    lane-0 body ahead, platoon vehicle or traffic (:mod:`~.traffic`), a joiner in lane 1
+    the nearest lane-0 platoon vehicle ahead of its slot, a leaver in lane 1 the nearest
+    lane-1 body ahead, and with nothing within
+    :data:`~platoonlab.maneuver.RANGE_MAX` the reading is ``RANGE_MAX`` (a radar's range).
+    The vehicle process sets the lane (:meth:`SimAdapter.set_lane`). Sensor noise
     and bias from ``[sensors]``; the range reading then goes through the radar faults of
     ``[[faults]]`` (:func:`platoonlab.step.faults.radar`, the simulator's stage; a spoof is
     applied to the received beacon by :class:`~platoonlab.runtime.supervisor.Supervisor`).
@@ -143,10 +194,13 @@ class SimAdapter:
         self.clock = clock
         veh = config.vehicles[index]
         self.tau = veh.tau
-        self.length_ahead = config.vehicles[index - 1].length if index > 0 else 0.0
-        pos, speeds = initial_state(config)
+        pos, speeds, lanes = initial_world(config)
         self.p0 = float(pos[index])
         self.p, self.v, self.a, self.u = self.p0, float(speeds[index]), 0.0, 0.0
+        self.lane = int(lanes[index])
+        self.lane_aware = has_maneuvers(config)
+        self.joiner = any(m.kind == "join" and m.vehicle == index for m in config.maneuvers)
+        self.traffic_length = traffic_lengths(config)
         self.t = 0.0
         self.rng = np.random.default_rng([config.comms.seed, 7919, index])
         self.key = keys.vehicle(config.runtime.platoon_id, index, "truth")
@@ -161,22 +215,54 @@ class SimAdapter:
         # 1 m/s^3, a hundredth of the paper's 0.02 m LIDAR noise).
         self.truth_rate = rt.truth_rate
         self._next_truth = -math.inf
-        self._ahead: tuple[float, float, float, float] | None = None  # (t, p, v, a) of i-1
-        self._check = StateCheck(Bounds.of(config, index - 1)) if index > 0 else None
+        self._bodies: dict[tuple[str, int], Body] = {}  # ("vehicle" | "traffic", index)
+        self._checks = {j: StateCheck(Bounds.of(config, j)) for j in range(config.n)}
+        self._traffic_checks = {k: StateCheck(traffic_bounds(config)) for k in self.traffic_length}
         self._lock = threading.Lock()
         self.faults = faults.pack(config)
         self._held = np.full((config.n, 2), np.nan)  # a stuck reading and its fault's start
         self._seed = run_seed(config.comms.seed)
         self._reads = 0
-        if index > 0:
-            bus.subscribe(keys.vehicle(config.runtime.platoon_id, index - 1, "truth"), self._rx)
+        pid = config.runtime.platoon_id
+        if self.lane_aware:
+            bus.subscribe(keys.vehicles(pid, "truth"), self._rx)
+            if self.traffic_length:
+                bus.subscribe(keys.traffics(pid, "truth"), self._rx)
+        elif index > 0:
+            bus.subscribe(keys.vehicle(pid, index - 1, "truth"), self._rx)
+
+    def set_lane(self, lane: int) -> None:
+        """The vehicle is in ``lane`` (0, 1) for the physics from now on (its truth says so)."""
+        self.lane = lane
 
     def _rx(self, rec: Received) -> None:
         m = rec.msg
+        k = keys.traffic_index(rec.key)
+        j = rec.vehicle
+        if k is not None:
+            check, length, slot, name = (
+                self._traffic_checks.get(k),
+                self.traffic_length.get(k),
+                -1,
+                "traffic",
+            )
+        elif j is not None and j != self.index and j == int(m.vehicle) and 0 <= j < self.config.n:
+            check, length, slot, name = (
+                self._checks[j],
+                self.config.vehicles[j].length,
+                j,
+                "vehicle",
+            )
+            k = j
+        else:
+            return
+        lane = int(m.lane)
+        if check is None or length is None or lane not in (0, 1):
+            return
         state = State(float(m.t), float(m.p), float(m.v), float(m.a), float(m.u), float(m.gap))
         with self._lock:
-            if self._check is not None and self._check(state, self.clock.at(rec.rx_ns)):
-                self._ahead = (state.t, state.p, state.v, state.a)
+            if check(state, self.clock.at(rec.rx_ns)):
+                self._bodies[name, k] = Body(state.t, state.p, state.v, state.a, lane, length, slot)
 
     def step(self, t: float) -> None:
         """Advance the exact ZOH solution from the previous step to ``t`` and send truth."""
@@ -201,6 +287,7 @@ class SimAdapter:
             u=self.u,
             gap=self._true_gap(self.t),
             mode=VehicleMode.IDLE,  # ground truth: no supervisor
+            lane=self.lane,
         )
 
     def _limits(self) -> None:
@@ -217,20 +304,20 @@ class SimAdapter:
 
     def _true_gap(self, t: float) -> float:
         with self._lock:
-            ahead = self._ahead
-        if ahead is None or t - ahead[0] > self.lost_after:
-            return math.nan
-        t_a, p_a, v_a, a_a = ahead
-        dt = max(0.0, t - t_a)
-        if a_a < 0 and v_a + a_a * dt < 0:  # it comes to rest within dt
-            dt = -v_a / a_a
-        return p_a + v_a * dt + 0.5 * a_a * dt * dt - self.p - self.length_ahead
+            bodies = [b for b in self._bodies.values() if t - b.t <= self.lost_after]
+        if not self.lane_aware:
+            ahead = [b for b in bodies if b.slot == self.index - 1]
+            return ahead[0].at(t) - ahead[0].length - self.p if ahead else math.nan
+        tracks = self.lane == 1 and self.joiner
+        gap = range_ahead(t, self.p, self.lane, self.index, bodies, tracks=tracks)
+        return min(gap, RANGE_MAX)
 
     def read(self, t: float) -> Readings:
         s = self.config.sensors
         n = self.rng.standard_normal(3)
         gap = self._true_gap(t)
-        gap = gap + s.gap_bias + s.gap_noise * float(n[2]) if math.isfinite(gap) else gap
+        if math.isfinite(gap) and gap < RANGE_MAX:  # RANGE_MAX: nothing within range
+            gap = gap + s.gap_bias + s.gap_noise * float(n[2])
         if self.index > 0:
             gap = float(
                 faults.radar(

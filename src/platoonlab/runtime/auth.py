@@ -4,7 +4,7 @@ Keys (all HMAC-SHA256, RFC 2104, used as a PRF; the same construction as HKDF-Ex
 RFC 5869):
 
 * the platoon secret ``K`` (``[runtime] key`` or the ``key_env`` variable);
-* the *sender key* of principal ``s`` (``"gcs"``, ``"vehicle/<i>"``):
+* the *sender key* of principal ``s`` (``"gcs"``, ``"vehicle/<i>"``, ``"traffic/<k>"``):
   ``S_s = HMAC(K, "platoonlab/sender/" || s)``;
 * the *link key* from ``s`` to receiver ``r``: ``K_{s->r} = HMAC(S_s, "platoonlab/to/" || r)``.
 
@@ -25,11 +25,13 @@ Attachment (big endian)::
 
 ``boot`` is random per process start, ``seq`` counts the sender's messages on that key
 expression from 1 in that boot, ``stamp_ns`` is the send time (wall clock). With receivers
-``R = ("gcs", "vehicle/0", ..., "vehicle/<N-1>")``, tag ``k`` is the first 16 bytes of
-``HMAC(K_{s->R[k]}, header || key_expr || 0x00 || SHA-256(payload))`` (truncated HMAC,
-NIST SP 800-107 sec. 5.3.4). The payload is hashed once however many receivers there are;
-a receiver checks one tag. Payloads over :data:`MAX_PAYLOAD` are refused before anything is
-hashed. Replays are refused by :class:`ReplayWindow`. Pure code: no I/O.
+``R = ("gcs", "vehicle/0", ..., "vehicle/<N-1>", "traffic/0", ..., "traffic/<K-1>")``
+(K traffic processes, the cut-in intruders of ``[[maneuvers]]``; K = 0 without), tag ``k``
+is the first 16 bytes of ``HMAC(K_{s->R[k]}, header || key_expr || 0x00 ||
+SHA-256(payload))`` (truncated HMAC, NIST SP 800-107 sec. 5.3.4). The payload is hashed
+once however many receivers there are; a receiver checks one tag. Payloads over
+:data:`MAX_PAYLOAD` are refused before anything is hashed. Replays are refused by
+:class:`ReplayWindow`. Pure code: no I/O.
 """
 
 from __future__ import annotations
@@ -89,15 +91,26 @@ def link_key(send_key: bytes, receiver: str) -> bytes:
     return hmac.digest(send_key, b"platoonlab/to/" + receiver.encode(), "sha256")
 
 
-def receivers(vehicles: int | None) -> tuple[str, ...]:
-    """The receivers every message carries a tag for: the GCS, then each vehicle."""
-    return ("gcs", *(keys.principal(i) for i in range(vehicles or 0)))
+def receivers(vehicles: int | None, traffic: int = 0) -> tuple[str, ...]:
+    """The receivers every message carries a tag for: the GCS, each vehicle, then each
+    traffic process."""
+    return (
+        "gcs",
+        *(keys.principal(i) for i in range(vehicles or 0)),
+        *(keys.traffic_principal(k) for k in range(traffic)),
+    )
 
 
-def _slot(principal: str) -> int:
-    # The position of a receiver in receivers(): the GCS first, then vehicle i at i + 1.
+def _slot(principal: str, vehicles: int | None) -> int:
+    # The position of a receiver in receivers(): the GCS first, then vehicle i at i + 1,
+    # then traffic k at vehicles + 1 + k.
     index = keys.principal_index(principal)
-    return 0 if index is None else index + 1
+    if index is not None:
+        return index + 1
+    head, _, tail = principal.partition("/")
+    if head == keys.TRAFFIC and tail.isdigit():
+        return (vehicles or 0) + 1 + int(tail)
+    return 0
 
 
 def _tag(key: bytes, header: bytes, key_expr: str, digest: bytes) -> bytes:
@@ -115,11 +128,12 @@ def attachment(
     seq: int,
     stamp_ns: int,
     vehicles: int | None,
+    traffic: int = 0,
 ) -> bytes:
     """The attachment of ``payload`` signed with sender key ``send_key`` (see the module
     docstring). Signing with a key that is not the key expression's sender's makes a forgery:
     that is how the tests attack."""
-    to = receivers(vehicles)
+    to = receivers(vehicles, traffic)
     header = HEADER.pack(VERSION, boot, seq, stamp_ns, len(to))
     digest = hashlib.sha256(payload).digest()
     return header + b"".join(_tag(link_key(send_key, r), header, key_expr, digest) for r in to)
@@ -148,18 +162,23 @@ class Keyring:
     secret: bytes | None = None
     send_key: bytes | None = None
     recv: Mapping[str, bytes] = field(default_factory=dict)
+    traffic: int = 0  # traffic processes tagged for (receivers after the vehicles)
 
     @classmethod
-    def trusted(cls, secret: bytes, vehicles: int | None = None, principal: str = "gcs") -> Keyring:
+    def trusted(
+        cls, secret: bytes, vehicles: int | None = None, principal: str = "gcs", traffic: int = 0
+    ) -> Keyring:
         """A keyring holding the platoon secret: it signs as anyone, checks everything."""
         remember(secret)
-        return cls(principal, vehicles, secret=secret)
+        return cls(principal, vehicles, secret=secret, traffic=traffic)
 
     @classmethod
-    def of(cls, secret: bytes, principal: str, vehicles: int) -> Keyring:
+    def of(cls, secret: bytes, principal: str, vehicles: int, traffic: int = 0) -> Keyring:
         """The restricted keyring of ``principal``: its sender key and its link keys in."""
-        recv = {s: link_key(sender_key(secret, s), principal) for s in receivers(vehicles)}
-        return cls(principal, vehicles, send_key=sender_key(secret, principal), recv=recv)
+        recv = {s: link_key(sender_key(secret, s), principal) for s in receivers(vehicles, traffic)}
+        return cls(
+            principal, vehicles, send_key=sender_key(secret, principal), recv=recv, traffic=traffic
+        )
 
     def signing_key(self, key_expr: str) -> bytes:
         """``S_s`` of the sender of ``key_expr``; :class:`AuthError` when not ours to sign."""
@@ -182,6 +201,7 @@ class Keyring:
             seq=seq,
             stamp_ns=stamp_ns,
             vehicles=self.vehicles,
+            traffic=self.traffic,
         )
 
     def _receive_key(self, sender: str) -> bytes | None:
@@ -212,7 +232,7 @@ class Keyring:
         sender = keys.sender(key_expr)
         # A trusted keyring derives every link key: it checks the GCS's tag, which every
         # sender adds; a restricted one checks its own.
-        slot = 0 if self.secret is not None else _slot(self.principal)
+        slot = 0 if self.secret is not None else _slot(self.principal, self.vehicles)
         if version != VERSION or sender is None or not 0 <= slot < count:
             return Verdict.FORGED, None
         key = self._receive_key(sender)
@@ -235,6 +255,7 @@ class Keyring:
             {
                 "principal": self.principal,
                 "vehicles": self.vehicles,
+                "traffic": self.traffic,
                 "send": self.send_key.hex(),
                 "recv": {s: k.hex() for s, k in self.recv.items()},
             }
@@ -250,6 +271,7 @@ class Keyring:
                 int(doc["vehicles"]),
                 send_key=bytes.fromhex(doc["send"]),
                 recv={str(s): bytes.fromhex(k) for s, k in doc["recv"].items()},
+                traffic=int(doc.get("traffic", 0)),
             )
         except (ValueError, KeyError, TypeError, AttributeError) as exc:
             raise AuthError(f"{KEYRING_ENV}: not a keyring ({exc})") from None
@@ -316,6 +338,7 @@ def resolve_keyring(
     principal: str,
     vehicles: int,
     environ: Mapping[str, str] | None = None,
+    traffic: int = 0,
 ) -> Keyring:
     """This process's keyring: the one in :data:`KEYRING_ENV` (as ``platoonlab launch``
     hands it over), else trusted with the platoon secret (:func:`resolve_key`)."""
@@ -326,13 +349,14 @@ def resolve_keyring(
         remember(text)
         if ring.send_key is not None:
             remember(ring.send_key.hex())
-        if ring.principal != principal or ring.vehicles != vehicles:
+        if ring.principal != principal or (ring.vehicles, ring.traffic) != (vehicles, traffic):
             raise AuthError(
-                f"{KEYRING_ENV}: the keyring of {ring.principal} ({ring.vehicles} vehicles),"
-                f" not of {principal} ({vehicles} vehicles)"
+                f"{KEYRING_ENV}: the keyring of {ring.principal} ({ring.vehicles} vehicles,"
+                f" {ring.traffic} traffic), not of {principal} ({vehicles} vehicles,"
+                f" {traffic} traffic)"
             )
         return ring
-    return Keyring.trusted(resolve_key(key, key_env, env), vehicles, principal)
+    return Keyring.trusted(resolve_key(key, key_env, env), vehicles, principal, traffic)
 
 
 def new_key() -> str:

@@ -2,13 +2,16 @@
 
 Every key expression has one *sender*, the principal whose key signs it
 (:mod:`~platoonlab.runtime.auth`): ``platoon/<id>/vehicle/<i>/...`` is ``"vehicle/<i>"``,
-``platoon/<id>/gcs/...`` is ``"gcs"``.
+``platoon/<id>/gcs/...`` is ``"gcs"``, ``platoon/<id>/traffic/<k>/...`` is ``"traffic/<k>"``
+(the process of the ``k``-th cut-in intruder, :mod:`~platoonlab.runtime.traffic`).
 """
 
 from __future__ import annotations
 
-TOPICS = ("state", "cmd", "links", "heartbeat", "truth", "status")
+TOPICS = ("state", "cmd", "links", "heartbeat", "truth", "status", "maneuver")
 """Per-vehicle topics."""
+TRAFFIC = "traffic"
+"""The key segment and principal prefix of the traffic processes."""
 
 MSGTYPE = {
     "state": "VehicleState",
@@ -17,6 +20,7 @@ MSGTYPE = {
     "heartbeat": "Heartbeat",
     "truth": "VehicleState",
     "status": "VehicleStatus",
+    "maneuver": "Maneuver",
     "command": "GcsCommand",
     "gcs_heartbeat": "Heartbeat",
 }
@@ -32,6 +36,17 @@ def vehicle(platoon: str, i: int, topic: str) -> str:
 def vehicles(platoon: str, topic: str) -> str:
     """The wildcard of one topic of every vehicle."""
     return f"platoon/{platoon}/vehicle/*/{topic}"
+
+
+def traffic(platoon: str, k: int, topic: str) -> str:
+    """``platoon/<platoon>/traffic/<k>/<topic>`` (a traffic vehicle sends ``truth`` and
+    ``heartbeat``)."""
+    return f"platoon/{platoon}/{TRAFFIC}/{k}/{topic}"
+
+
+def traffics(platoon: str, topic: str) -> str:
+    """The wildcard of one topic of every traffic vehicle."""
+    return f"platoon/{platoon}/{TRAFFIC}/*/{topic}"
 
 
 def gcs_command(platoon: str) -> str:
@@ -59,6 +74,19 @@ def principal(i: int) -> str:
     return f"vehicle/{i}"
 
 
+def traffic_principal(k: int) -> str:
+    """The principal name of traffic vehicle ``k``: ``"traffic/<k>"``."""
+    return f"{TRAFFIC}/{k}"
+
+
+def traffic_index(key: str) -> int | None:
+    """The traffic vehicle index of a key expression (None when not a traffic one)."""
+    parts = key.split("/")
+    if len(parts) == 5 and parts[2] == TRAFFIC and parts[3].isdigit():
+        return int(parts[3])
+    return None
+
+
 def principal_index(name: str) -> int | None:
     """The vehicle index of a principal name (None for ``"gcs"`` and anything else)."""
     head, _, tail = name.partition("/")
@@ -70,6 +98,8 @@ def sender(key: str) -> str | None:
     parts = key.split("/")
     if len(parts) == 5 and parts[0] == "platoon" and parts[2] == "vehicle" and parts[3].isdigit():
         return principal(int(parts[3]))
+    if len(parts) == 5 and parts[0] == "platoon" and parts[2] == TRAFFIC and parts[3].isdigit():
+        return traffic_principal(int(parts[3]))
     if len(parts) == 4 and parts[0] == "platoon" and parts[2] == "gcs":
         return "gcs"
     return None

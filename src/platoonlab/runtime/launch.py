@@ -2,8 +2,10 @@
 
 :class:`Platform` picks the Zenoh endpoints (``[runtime]``, else free loopback TCP ports),
 the key (``[runtime] key``, the ``key_env`` variable, else a fresh one handed to the
-children through that variable, never on the command line), starts the vehicle processes,
-waits for their heartbeats, sends START and, at the end (``duration`` of platform time,
+children through that variable, never on the command line), starts the vehicle processes
+and one traffic process per cut-in of ``[[maneuvers]]`` (:mod:`~.traffic`, on a free
+loopback port, connected to the GCS and every vehicle), waits for their heartbeats, sends
+START and, at the end (``duration`` of platform time,
 SIGINT/SIGTERM or :meth:`Platform.stop`), sends SIGTERM to every child (a child still
 importing dies quietly; one running stops cleanly, as on SIGINT), waits for clean exits and
 kills only what does not exit within ``grace`` seconds::
@@ -55,6 +57,7 @@ from platoonlab.runtime.bus import Bus, Received
 from platoonlab.runtime.lifeline import LAUNCHER_ENV
 from platoonlab.runtime.recorder import Recorder
 from platoonlab.runtime.vehicle import RECORDER_EXIT
+from platoonlab.runtime.world import traffic_count
 
 
 class LaunchError(PlatoonlabError, RuntimeError):
@@ -99,6 +102,7 @@ class LaunchResult:
     bag: Path | None
     wall_time: float  # [s]
     missed: tuple[dict[str, tuple[int, int]], ...] = ()  # per vehicle {loop: (ticks, missed)}
+    traffic: tuple[int | None, ...] = ()  # exit status per traffic process
 
     def deadline_summary(self) -> list[str]:
         """One line per vehicle: missed deadlines of its 10 Hz and 50 Hz loops."""
@@ -115,8 +119,8 @@ class LaunchResult:
 
     @property
     def clean(self) -> bool:
-        """Every vehicle process exited by itself with status 0."""
-        return not self.killed and all(rc == 0 for rc in self.returncodes)
+        """Every vehicle (and traffic) process exited by itself with status 0."""
+        return not self.killed and all(rc == 0 for rc in (*self.returncodes, *self.traffic))
 
 
 class Platform:
@@ -151,15 +155,18 @@ class Platform:
         env[LAUNCHER_ENV] = str(os.getpid())
         self.env = env
         n = self.config.n
+        self.traffic_count = traffic_count(self.config)
         self.recorder = Recorder(self.bag / "gcs", rt.bag_segment)
         self.bus = Bus(
             [self.endpoints.gcs],
             [*self.endpoints.vehicles, *rt.connect],
-            Keyring.of(self.secret, "gcs", n),
+            Keyring.of(self.secret, "gcs", n, self.traffic_count),
             multicast=rt.multicast_scouting,
             record=self.recorder.write,
         )
         self.procs: list[subprocess.Popen[bytes]] = []
+        self.traffic: list[subprocess.Popen[bytes]] = []
+        self._traffic_alive: set[int] = set()
         self.backend: GcsBackend
         self._started = time.monotonic()
         self._beating = threading.Event()
@@ -168,7 +175,7 @@ class Platform:
 
     def keyring(self, principal: str) -> Keyring:
         """The keyring of ``principal`` (``"gcs"``, ``"vehicle/<i>"``) in this launch."""
-        return Keyring.of(self.secret, principal, self.config.n)
+        return Keyring.of(self.secret, principal, self.config.n, self.traffic_count)
 
     def vehicle_env(self, i: int) -> dict[str, str]:
         """The environment of vehicle ``i``'s process: its keyring, the launcher's pid."""
@@ -198,6 +205,24 @@ class Platform:
                 recording=self.recorder.recording,
             )
 
+    def traffic_argv(self, k: int) -> list[str]:
+        """The command line of traffic process ``k`` (cut-in ``k``'s intruder)."""
+        ep = self.endpoints
+        argv = [sys.executable, "-m", "platoonlab.runtime.traffic", str(self.config_path), str(k)]
+        argv += ["--listen", f"tcp/127.0.0.1:{free_port()}"]
+        for e in [ep.gcs, *ep.vehicles, *self.config.runtime.connect]:
+            argv += ["--connect", e]
+        return argv
+
+    @staticmethod
+    def _recorded(_rec: Received) -> None:
+        """A subscription that only records (the bus writes what it receives)."""
+
+    def _traffic_beat(self, rec: Received) -> None:
+        k = keys.traffic_index(rec.key)
+        if k is not None and 0 <= k < self.traffic_count:
+            self._traffic_alive.add(k)
+
     def vehicle_argv(self, i: int) -> list[str]:
         """The command line of vehicle ``i``'s process."""
         ep = self.endpoints
@@ -216,26 +241,41 @@ class Platform:
             raise ConfigError(f"--bag: {self.bag} exists and is not empty")
         self.bus.__enter__()
         self.backend = GcsBackend(self.config, self.bus, recorder=self.recorder)
-        self.bus.subscribe(keys.vehicles(self.config.runtime.platoon_id, "status"), self._status)
+        pid = self.config.runtime.platoon_id
+        self.bus.subscribe(keys.vehicles(pid, "status"), self._status)
+        if self.config.maneuvers:  # recorded in the GCS's bag as they arrive
+            self.bus.subscribe(keys.vehicles(pid, "maneuver"), self._recorded)
+        if self.traffic_count:
+            self.bus.subscribe(keys.traffics(pid, "heartbeat"), self._traffic_beat)
+            self.bus.subscribe(keys.traffics(pid, "truth"), self._recorded)
         if self.record:
             self.recorder.start()
         self._heart = threading.Thread(target=self._heartbeat, name="gcs-heartbeat", daemon=True)
         self._heart.start()
         for i in range(self.config.n):
             self.procs.append(subprocess.Popen(self.vehicle_argv(i), env=self.vehicle_env(i)))
+        for k in range(self.traffic_count):
+            ring = self.keyring(keys.traffic_principal(k))
+            env = {**self.env, KEYRING_ENV: ring.to_env()}
+            self.traffic.append(subprocess.Popen(self.traffic_argv(k), env=env))
         return self
 
     def start(self) -> None:
         """Wait for every vehicle's heartbeat, then send START."""
         end = time.monotonic() + self.startup_timeout
-        while not all(self.backend.alive()):
+        while not all(self.backend.alive()) or len(self._traffic_alive) < self.traffic_count:
             self.check()
             dead = [i for i, p in enumerate(self.procs) if p.poll() is not None]
             if dead:
                 raise LaunchError(f"vehicle process {dead[0]} exited during startup")
+            gone = [k for k, p in enumerate(self.traffic) if p.poll() is not None]
+            if gone:
+                raise LaunchError(f"traffic process {gone[0]} exited during startup")
             if time.monotonic() > end:
                 missing = [i for i, ok in enumerate(self.backend.alive()) if not ok]
-                raise LaunchError(f"vehicles {missing}: no heartbeat within startup timeout")
+                silent = sorted(set(range(self.traffic_count)) - self._traffic_alive)
+                what = f"vehicles {missing}" if missing else f"traffic {silent}"
+                raise LaunchError(f"{what}: no heartbeat within startup timeout")
             time.sleep(0.05)
         self.backend.command("start")
         self._started = time.monotonic()
@@ -262,13 +302,15 @@ class Platform:
                 )
 
     def stop(self) -> LaunchResult:
-        """SIGTERM every vehicle process, wait ``grace`` s, SIGKILL the rest."""
-        for p in self.procs:
+        """SIGTERM every vehicle and traffic process, wait ``grace`` s, SIGKILL the rest
+        (``killed`` lists vehicles by index, traffic processes as ``n + k``)."""
+        children = [*self.procs, *self.traffic]
+        for p in children:
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
         end = time.monotonic() + self.grace
         killed = []
-        for i, p in enumerate(self.procs):
+        for i, p in enumerate(children):
             try:
                 p.wait(max(0.0, end - time.monotonic()))
             except subprocess.TimeoutExpired:
@@ -281,10 +323,11 @@ class Platform:
             self.bag if self.bag.is_dir() else None,
             time.monotonic() - self._started,
             tuple(dict(m) for m in self.missed),
+            tuple(p.returncode for p in self.traffic),
         )
 
     def __exit__(self, *exc: object) -> None:
-        if any(p.poll() is None for p in self.procs):
+        if any(p.poll() is None for p in (*self.procs, *self.traffic)):
             self.stop()
         self._beating.set()
         if self._heart is not None:

@@ -35,6 +35,15 @@ the fallback and the safety stage then get the trusted gap; with no trusted sour
 vehicle stops (``STOP``, latched). A ``spoof`` fault of ``[[faults]]`` is applied here, to
 the predecessor's position as received (the radar's faults are the adapter's).
 :attr:`Decision.condemned` says what the check has condemned so far.
+
+Maneuvers (``[[maneuvers]]``, :mod:`~.maneuver`): the links are the union topology's
+(:func:`~.world.topology_of`), and each tick takes the vehicle agent's :class:`Steering`
+as :func:`platoonlab.step.pipeline.control_step` applies it: the law and the fallback get
+the effective arrays ``headway_eff = w headway``, ``standstill_eff = w standstill + e``,
+``length_eff = w length``; a link the agent does not listen to is off (its neighbour is not
+``known`` and never makes the view stale; the safety stage never uses its data); with
+``trust_pred_accel`` false the safety stage gets ``a_pred = NaN``; a finite ``override``
+replaces the command after the law and the safety stage.
 """
 
 from __future__ import annotations
@@ -51,11 +60,13 @@ from platoonlab.config import Config
 from platoonlab.control.base import BoolArray, FloatArray
 from platoonlab.modes import VehicleMode
 from platoonlab.runtime.fusion import Estimate
+from platoonlab.runtime.world import topology_of
 from platoonlab.scenario import leader_profile
 from platoonlab.step import faults, gapcheck, safety, stages
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import compiled_command
 
+_MASKED = stages.neighbour_view.py_func.__code__.co_argcount == 15  # TEMPORARY
 DEFAULT_CONTROL_RATE = 10.0
 """Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
 SPOOF_EPS = 1e-3
@@ -110,6 +121,17 @@ class Beacon:
 
 
 @dataclass(frozen=True)
+class Steering:
+    """What a vehicle's maneuver agent sets for one tick (see the module docstring)."""
+
+    weights: FloatArray  # (N,) w[i, :]
+    extra: FloatArray  # (N,) e[i, :] [m]
+    listens: BoolArray  # (N,) does i use neighbour j's data
+    override: float = math.nan  # [m/s^2]; NaN: none
+    trust_pred_accel: bool = True
+
+
+@dataclass(frozen=True)
 class Decision:
     """What one control tick decided."""
 
@@ -132,7 +154,7 @@ class Supervisor:
         self.i = index
         n = self.n = config.n
         self.veh = config.vehicles[index]
-        self.nbrs = np.array(config.topology.neighbors[index], dtype=np.int64)
+        self.nbrs = np.array(topology_of(config).neighbors[index], dtype=np.int64)
         self.fb_nbr = np.maximum(np.arange(n, dtype=np.int64) - 1, 0)
         self.timeout = neighbor_timeout(config)
         self.leader = LeaderCommand(config) if index == 0 else None
@@ -157,6 +179,12 @@ class Supervisor:
         self.headway = np.array([v.headway for v in config.vehicles])
         self.standstill = np.array([v.standstill for v in config.vehicles])
         self.length = np.array([v.length for v in config.vehicles])
+        # the effective arrays the law gets (the configured ones without maneuvers)
+        self.h_eff, self.d_eff, self.l_eff = (
+            x.copy() for x in (self.headway, self.standstill, self.length)
+        )
+        self.on = np.ones(self.nbrs.size, dtype=np.bool_)  # the receive links' mask
+        self.no_apred = False
         # the held data of this receiver's links, one per neighbour: p, v, a, u at rx_ts
         self.rx = np.zeros((self.nbrs.size, 4))
         self.rx_ts = np.full(self.nbrs.size, -math.inf)
@@ -199,12 +227,25 @@ class Supervisor:
             if b is not None:
                 self.rx[lk] = (b.p, b.v, b.a, b.u)
                 self.rx_ts[lk] = b.t
-        stale = bool(
+        if _MASKED:
+            stale = bool(
+                stages.neighbour_view(
+                    t, 0, self.nbrs.size, self.nbrs, self.rx, self.rx_ts, self.timeout,
+                    self.predict, self.horizon, self.vp, self.vv, self.va, self.vu, self.known,
+                    self.on,
+                )  # type: ignore[call-arg]
+            )  # fmt: skip
+        else:  # TEMPORARY until the masked stage is merged
             stages.neighbour_view(
                 t, 0, self.nbrs.size, self.nbrs, self.rx, self.rx_ts, self.timeout,
                 self.predict, self.horizon, self.vp, self.vv, self.va, self.vu, self.known,
-            )
-        )  # fmt: skip
+            )  # fmt: skip
+            stale = False
+            for lk, j in enumerate(self.nbrs):
+                if not self.on[lk]:
+                    self.known[j] = False
+                elif t - self.rx_ts[lk] > self.timeout:
+                    stale = True
         for j in self.nbrs[~self.known[self.nbrs]]:
             # a neighbour never heard from (age inf) or stale: no extrapolated garbage
             self.vp[j] = self.vv[j] = self.va[j] = self.vu[j] = 0.0
@@ -250,7 +291,7 @@ class Supervisor:
             self._command(
                 self._law, self._fb_law, self.i, stale, self.nbrs, 0, self.nbrs.size, self.fb_nbr,
                 self.vp, self.vv, self.va, self.vu, self.known, now, est.gap, est.gap_rate,
-                self.headway, self.standstill, self.length, self.params, self.pbuf,
+                self.h_eff, self.d_eff, self.l_eff, self.params, self.pbuf,
                 mem, self.mbuf, self.fb_params, self.fpbuf, fmem, self.fmbuf, dt,
             )
         )  # fmt: skip
@@ -268,6 +309,7 @@ class Supervisor:
         estop: bool = False,
         dt: float = 0.0,
         raw_gap: float = math.nan,
+        steering: Steering | None = None,
     ) -> Decision:
         """One control tick at platform time ``t`` [s] (``dt`` since the previous one).
 
@@ -275,12 +317,15 @@ class Supervisor:
         and the leader), ``own`` the estimate the law uses for the own entries (``est``
         delayed by Δ), ``u_own`` the previous command, ``newest`` the newest delivered
         beacon per neighbour, ``raw_gap`` the newest range reading before fusion (the gap
-        check's source A).
+        check's source A), ``steering`` the maneuver agent's (None: no maneuvers).
         """
+        self.steer(steering)
         stale_any = self._view(t, own, u_own, newest)
         departure = 0.0
         known = self.known.copy()
-        stale = tuple(int(j) for j in self.nbrs if not known[j])
+        stale = tuple(
+            int(j) for lk, j in enumerate(self.nbrs) if self.on[lk] and not known[j]
+        )  # an off link is not stale
         safe_stop = False
         if self.gap_check and running:
             gap = self.check_gap(t, dt, raw_gap, est)
@@ -296,6 +341,8 @@ class Supervisor:
                 u_nom = cmd
                 cmd = self.supervise(t, est, u_nom)
                 departure = u_nom - cmd
+            if steering is not None and not math.isnan(steering.override):
+                cmd = steering.override  # after the law and the safety stage
             at_rest = cmd <= 0.0 and est.v <= STOPPED_SPEED and not self.veh.allow_reverse
             mode = VehicleMode(stages.mode_code(self.i, stale_any, at_rest))
         condemned = self.condemned() if self.gap_check else ()
@@ -306,13 +353,26 @@ class Supervisor:
         :func:`platoonlab.step.safety.supervise` on the fused estimate ``est`` and the
         predecessor's held beacon (its acceleration and age)."""
         lk = self.pred_link
-        a_pred = float(self.rx[lk, 2]) if lk >= 0 else math.nan
-        age = t - float(self.rx_ts[lk]) if lk >= 0 else math.inf
+        used = lk >= 0 and bool(self.on[lk])  # never an off link's data
+        a_pred = float(self.rx[lk, 2]) if used and not self.no_apred else math.nan
+        age = t - float(self.rx_ts[lk]) if used else math.inf
         return float(
             safety.supervise(
                 u_nom, self.i, self.sf, est.gap, est.gap_rate, est.v, est.a, a_pred, age
             )
         )
+
+    def steer(self, steering: Steering | None) -> None:
+        """Use ``steering``'s effective arrays, link mask and trust from this tick on."""
+        if steering is None:
+            return
+        w = steering.weights
+        np.multiply(w, self.headway, out=self.h_eff)
+        np.multiply(w, self.standstill, out=self.d_eff)
+        self.d_eff += steering.extra
+        np.multiply(w, self.length, out=self.l_eff)
+        self.on[:] = steering.listens[self.nbrs]
+        self.no_apred = not steering.trust_pred_accel
 
     def _mode(  # noqa: PLR0911 (a precedence list reads best as early returns)
         self, est: Estimate, stale: bool, running: bool, stopping: bool, estop: bool

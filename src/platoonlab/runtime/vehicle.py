@@ -16,6 +16,14 @@ Nodes (fig. ``system_achitecture_diagram``), run by one :class:`~.scheduler.Sche
     (:mod:`~.netem`) and are measured per link; ``links`` sends the statistics at 1 Hz.
 ``heartbeat`` (``runtime.heartbeat_period``); the *recorder* is a thread (:mod:`~.recorder`).
 
+Maneuvers (``[[maneuvers]]``): at each controller tick, before the law, the vehicle's
+agent (:mod:`~.maneuver`: the protocol's messages over the bus, validated, delivered after
+Δ) ticks on the fused own state, the raw range reading and the held beacons; its lane goes
+to the adapter (lane-aware range sensing, the lane in the truth), its weights, extra gaps,
+link mask, override and trust to the :class:`~.supervisor.Supervisor` (:class:`~.supervisor.
+Steering`). The lane is in the beacon, the lane and the agent's phase in the status;
+messages in and out, phase changes and refused messages are events.
+
 Modes and faults: a follower whose neighbour data is older than ``comms.timeout`` (or
 missing) falls back to the ``[fallback]`` controller (ACC) on its range sensor; with the
 range sensor lost too it brakes to a stop (``runtime.brake_decel``). GCS STOP brakes to a
@@ -74,18 +82,20 @@ from platoonlab.runtime.clock import PlatformClock
 from platoonlab.runtime.fusion import Estimate, Fusion
 from platoonlab.runtime.gains import GainsRefusedError, PlatoonGains, Verdict, parse_update
 from platoonlab.runtime.lifeline import LAUNCHER_ENV, Lifeline
+from platoonlab.runtime.maneuver import ManeuverNode, observation
 from platoonlab.runtime.netem import LinkMonitor, Netem
 from platoonlab.runtime.recorder import Recorder
 from platoonlab.runtime.scheduler import LoopStats, Scheduler, Task, loop_stats
 from platoonlab.runtime.supervisor import (
     STOPPED_SPEED,
     Beacon,
+    Steering,
     Supervisor,
     beacon_rate,
     control_rate,
 )
 from platoonlab.runtime.validate import MAX_ACCEL, Bounds, State, StateCheck
-from platoonlab.scenario import initial_state
+from platoonlab.runtime.world import initial_world, plan_of, topology_of, traffic_count
 
 CMD = {
     name: msgs.constant("GcsCommand", name)
@@ -136,8 +146,9 @@ class Vehicle:
         self.adapter = factory(config, index, bus, self.clock)
         veh = config.vehicles[index]
         self.veh = veh
-        pos, _ = initial_state(config)
+        pos, _, lanes = initial_world(config)
         self.p0 = float(pos[index])
+        self.lane = lanes[index]
         s = config.sensors
         self.fusion = Fusion(s.speed_noise, s.accel_noise, s.gap_noise)
         self.estimate = Estimate(0.0, self.p0, 0.0, 0.0, math.nan, math.nan)
@@ -147,7 +158,7 @@ class Vehicle:
         self.timeout = self.ctrl.timeout
         # V2V.
         # The simulator's link index of j -> index, the stream of the link's draws.
-        link_index = {lk: k for k, lk in enumerate(config.topology.links())}
+        link_index = {lk: k for k, lk in enumerate(topology_of(config).links())}
         self.netem = {
             int(j): Netem(
                 LinkChannel(
@@ -198,6 +209,11 @@ class Vehicle:
         self._t_ctrl: float | None = None
         self._t_low: float | None = None
         self.events: collections.deque[dict[str, Any]] = collections.deque(maxlen=MAX_EVENTS)
+        plan = plan_of(config)
+        self.maneuvers = (
+            ManeuverNode(plan, index, bus, self.pid, self.events.append) if plan else None
+        )
+        self.phase = self.maneuvers.agent.phase if self.maneuvers is not None else ""
         for j in self.nbrs:
             bus.subscribe(keys.vehicle(self.pid, int(j), "state"), self._inbox.append)
         bus.subscribe(keys.gcs_command(self.pid), self._inbox.append)
@@ -366,6 +382,7 @@ class Vehicle:
         self._t_ctrl = t
         self._gain_outcomes()
         est = self.estimate
+        steering = self._maneuver_tick(t, est) if self.clock.running() else None
         decision = self.ctrl.decide(
             t,
             est,
@@ -377,6 +394,7 @@ class Vehicle:
             estop=self.estop,
             dt=period,
             raw_gap=self.raw_gap,
+            steering=steering,
         )
         mode = decision.mode
         if self.fault is not None and not self.estop:
@@ -412,6 +430,28 @@ class Vehicle:
             self.events.append({"alone": self.lifeline.reason, "t": t})
             self.log(f"{self.lifeline.reason}: braking to a stop, then exiting")
 
+    def _maneuver_tick(self, t: float, est: Estimate) -> Steering | None:
+        """The agent's tick (messages in and out); its lane to the adapter; the steering."""
+        node = self.maneuvers
+        if node is None:
+            return None
+        held = {j: (b.t, b.p, b.v) for j, b in self.newest.items()}
+        node.tick(observation(t, est.p, est.v, self.raw_gap, held))
+        agent = node.agent
+        if agent.lane != self.lane:
+            self.lane = agent.lane
+            set_lane = getattr(self.adapter, "set_lane", None)
+            if callable(set_lane):
+                set_lane(self.lane)
+            self.events.append({"lane": self.lane, "t": t})
+        if agent.phase != self.phase:
+            self.phase = agent.phase
+            self.events.append({"phase": self.phase, "t": t})
+            self.log(f"maneuver phase {self.phase} at t = {t:.2f} s")
+        return Steering(
+            agent.weights, agent.extra, agent.listens, agent.override, agent.trust_pred_accel
+        )
+
     # ------------------------------------------------------------------ v2v, liveness
     def tick_beacon(self, now_ns: int) -> None:
         """The V2V beacon: the fused state with a sequence number and a send stamp."""
@@ -427,6 +467,7 @@ class Vehicle:
             u=self.u_applied,
             gap=est.gap,
             mode=self.mode,
+            lane=self.lane,
         )
 
     def tick_links(self, now_ns: int) -> None:
@@ -543,6 +584,8 @@ class Vehicle:
             gains_accepted=self.gains_accepted,
             gains_refused=self.gains_refused,
             senders=senders,
+            lane=self.lane,
+            phase=self.phase,
         )
 
     def tick_heartbeat(self, now_ns: int) -> None:
@@ -622,7 +665,9 @@ def main(
     sys.setswitchinterval(SWITCH_INTERVAL)
     if not 0 <= vehicle_index < config.n:
         raise ConfigError(f"vehicle index: must be in 0..{config.n - 1}, got {vehicle_index}")
-    keyring = resolve_keyring(rt.key, rt.key_env, keys.principal(vehicle_index), config.n)
+    keyring = resolve_keyring(
+        rt.key, rt.key_env, keys.principal(vehicle_index), config.n, traffic=traffic_count(config)
+    )
     root = Path(bag) / f"vehicle{vehicle_index}" if bag is not None else None
     recorder = Recorder(root, rt.bag_segment)
     holder: list[Vehicle] = []
@@ -671,6 +716,11 @@ def main(
             }
             for j, m in vehicle.monitors.items()
         },
+        "maneuvers": (
+            {"phase": vehicle.phase, "lane": vehicle.lane, "dropped": vehicle.maneuvers.dropped}
+            if vehicle.maneuvers is not None
+            else None
+        ),
         "events": list(vehicle.events),
         "written": recorder.count,
     }

@@ -13,6 +13,7 @@ the same bytes into rosbag2 (MCAP) bags, so ``ros2 bag``, Foxglove and rosbags r
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -33,8 +34,18 @@ NAMES = (
     "Heartbeat",
     "GcsCommand",
     "VehicleStatus",
+    "Maneuver",
 )
 """Our message types (``Link`` and ``SenderStats`` first: others hold arrays of them)."""
+APPENDED: dict[str, dict[str, Any]] = {
+    "VehicleState": {"lane": 0},
+    "VehicleStatus": {"lane": 0, "phase": ""},
+}
+"""Fields appended to a type after bags were recorded with it, with the value an old
+message has: :func:`make` fills them in when not given, :func:`decode` reads an old
+message (without them) as the current type with these values."""
+LEGACY = "platoonlab_legacy"
+"""Package the types as they were before :data:`APPENDED` are registered under."""
 
 
 def msgtype(name: str) -> str:
@@ -55,13 +66,34 @@ def typestore() -> Typestore:
     types: dict[str, Any] = {}
     for name in NAMES:
         types.update(get_types_from_msg(definition(name), msgtype(name)))
+    for name, appended in APPENDED.items():
+        types.update(get_types_from_msg(_legacy_definition(name, appended), _legacy(name)))
     store.register(types)
     return store
 
 
+def _legacy(name: str) -> str:
+    return f"{LEGACY}/msg/{name}"
+
+
+def _legacy_definition(name: str, appended: Mapping[str, Any]) -> str:
+    """The definition of ``name`` without its appended fields (array types of our package
+    keep pointing at the current ones, which never changed)."""
+    kept = []
+    for line in definition(name).splitlines():
+        words = line.split("#", 1)[0].split()
+        if len(words) == 2 and words[1] in appended:
+            continue
+        kept.append(line)
+    return "\n".join(kept) + "\n"
+
+
 def make(name: str, **fields: Any) -> Any:
-    """A message object of type ``name`` (every field must be given)."""
+    """A message object of type ``name`` (every field must be given, except the
+    :data:`APPENDED` ones, which default to what an old message has)."""
     cls = typestore().types[msgtype(name)]
+    for field, value in APPENDED.get(name, {}).items():
+        fields.setdefault(field, value)
     return cls(**fields)
 
 
@@ -74,8 +106,20 @@ def decode(data: bytes | memoryview, name: str) -> Any:
     """The message object of type ``name`` in CDR ``data``; :class:`InputError` if malformed."""
     try:
         return typestore().deserialize_cdr(data, msgtype(name))
-    except (SerdeError, ValueError, IndexError, KeyError, TypeError, UnicodeDecodeError) as exc:
+    except _ERRORS as exc:
+        short = name.rpartition("/")[2]
+        if short in APPENDED and name in (short, msgtype(short)):
+            try:  # recorded before the appended fields existed
+                old = typestore().deserialize_cdr(data, _legacy(short))
+            except _ERRORS:
+                pass
+            else:
+                names = [f for f, _ in typestore().fielddefs[_legacy(short)][1]]
+                return make(short, **{f: getattr(old, f) for f in names})
         raise InputError(f"{msgtype(name)}: malformed CDR message ({exc})") from None
+
+
+_ERRORS = (SerdeError, ValueError, IndexError, KeyError, TypeError, UnicodeDecodeError)
 
 
 def constant(name: str, const: str) -> int:

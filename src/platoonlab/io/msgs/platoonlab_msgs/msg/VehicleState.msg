@@ -19,3 +19,4 @@ float64 a             # acceleration [m/s^2]
 float64 u             # commanded acceleration [m/s^2]
 float64 gap           # range sensor to the predecessor [m]; NaN when none
 uint8 mode            # MODE_*
+uint8 lane            # 0: the platoon's lane, 1: the adjacent lane (appended: old bags lack it)

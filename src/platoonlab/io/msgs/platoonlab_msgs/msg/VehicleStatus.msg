@@ -20,3 +20,5 @@ uint64 lowlevel_missed    # of which started more than half a period late
 uint64 gains_accepted     # run-time gain changes applied
 uint64 gains_refused      # run-time gain changes refused (reason in alarm_text, events)
 platoonlab_msgs/SenderStats[] senders
+uint8 lane                # 0: the platoon's lane, 1: the adjacent lane (appended: old bags lack it)
+string phase              # the maneuver phase of this vehicle ("" without maneuvers; appended)
