@@ -17,10 +17,15 @@ SPEED = 5.0  # [m/s]
 DURATION = 40.0  # [s] platform time of a launched run
 SCALE = 2.0  # platform time runs this much faster than the wall clock
 
-JOIN_TAIL = {"kind": "join", "vehicle": 3, "start": 2.0, "rate": 1.0, "behind": 4.0}
-JOIN_MIDDLE = {"kind": "join", "vehicle": 2, "start": 2.0, "rate": 1.0, "behind": 4.0}
-LEAVE_MIDDLE = {"kind": "leave", "vehicle": 2, "start": 2.0, "rate": 1.0}
-CUT_IN = {"kind": "cut_in", "vehicle": 2, "start": 4.0, "rate": 1.0, "length": 1.0, "stay": 8.0}
+TOLERANCE = 0.5  # [m] in position / gap open and closed (the paper's gains settle slowly)
+RATE = 2.0  # [m/s] gap open/close rate
+JOIN_TAIL = {"kind": "join", "vehicle": 3, "start": 2.0, "rate": RATE, "behind": 4.0,
+             "tolerance": TOLERANCE}  # fmt: skip
+JOIN_MIDDLE = {**JOIN_TAIL, "vehicle": 2}
+LEAVE_MIDDLE = {"kind": "leave", "vehicle": 2, "start": 2.0, "rate": RATE,
+                "tolerance": TOLERANCE}  # fmt: skip
+CUT_IN = {"kind": "cut_in", "vehicle": 2, "start": 3.0, "rate": RATE, "length": 1.0,
+          "stay": 4.0, "tolerance": TOLERANCE}  # fmt: skip
 
 
 def document(

@@ -210,16 +210,17 @@ def test_intruder_appears_in_the_gap_changes_lanes_and_brakes_exactly() -> None:
     assert traffic_count(cfg) == 1
     x = plan.traffic[0]
     mo = Intruding(x, 0.9)
-    mo.place(4.0, 100.0, 5.0, 4.5)
+    assert (x.start, x.enter, x.exit) == (3.0, 5.0, 11.0)
+    mo.place(3.0, 100.0, 5.0, 4.5)
     assert mo.p == pytest.approx(100.0 + 2.25 + 0.5)  # centred in the gap (length 1 m)
-    assert [mo.lane(t) for t in (4.0, 5.9, 6.0, 13.9, 16.0, 30.0)] == [1, 1, 0, 0, 1, 1]
-    assert [mo.command(t) for t in (5.9, 6.0, 7.9, 8.0)] == [0.0, -0.5, -0.5, 0.0]
-    mo.advance(6.0)
+    assert [mo.lane(t) for t in (3.0, 4.9, 5.0, 10.9, 11.0, 30.0)] == [1, 1, 0, 0, 1, 1]
+    assert [mo.command(t) for t in (4.9, 5.0, 6.9, 7.0)] == [0.0, -0.5, -0.5, 0.0]
+    mo.advance(5.0)
     assert (mo.v, mo.a) == (5.0, 0.0)
     steps = Intruding(x, 0.9)
-    steps.place(4.0, 100.0, 5.0, 4.5)
-    for k in range(1, 801):  # 0.01 s steps to 12 s: the same exact solution
-        steps.advance(4.0 + 0.01 * k)
+    steps.place(3.0, 100.0, 5.0, 4.5)
+    for k in range(1, 901):  # 0.01 s steps to 12 s: the same exact solution
+        steps.advance(3.0 + 0.01 * k)
     mo.advance(12.0)
     assert (mo.p, mo.v, mo.a) == pytest.approx((steps.p, steps.v, steps.a), abs=1e-9)
     assert 4.0 < mo.v < 5.0  # it braked, and settles at its lower speed
@@ -299,3 +300,23 @@ def test_the_supervisor_applies_the_agents_steering_as_the_pipeline() -> None:
     # an override replaces the command after the law and the safety stage
     over = Steering(ones, zeros, listen, override=-0.3)
     assert _decide(sup, over, newest) == -0.3
+
+
+def test_the_safety_stage_hears_the_nearest_present_slot_ahead() -> None:
+    cfg = config([LEAVE_MIDDLE])
+    sup = Supervisor(cfg, 3)
+    n = cfg.n
+    off = np.ones(n, dtype=np.bool_)
+    off[2] = False
+    assert sup.safety_link == sup.pred_link == sup.link_of[2]
+    sup.steer(Steering(np.ones(n), np.zeros(n), off, ahead=1))  # slot 2 has left
+    assert sup.safety_link == sup.link_of[1]
+    sup.rx[sup.link_of[1]] = (0.0, 5.0, 0.0, 0.0)
+    sup.rx_ts[:] = 9.9
+    est = Estimate(10.0, 20.0, 5.0, 0.0, 0.78 * 5.0 + 0.6, 0.0)  # at the desired gap
+    assert sup.supervise(10.0, est, 1.0) == 1.0  # a cruising predecessor heard: no action
+    sup.steer(Steering(np.ones(n), np.zeros(n), off))  # the fixed i - 1: its link is off
+    assert sup.safety_link == sup.link_of[2]
+    # without a predecessor acceleration the barrier assumes the worst and brakes at the
+    # desired gap (measured: -3 m/s^2 up to 5.5 m at 5 m/s): the leave's gap never closes
+    assert sup.supervise(10.0, est, 1.0) < 0.0

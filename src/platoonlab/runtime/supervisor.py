@@ -43,7 +43,11 @@ the effective arrays ``headway_eff = w headway``, ``standstill_eff = w standstil
 ``length_eff = w length``; a link the agent does not listen to is off (its neighbour is not
 ``known`` and never makes the view stale; the safety stage never uses its data); with
 ``trust_pred_accel`` false the safety stage gets ``a_pred = NaN``; a finite ``override``
-replaces the command after the law and the safety stage.
+replaces the command after the law and the safety stage. One difference from the
+pipeline, on purpose: the safety stage's predecessor is the nearest *present* slot ahead
+(:attr:`Steering.ahead`), not the fixed ``i - 1`` (after a leave, ``i - 1``'s link is off and
+its acceleration unused, so the barrier would hold the rear vehicle about 1.5 m behind the
+closed gap for good, in the paper's platoon at 5 m/s: the leave never completes).
 """
 
 from __future__ import annotations
@@ -66,7 +70,6 @@ from platoonlab.step import faults, gapcheck, safety, stages
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import compiled_command
 
-_MASKED = stages.neighbour_view.py_func.__code__.co_argcount == 15  # TEMPORARY
 DEFAULT_CONTROL_RATE = 10.0
 """Controller rate on the platform when ``controller.rate`` is unset [Hz] (the paper's)."""
 SPOOF_EPS = 1e-3
@@ -129,6 +132,7 @@ class Steering:
     listens: BoolArray  # (N,) does i use neighbour j's data
     override: float = math.nan  # [m/s^2]; NaN: none
     trust_pred_accel: bool = True
+    ahead: int | None = None  # the nearest present slot ahead (None: i - 1)
 
 
 @dataclass(frozen=True)
@@ -184,6 +188,7 @@ class Supervisor:
             x.copy() for x in (self.headway, self.standstill, self.length)
         )
         self.on = np.ones(self.nbrs.size, dtype=np.bool_)  # the receive links' mask
+        self.link_of = {int(j): lk for lk, j in enumerate(self.nbrs)}
         self.no_apred = False
         # the held data of this receiver's links, one per neighbour: p, v, a, u at rx_ts
         self.rx = np.zeros((self.nbrs.size, 4))
@@ -197,6 +202,7 @@ class Supervisor:
         ) if self.safety else np.zeros((n, len(safety.COLUMNS)))  # fmt: skip
         pred = [lk for lk, j in enumerate(int(x) for x in self.nbrs) if j == index - 1]
         self.pred_link = pred[0] if pred else -1
+        self.safety_link = self.pred_link  # the predecessor the safety stage hears
         self.gap_check = config.gap_check.active(faults=bool(config.faults)) and index > 0
         self.gp = gapcheck.vehicle_rows(config)
         self.gs = gapcheck.fresh_state(n)
@@ -227,25 +233,13 @@ class Supervisor:
             if b is not None:
                 self.rx[lk] = (b.p, b.v, b.a, b.u)
                 self.rx_ts[lk] = b.t
-        if _MASKED:
-            stale = bool(
-                stages.neighbour_view(
-                    t, 0, self.nbrs.size, self.nbrs, self.rx, self.rx_ts, self.timeout,
-                    self.predict, self.horizon, self.vp, self.vv, self.va, self.vu, self.known,
-                    self.on,
-                )  # type: ignore[call-arg]
-            )  # fmt: skip
-        else:  # TEMPORARY until the masked stage is merged
+        stale = bool(
             stages.neighbour_view(
                 t, 0, self.nbrs.size, self.nbrs, self.rx, self.rx_ts, self.timeout,
                 self.predict, self.horizon, self.vp, self.vv, self.va, self.vu, self.known,
-            )  # fmt: skip
-            stale = False
-            for lk, j in enumerate(self.nbrs):
-                if not self.on[lk]:
-                    self.known[j] = False
-                elif t - self.rx_ts[lk] > self.timeout:
-                    stale = True
+                self.on,
+            )
+        )  # fmt: skip
         for j in self.nbrs[~self.known[self.nbrs]]:
             # a neighbour never heard from (age inf) or stale: no extrapolated garbage
             self.vp[j] = self.vv[j] = self.va[j] = self.vu[j] = 0.0
@@ -352,7 +346,7 @@ class Supervisor:
         """The safety stage on ``u_nom`` at platform time ``t`` [s]: the simulator's
         :func:`platoonlab.step.safety.supervise` on the fused estimate ``est`` and the
         predecessor's held beacon (its acceleration and age)."""
-        lk = self.pred_link
+        lk = self.safety_link
         used = lk >= 0 and bool(self.on[lk])  # never an off link's data
         a_pred = float(self.rx[lk, 2]) if used and not self.no_apred else math.nan
         age = t - float(self.rx_ts[lk]) if used else math.inf
@@ -373,6 +367,8 @@ class Supervisor:
         np.multiply(w, self.length, out=self.l_eff)
         self.on[:] = steering.listens[self.nbrs]
         self.no_apred = not steering.trust_pred_accel
+        ahead = steering.ahead
+        self.safety_link = self.pred_link if ahead is None else self.link_of.get(ahead, -1)
 
     def _mode(  # noqa: PLR0911 (a precedence list reads best as early returns)
         self, est: Estimate, stale: bool, running: bool, stopping: bool, estop: bool

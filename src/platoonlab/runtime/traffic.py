@@ -37,6 +37,7 @@ from platoonlab.config import Config, load_config
 from platoonlab.errors import ConfigError, PlatoonlabError
 from platoonlab.interrupt import SignalStop, StopRequest
 from platoonlab.io import msgs
+from platoonlab.maneuver import traffic as script
 from platoonlab.maneuver.plan import Intruder
 from platoonlab.model.lag import lag_step, zoh_scalar
 from platoonlab.modes import VehicleMode
@@ -64,25 +65,20 @@ class Intruding:
     def place(self, t: float, p_f: float, v_f: float, gap_f: float) -> None:
         """Appear at ``t`` [s] beside the gap in front of F: F at ``p_f`` [m] with speed
         ``v_f`` [m/s] and gap ``gap_f`` [m]; its centre in the middle of that gap."""
-        self.t, self.a = t, 0.0
-        self.p = p_f + 0.5 * gap_f + 0.5 * self.x.length
-        self.v = max(v_f, 0.0)
+        p, v = script.spawn(self.x, p_f, v_f, gap_f)
+        self.t, self.p, self.v, self.a = t, p, max(v, 0.0), 0.0
         self.placed = True
 
     def command(self, t: float) -> float:
         """The scripted acceleration at ``t`` [m/s^2]: ``accel`` for ``brake`` s after it
         enters lane 0, else 0."""
-        x = self.x
-        return x.accel if x.enter - 1e-9 <= t < x.enter + x.brake - 1e-9 else 0.0
+        return float(script.command(self.x, t))
 
     def lane(self, t: float) -> int:
-        """1 until it is in lane 0 (``enter``), 0 until it is back in lane 1 (``exit``)."""
-        x = self.x
-        if t < x.enter - 1e-9:
-            return 1
-        if x.exit is not None and t >= x.exit - 1e-9:
-            return 1
-        return 0
+        """1 until it is in lane 0 (``enter``), 0 until it is back in lane 1 (``exit``) (1
+        before its start too: it is never published before it appears)."""
+        lane = int(script.lane(self.x, t))
+        return 1 if lane == script.ABSENT else lane
 
     def advance(self, t: float) -> None:
         """Move on to ``t`` [s]: exact ZOH steps between the command's switches; it never
@@ -111,7 +107,11 @@ class Traffic:
         self.k = k
         self.bus = bus
         self.intruder = plan.traffic[k]
-        self.motion = Intruding(self.intruder, config.vehicles[self.intruder.follower].tau)
+        tau = config.vehicles[self.intruder.follower].tau
+        self.motion = Intruding(self.intruder, tau)
+        scratch = Intruding(self.intruder, tau)  # load the compiled plant step now, before
+        scratch.place(0.0, 0.0, 1.0, 1.0)  # START: its first call takes seconds on a
+        scratch.advance(0.01)  # loaded machine, and the intruder would stall in the gap
         rt = config.runtime
         self.pid = rt.platoon_id
         self.clock = PlatformClock(scale=rt.time_scale)
