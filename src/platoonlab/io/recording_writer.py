@@ -171,6 +171,7 @@ def _bag_entries(rec: Recording, namespace: str, ros1: bool) -> Iterator[tuple[s
                     u=0.0,
                     gap=float("nan"),
                     mode=VehicleMode.IDLE,
+                    lane=0,
                 )
                 yield f"{ns}/v2v", "platoonlab_msgs/msg/VehicleState", _ns(rx), msg
 

@@ -8,8 +8,10 @@ Every key expression has one *sender*, the principal whose key signs it
 
 from __future__ import annotations
 
-TOPICS = ("state", "cmd", "links", "heartbeat", "truth", "status", "maneuver")
-"""Per-vehicle topics."""
+TOPICS = ("state", "cmd", "links", "heartbeat", "truth", "status")
+"""Per-vehicle topics every vehicle sends."""
+MANEUVER = "maneuver"
+"""The per-vehicle topic of the maneuver protocol (sent only with ``[[maneuvers]]``)."""
 TRAFFIC = "traffic"
 """The key segment and principal prefix of the traffic processes."""
 

@@ -244,7 +244,7 @@ class Platform:
         pid = self.config.runtime.platoon_id
         self.bus.subscribe(keys.vehicles(pid, "status"), self._status)
         if self.config.maneuvers:  # recorded in the GCS's bag as they arrive
-            self.bus.subscribe(keys.vehicles(pid, "maneuver"), self._recorded)
+            self.bus.subscribe(keys.vehicles(pid, keys.MANEUVER), self._recorded)
         if self.traffic_count:
             self.bus.subscribe(keys.traffics(pid, "heartbeat"), self._traffic_beat)
             self.bus.subscribe(keys.traffics(pid, "truth"), self._recorded)

@@ -113,7 +113,7 @@ class ManeuverNode:
         self.plan = plan
         self.i = index
         self.bus = bus
-        self.key = keys.vehicle(platoon, index, "maneuver")
+        self.key = keys.vehicle(platoon, index, keys.MANEUVER)
         self.agent = VehicleAgent(plan, index)
         self.delay = plan.delay
         self.event = event
@@ -123,7 +123,7 @@ class ManeuverNode:
         self._lock = threading.Lock()
         for j in range(plan.n):
             if j != index:
-                bus.subscribe(keys.vehicle(platoon, j, "maneuver"), self._arrived.append)
+                bus.subscribe(keys.vehicle(platoon, j, keys.MANEUVER), self._arrived.append)
 
     def drain(self) -> None:
         """Check what arrived; hold the valid messages for this vehicle."""
