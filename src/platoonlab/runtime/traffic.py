@@ -222,6 +222,8 @@ def main(
     config = load_config(config_path)
     rt = config.runtime
     count = traffic_count(config)
+    if count == 0:
+        raise ConfigError("traffic index: the config has no cut-in, so no traffic to run")
     if not 0 <= k < count:
         raise ConfigError(f"traffic index: must be in 0..{count - 1}, got {k}")
     stop = stop or (SignalStop() if threading.current_thread() is threading.main_thread() else None)
