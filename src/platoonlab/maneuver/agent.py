@@ -40,7 +40,7 @@ the held broadcasts extrapolated to ``t`` with their speeds, as the law sees the
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import NamedTuple
 
@@ -115,6 +115,7 @@ class VehicleAgent:
         self._rear: dict[int, int | None] = {}  # the leader: R of each maneuver
         self._heard: dict[int, set[Code]] = {}  # the leader: codes heard per maneuver
         self._duty: dict[int, Code] = {}  # as R: what to report per maneuver, when settled
+        self._listens_key: tuple[frozenset[int], int] | None = None
         self._refresh_listens()
 
     # ------------------------------------------------------------------ geometry
@@ -163,8 +164,8 @@ class VehicleAgent:
                 del self._duty[k]
                 self._send(out, obs, k, code, COORDINATOR)
         if self._own is not None:
-            kind = self.plan.maneuvers[self._own].kind
-            getattr(self, f"_{kind}")(self._own, obs, out)
+            role = ROLES[self.plan.maneuvers[self._own].kind]
+            role(self, self._own, obs, out)
         self._refresh_listens()
         return out
 
@@ -361,6 +362,11 @@ class VehicleAgent:
 
     # ------------------------------------------------------------------ links
     def _refresh_listens(self) -> None:
+        """``listens`` from the present slots and the own lane (recomputed on a change)."""
+        key = (frozenset(self.present), self.lane)
+        if key == self._listens_key:
+            return
+        self._listens_key = key
         i, plan = self.index, self.plan
         self.listens[:] = False
         if i == COORDINATOR or (self.lane == 1 and i in self.present):
@@ -374,6 +380,15 @@ class VehicleAgent:
             nbrs = ()
         for j in nbrs:
             self.listens[j] = True
+
+
+Role = Callable[[VehicleAgent, int, Observation, list[ManeuverMessage]], None]
+ROLES: dict[str, Role] = {
+    "join": VehicleAgent._join,
+    "leave": VehicleAgent._leave,
+    "cut_in": VehicleAgent._cut_in,
+}
+"""The own maneuver's state machine by kind (the slot it names: joiner, leaver, follower)."""
 
 
 def _toward(x: float, target: float, step: float) -> float:

@@ -16,7 +16,9 @@ batch kernels (:mod:`platoonlab.sim.kernel`, :mod:`platoonlab.sim.lockstep`) do 
    plants with the kernel's exact ZOH step (:func:`platoonlab.model.limits.advance_c`, its
    coefficients), the intruders' with their follower's.
 
-Without maneuvers the step is bit-for-bit the kernel's (``tests/sim/test_pipeline.py``).
+While no maneuver acts the run is the batch kernel's to the last bit (the same pipeline,
+plant and gaps: ``tests/maneuver/test_stepped.py``; the pipeline itself is held to the
+kernel by ``tests/sim/test_pipeline.py``).
 """
 
 from __future__ import annotations
@@ -147,14 +149,14 @@ class _Run:
             hit = False
             for c in range(k_cars):
                 gc = g.physical[n + c]
-                if gc <= 0.0 and not (k > 0 and self._hit_before(c)):
+                if gc <= 0.0 and not self._last_hit.get(c, False):  # an onset
                     ahead = int(g.ahead[n + c])
                     car_collisions.append(
                         {"t": t, "vehicle": None, "intruder": c, "predecessor": ahead, "gap": gc}
                     )
                 self._last_hit[c] = bool(gc <= 0.0)
                 hit = hit or gc <= 0.0
-            hit = hit or bool(np.any(np.nan_to_num(g.physical[:n], nan=1.0) <= 0.0))
+            hit = hit or bool(np.any(g.physical[:n] <= 0.0))  # NaN (nothing ahead): False
             if hit and kp.stop_on_collision:
                 done = k + 1
                 break
@@ -176,9 +178,6 @@ class _Run:
         return self.result(
             done, rec, rec_gap, rec_ahead, lanes_rec, mode, tp_rec, tv_rec, tl_rec, car_collisions
         )
-
-    def _hit_before(self, c: int) -> bool:
-        return self._last_hit.get(c, False)
 
     def spawn(self, t: float, p: F, v: F) -> None:
         """Intruders appear at their start beside their follower's gap."""
@@ -203,7 +202,9 @@ class _Run:
                 held_p[j] = float(st.rx[lk, 0])
                 held_v[j] = float(st.rx[lk, 1])
                 held_age[j] = max(t - float(st.rx_ts[lk]), 0.0)
-            gap = float(sensors.noisy(sensed[i], bias, std, sensors.GAP, seed, i, k))
+            gap = float(sensed[i])
+            if bias != 0.0 or std != 0.0:  # the law's own draw (platoonlab.sensors.noisy)
+                gap = float(sensors.noisy(gap, bias, std, sensors.GAP, seed, i, k))
             obs = Observation(t, float(p[i]), float(st.mv[i]), gap, held_p, held_v, held_age)
             sent = ag.tick(obs, [m for m in due if m.to(i)])
             for msg in sent:
