@@ -152,6 +152,9 @@ class FakeBus:
     def subscribe(self, pattern: str, handler: Any) -> None:
         self.handlers[pattern] = handler
 
+    def declare(self, key: str) -> None:
+        self.declared = key
+
     def send(self, key: str, name: str, **fields: Any) -> None:
         self.sent.append((key, name, fields))
 

@@ -120,6 +120,14 @@ class Bus:
             self._session.close()
             self._session = None
 
+    def declare(self, key_expr: str) -> None:
+        """Declare the publisher of ``key_expr`` now rather than at its first message, for
+        a topic whose first message is urgent (a maneuver request: launched on a loaded
+        machine, the first request was answered 0.3-0.75 s after it was sent with a lazy
+        publisher, 0.27 s with one declared at start; later messages take about a tick)."""
+        if key_expr not in self._publishers:
+            self._publishers[key_expr] = self._session.declare_publisher(key_expr)
+
     def next_seq(self, key_expr: str) -> int:
         """The sequence number the next message on ``key_expr`` will carry."""
         return self._seq.get(key_expr, 0) + 1

@@ -121,6 +121,7 @@ class ManeuverNode:
         self._arrived: collections.deque[Received] = collections.deque(maxlen=MAX_HELD)
         self._held: list[ManeuverMessage] = []
         self._lock = threading.Lock()
+        bus.declare(self.key)  # its routes are up before the first request
         for j in range(plan.n):
             if j != index:
                 bus.subscribe(keys.vehicle(platoon, j, keys.MANEUVER), self._arrived.append)
