@@ -14,6 +14,7 @@ import pytest
 from mruntime_cases import CUT_IN, JOIN_MIDDLE, LEAVE_MIDDLE, config
 
 from platoonlab.config.maneuvers import MANEUVER_KINDS
+from platoonlab.gcs.platoon import PlatoonModel
 from platoonlab.io import msgs
 from platoonlab.maneuver.protocol import ALL, Code
 from platoonlab.modes import VehicleMode
@@ -323,3 +324,26 @@ def test_the_safety_stage_hears_the_nearest_present_slot_ahead() -> None:
     # without a predecessor acceleration the barrier assumes the worst and brakes at the
     # desired gap (measured: -3 m/s^2 up to 5.5 m at 5 m/s): the leave's gap never closes
     assert sup.supervise(10.0, est, 1.0) < 0.0
+
+
+def test_the_gcs_shows_each_vehicles_lane_and_phase() -> None:
+    model = PlatoonModel(lengths=[0.0, 0.0, 0.0])
+    ms = 1_000_000
+    model.feed("heartbeat", 2, msgs.make(
+        "Heartbeat", vehicle=2, seq=1, stamp_ns=100 * ms, t=0.1, mode=2, started=True,
+        recording=False,
+    ), 101 * ms)  # fmt: skip
+    model.feed("state", 2, msgs.make(
+        "VehicleState", vehicle=2, seq=2, stamp_ns=150 * ms, t=0.15, p=1.0, v=1.0, a=0.0,
+        u=0.0, gap=math.nan, mode=2, lane=1,
+    ), 151 * ms)  # fmt: skip
+    model.feed("status", 2, msgs.make(
+        "VehicleStatus", vehicle=2, seq=3, stamp_ns=160 * ms, t=0.16, mode=2, alarm=0,
+        alarm_text="", controller_ticks=1, controller_missed=0, lowlevel_ticks=5,
+        lowlevel_missed=0, gains_accepted=0, gains_refused=0, senders=[], lane=1,
+        phase="approach",
+    ), 161 * ms)  # fmt: skip
+    view = model.snapshot(170 * ms).vehicle(2)
+    assert (view.lane, view.phase) == (1, "approach")
+    assert model.snapshot(170 * ms).vehicle(1).lane == 0
+    assert model.snapshot(170 * ms).to_dict()["vehicles"][2]["phase"] == "approach"

@@ -145,6 +145,8 @@ class PlatoonModel:
             alarm=str(status.alarm_text) if status is not None and int(status.alarm) else "",
             controller_missed=int(status.controller_missed) if status is not None else 0,
             lowlevel_missed=int(status.lowlevel_missed) if status is not None else 0,
+            lane=int(getattr(beacon, "lane", 0)) if beacon is not None else 0,
+            phase=str(getattr(status, "phase", "")) if status is not None else "",
         )
 
 

@@ -53,7 +53,8 @@ class VehicleView:
     the mode is the one the vehicle ran at ``t``. ``gap`` and ``spacing_error`` come
     together from its newest ``ControlCommand``; ``started``, ``recording`` and liveness
     from its heartbeats; ``alarm`` and the missed deadlines from its ``VehicleStatus``;
-    ``dropped`` from its ``LinkStats``.
+    ``dropped`` from its ``LinkStats``; with ``[[maneuvers]]`` ``lane`` from the beacon and
+    ``phase`` from the status.
     """
 
     index: int
@@ -74,6 +75,8 @@ class VehicleView:
     alarm: str = ""  # the vehicle's own alarm (VehicleStatus.alarm_text), "" when none
     controller_missed: int = 0  # high-level periods started more than half a period late
     lowlevel_missed: int = 0  # low-level periods started more than half a period late
+    lane: int = 0  # the newest beacon's lane (0: the platoon's, 1: the adjacent one)
+    phase: str = ""  # its maneuver phase (VehicleStatus.phase), "" without maneuvers
 
 
 @dataclass(frozen=True)

@@ -156,12 +156,20 @@ function modeSpan(mode) {
   return `<span class="mode" style="background:${color}">${mode.toUpperCase()}</span>`;
 }
 
+function maneuverTag(v) {
+  // the lane and maneuver phase of a vehicle in a [[maneuvers]] run (none otherwise)
+  const lane = v.lane ? ' <span class="lane">lane 1</span>' : "";
+  const phase = v.phase && v.phase !== "platoon" ? ` <span class="phase">${v.phase}</span>` : "";
+  return lane + phase;
+}
+
 function renderVehicles(s) {
   const rows = s.vehicles.map((v) => {
     const hb = v.heartbeat_age === null ? "never" : `${fmt(v.heartbeat_age, 1)} s ago`;
     const cls = v.mode === "lost" ? "lost" : "";
     return `<tr data-index="${v.index}" data-mode="${v.mode}" class="${cls}">` +
-      `<td>${v.index}</td><td>${modeSpan(v.mode)}</td><td class="p">${fmt(v.p)}</td>` +
+      `<td>${v.index}</td><td>${modeSpan(v.mode)}${maneuverTag(v)}</td>` +
+      `<td class="p">${fmt(v.p)}</td>` +
       `<td class="v">${fmt(v.v)}</td><td class="a">${fmt(v.a)}</td>` +
       `<td class="gap">${fmt(v.gap)}</td><td class="e">${fmt(v.spacing_error)}</td>` +
       `<td>${hb}</td><td class="dropped${v.dropped ? " warn" : ""}">${v.dropped}</td></tr>`;
