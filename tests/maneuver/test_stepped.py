@@ -189,3 +189,20 @@ def test_the_stepped_engine_is_the_kernel_when_no_maneuver_acts(updates: dict[st
         np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
     if ref.safety_departure is not None:
         np.testing.assert_array_equal(got.safety_departure, ref.safety_departure)
+
+
+@pytest.mark.parametrize("name", ["leave_middle", "join_middle"])
+def test_the_middle_maneuvers_complete_with_the_supervisor_on(name: str) -> None:
+    # The supervisor hears the nearest slot ahead still in the platoon (sup_src): with the
+    # fixed i - 1 a leave's rear vehicle lost its predecessor's acceleration at LEFT and the
+    # barrier held it ~1.5 m behind the closed gap for good (no GAP_CLOSED, no DONE).
+    cfg = load_config(EXAMPLES / f"{name}.toml").replace({"safety.enabled": True})
+    res = simulate(cfg)
+    assert times(res, "done"), res.maneuver_events
+    assert not res.collisions
+    assert float(np.nanmin(res.gap[:, 1:])) >= cfg.safety.standstill
+    # the leaver's own command is the maneuver's override, never the supervisor's
+    overridden = res.lanes[:, 1:] == 1 if res.lanes is not None else None
+    assert overridden is not None
+    assert res.safety_departure is not None
+    assert np.all(res.safety_departure[:, 1:][overridden & (res.t[:, None] > 8.0)] == 0.0)

@@ -99,7 +99,7 @@ class VehicleAgent:
         self.weights[index] = 1.0
         self.extra: F = np.zeros(n)
         self.override = math.nan
-        self.trust_pred_accel = True
+        self._foreign_ahead = False  # a cut-in intruder between it and its predecessor
         self.phase = "platoon" if plan.present0[index] else "waiting"
         self.listens: B = np.zeros(n, dtype=np.bool_)
         self._w_ramps: dict[int, _Ramp] = {}
@@ -259,6 +259,22 @@ class VehicleAgent:
         ):
             self._send(out, obs, k, Code.DONE, ALL)
 
+    @property
+    def trust_pred_accel(self) -> bool:
+        """May the supervisor use the broadcast acceleration of :attr:`ahead`: not while a
+        cut-in intruder is between them. (A joiner is in the lane Δ before its MERGED
+        arrives; for that Δ the rear's supervisor still hears the slot ahead of the joiner,
+        which drives at the joiner's speed: distrusting it instead made the barrier brake
+        at -decel for those 0.04 s in examples/join_middle.toml with the supervisor on.)"""
+        return not self._foreign_ahead
+
+    @property
+    def ahead(self) -> int | None:
+        """The nearest slot ahead still in the platoon (whose broadcast the safety
+        supervisor uses); None for the leader."""
+        ahead = [j for j in self.present if j < self.index]
+        return max(ahead) if ahead else None
+
     def _rear_of(self, m: int) -> int | None:
         behind = [s for s in self.present if s > m]
         return min(behind) if behind else None
@@ -339,7 +355,7 @@ class VehicleAgent:
             if self._below >= DETECT_TICKS:
                 self._state = "open"
                 self.phase = "cut_in"
-                self.trust_pred_accel = False
+                self._foreign_ahead = True
                 self._send(out, obs, k, Code.CUT_IN_DETECTED, ALL, obs.gap)
             return
         if self._state in ("open", "reformed"):
@@ -353,7 +369,7 @@ class VehicleAgent:
             if obs.t - self._since >= HOLD - 1e-9:
                 self._state = "close"
                 self.phase = "cut_out"
-                self.trust_pred_accel = True
+                self._foreign_ahead = False
                 self._send(out, obs, k, Code.CUT_OUT_DETECTED, ALL)
         elif self._state == "close" and not self._ramping(f) and self._settled(obs, man.tolerance):
             self._state = "closed"

@@ -43,11 +43,11 @@ the effective arrays ``headway_eff = w headway``, ``standstill_eff = w standstil
 ``length_eff = w length``; a link the agent does not listen to is off (its neighbour is not
 ``known`` and never makes the view stale; the safety stage never uses its data); with
 ``trust_pred_accel`` false the safety stage gets ``a_pred = NaN``; a finite ``override``
-replaces the command after the law and the safety stage. One difference from the
-pipeline, on purpose: the safety stage's predecessor is the nearest *present* slot ahead
-(:attr:`Steering.ahead`), not the fixed ``i - 1`` (after a leave, ``i - 1``'s link is off and
-its acceleration unused, so the barrier would hold the rear vehicle about 1.5 m behind the
-closed gap for good, in the paper's platoon at 5 m/s: the leave never completes).
+replaces the command after the law and the safety stage; the safety stage hears the
+nearest slot ahead still in the platoon (:attr:`Steering.ahead`, the agent's ``ahead``), as
+the pipeline does with ``sup_src`` (:mod:`platoonlab.step.maneuvers`): after a leave the
+fixed ``i - 1``'s link is off and its acceleration unused, and the barrier would hold the
+rear vehicle about 1.5 m behind the closed gap for good (the leave never completes).
 """
 
 from __future__ import annotations
@@ -337,6 +337,7 @@ class Supervisor:
                 departure = u_nom - cmd
             if steering is not None and not math.isnan(steering.override):
                 cmd = steering.override  # after the law and the safety stage
+                departure = 0.0  # the supervisor's output is not used: no intervention
             at_rest = cmd <= 0.0 and est.v <= STOPPED_SPEED and not self.veh.allow_reverse
             mode = VehicleMode(stages.mode_code(self.i, stale_any, at_rest))
         condemned = self.condemned() if self.gap_check else ()

@@ -448,14 +448,13 @@ class Vehicle:
             self.phase = agent.phase
             self.events.append({"phase": self.phase, "t": t})
             self.log(f"maneuver phase {self.phase} at t = {t:.2f} s")
-        ahead = [j for j in agent.present if j < self.i]
         return Steering(
             agent.weights,
             agent.extra,
             agent.listens,
             agent.override,
             agent.trust_pred_accel,
-            max(ahead) if ahead else None,
+            agent.ahead,
         )
 
     # ------------------------------------------------------------------ v2v, liveness

@@ -32,7 +32,7 @@ import numpy.typing as npt
 from platoonlab import sensors
 from platoonlab.config import Config
 from platoonlab.maneuver import traffic as tr
-from platoonlab.maneuver.agent import Observation, VehicleAgent
+from platoonlab.maneuver.agent import VehicleAgent
 from platoonlab.maneuver.plan import ManeuverPlan, build_plan
 from platoonlab.maneuver.protocol import ManeuverMessage
 from platoonlab.maneuver.sensing import NOBODY, lane_gaps
@@ -55,6 +55,7 @@ from platoonlab.sim.kernel import (
 from platoonlab.sim.leader import LeaderInput
 from platoonlab.sim.plan import build
 from platoonlab.sim.result import SimulationResult
+from platoonlab.step import maneuvers as glue
 from platoonlab.step import stages
 from platoonlab.step.laws import LawAddress
 from platoonlab.step.pipeline import NEXT_CTRL, compiled_step, fresh_state
@@ -92,11 +93,6 @@ class _Run:
         self.ta = np.zeros(k_cars)
         self.tstop = np.zeros(k_cars, dtype=np.bool_)
         self._last_hit: dict[int, bool] = {}  # an intruder's gap was <= 0 at the last step
-        # each receiver's links: (lk, sender)
-        self.rx_links = [
-            [(lk, int(kp.link_src[lk])) for lk in range(kp.rx_start[i], kp.rx_start[i + 1])]
-            for i in range(n)
-        ]
 
     def lanes(self, t: float) -> npt.NDArray[np.int64]:
         own = [ag.lane for ag in self.agents]
@@ -195,27 +191,18 @@ class _Run:
         if due:
             self.queue = [m for m in self.queue if m.t + self.mp.delay > t + stages.EPS * kp.dt]
         for i, ag in enumerate(self.agents):
-            held_p: dict[int, float] = {}
-            held_v: dict[int, float] = {}
-            held_age: dict[int, float] = {}
-            for lk, j in self.rx_links[i]:
-                held_p[j] = float(st.rx[lk, 0])
-                held_v[j] = float(st.rx[lk, 1])
-                held_age[j] = max(t - float(st.rx_ts[lk]), 0.0)
+            first, last = kp.rx_start[i], kp.rx_start[i + 1]
             gap = float(sensed[i])
             if bias != 0.0 or std != 0.0:  # the law's own draw (platoonlab.sensors.noisy)
                 gap = float(sensors.noisy(gap, bias, std, sensors.GAP, seed, i, k))
-            obs = Observation(t, float(p[i]), float(st.mv[i]), gap, held_p, held_v, held_age)
+            obs = glue.observation(
+                st, kp.link_src, first, last, t, float(p[i]), float(st.mv[i]), gap
+            )
             sent = ag.tick(obs, [m for m in due if m.to(i)])
             for msg in sent:
                 self.queue.append(msg)
                 self.events.append(msg.event(self.mp.maneuvers[msg.maneuver].kind))
-            st.w[i, :] = ag.weights
-            st.e[i, :] = ag.extra
-            st.u_ovr[i] = ag.override
-            st.no_apred[i] = not ag.trust_pred_accel
-            for lk, j in self.rx_links[i]:
-                st.l_on[lk] = bool(ag.listens[j])
+            glue.apply(ag, st, i, kp.link_src, first, last)
 
     def result(
         self,

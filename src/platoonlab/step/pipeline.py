@@ -21,8 +21,9 @@ At step ``k`` (``t_k = k dt``), from the true state ``p, v, a`` (N,):
    the vehicle makes a safe stop; with ``[[maneuvers]]`` (``kp.maneuvers``) each follower's
    law gets *effective* arrays built from its slot weights ``w[i]`` and extra gaps ``e[i]``
    (:mod:`platoonlab.maneuver`: ``h_eff = w h``, ``d_eff = w d + e``, ``L_eff = w L``), only
-   its links with ``l_on`` are in its view, the supervisor gets no predecessor acceleration
-   when ``no_apred[i]`` (a foreign vehicle ahead) or its link is off, and a command
+   its links with ``l_on`` are in its view, the supervisor hears the nearest slot ahead still
+   in the platoon (``sup_src[i]``, :mod:`platoonlab.step.maneuvers`) and gets no predecessor
+   acceleration when ``no_apred[i]`` (a foreign vehicle ahead) or its link is off, and a command
    override ``u_ovr[i]`` (NaN: none) replaces the command after the supervisor;
 4. the low-level loop at its ticks: jerk and acceleration limits on the held command.
 
@@ -122,6 +123,7 @@ class StepState(NamedTuple):
     l_on: B  # (Lk,) the receiver uses the link
     u_ovr: F  # (N,) command override [m/s^2], NaN for none
     no_apred: B  # (N,) do not trust the predecessor's broadcast acceleration
+    sup_src: I64  # (N,) the slot whose broadcast the supervisor uses (-1: i - 1)
     hw_eff: F  # (N,) scratch: the effective headway, standstill and length of the law
     sd_eff: F
     ln_eff: F
@@ -210,6 +212,7 @@ def fresh_state(kp: Any, r: int) -> StepState:
         l_on=np.ones(n_links, dtype=np.bool_),
         u_ovr=np.full(n, np.nan),
         no_apred=np.zeros(n, dtype=np.bool_),
+        sup_src=np.full(n, -1, dtype=np.int64),
         hw_eff=kp.headway[r].copy(),
         sd_eff=kp.standstill[r].copy(),
         ln_eff=kp.length[r].copy(),
@@ -386,6 +389,11 @@ def control_step(
             )  # fmt: skip
             if kp.safety:
                 lk = kp.pred_link[i]
+                if kp.maneuvers and st.sup_src[i] >= 0:
+                    lk = -1  # the link from the nearest slot ahead still in the platoon
+                    for m in range(first, last):
+                        if kp.link_src[m] == st.sup_src[i]:
+                            lk = m
                 a_pred = st.rx[lk, 2] if lk >= 0 else np.nan
                 age = t - st.rx_ts[lk] if lk >= 0 else np.inf
                 if kp.maneuvers and (st.no_apred[i] or (lk >= 0 and not st.l_on[lk])):
@@ -401,6 +409,7 @@ def control_step(
                 st.u_hl[i] = -st.gp[i, gapcheck.DECEL]  # the gap check's safe stop
             if kp.maneuvers and not math.isnan(st.u_ovr[i]):
                 st.u_hl[i] = st.u_ovr[i]  # a maneuver's command (a leaver in lane 1)
+                st.dnom[i] = 0.0  # the supervisor's output is not used: no intervention
             if stale and not st.fallback[i]:
                 st.episodes[i] += 1.0
             st.fallback[i] = stale

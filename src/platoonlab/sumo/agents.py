@@ -21,9 +21,10 @@ import numpy as np
 import numpy.typing as npt
 
 from platoonlab import sensors
-from platoonlab.maneuver.agent import Observation, VehicleAgent
+from platoonlab.maneuver.agent import VehicleAgent
 from platoonlab.maneuver.plan import ManeuverPlan
 from platoonlab.maneuver.protocol import ManeuverMessage
+from platoonlab.step import maneuvers as glue
 from platoonlab.step import stages
 from platoonlab.step.pipeline import NEXT_CTRL, StepState
 
@@ -57,23 +58,14 @@ class Agents:
         sent: list[ManeuverMessage] = []
         for i, agent in enumerate(self.agents):
             first, last = kp.rx_start[i], kp.rx_start[i + 1]
-            held_p, held_v, held_age = {}, {}, {}
-            for lk in range(first, last):
-                j = int(kp.link_src[lk])
-                held_p[j] = float(st.rx[lk, 0])
-                held_v[j] = float(st.rx[lk, 1])
-                held_age[j] = max(t - float(st.rx_ts[lk]), 0.0)
             gap_m = sensors.noisy(float(gap[i]), bias, std, sensors.GAP, seed, i, k)
-            obs = Observation(t, float(p[i]), float(st.mv[i]), gap_m, held_p, held_v, held_age)
+            obs = glue.observation(
+                st, kp.link_src, first, last, t, float(p[i]), float(st.mv[i]), float(gap_m)
+            )
             due = [m for m in self._pending[i] if m.t + self.plan.delay <= t + stages.EPS * dt]
             self._pending[i] = [m for m in self._pending[i] if m not in due]
             sent.extend(agent.tick(obs, due))
-            st.w[i, :] = agent.weights
-            st.e[i, :] = agent.extra
-            for lk in range(first, last):
-                st.l_on[lk] = bool(agent.listens[int(kp.link_src[lk])])
-            st.u_ovr[i] = agent.override
-            st.no_apred[i] = not agent.trust_pred_accel
+            glue.apply(agent, st, i, kp.link_src, first, last)
             self.lanes[i] = agent.lane
         for msg in sent:
             kind = self.plan.maneuvers[msg.maneuver].kind

@@ -21,6 +21,11 @@ Columns of a row: ``run_id``, ``run_index``, ``repetition``, ``seed``, one colum
   :mod:`platoonlab.step.safety`);
 - ``max_abs_spacing_error_<i>`` for every follower i;
 
+with ``[[maneuvers]]`` (each such run is simulated on its own by the stepped engine,
+:mod:`platoonlab.sim.stepped`; the same columns from its lane-aware gaps, against the
+nominal spacing) also ``maneuvers_done`` (how many completed: DONE) and ``maneuver_time``
+[s] (the longest from ``start`` to DONE; NaN when one did not complete);
+
 and, with ``analysis = true``, the exact verdicts of :func:`platoonlab.analysis.analyze`:
 ``string_stable``, ``internally_stable``, ``sufficient_conditions_hold``, ``delay_margin``
 [s], ``hinf_max``.
@@ -29,13 +34,17 @@ and, with ``analysis = true``, the exact verdicts of :func:`platoonlab.analysis.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from platoonlab.config import Config, parse
 from platoonlab.errors import PlatoonlabError
+from platoonlab.modes import VehicleMode
 from platoonlab.sim import metrics as sim_metrics
+
+if TYPE_CHECKING:
+    from platoonlab.sim.result import SimulationResult
 
 RunTuple = tuple[str, int, dict[str, Any], int, int]
 
@@ -71,10 +80,15 @@ ANALYSIS_METRICS = (
 """Columns of the exact analysis, with ``analysis = true``."""
 
 
-def metric_columns(vehicles: int, analysis: bool) -> tuple[str, ...]:
+MANEUVER_METRICS = ("maneuvers_done", "maneuver_time")
+"""Columns of a sweep whose runs have ``[[maneuvers]]``."""
+
+
+def metric_columns(vehicles: int, analysis: bool, maneuvers: bool = False) -> tuple[str, ...]:
     """Every metric column of a row of a platoon of ``vehicles`` (leader included)."""
     followers = tuple(FOLLOWER_METRIC.format(i=i) for i in range(1, vehicles))
-    return METRICS + followers + (ANALYSIS_METRICS if analysis else ())
+    extra = (ANALYSIS_METRICS if analysis else ()) + (MANEUVER_METRICS if maneuvers else ())
+    return METRICS + followers + extra
 
 
 UNITS = {
@@ -87,6 +101,7 @@ UNITS = {
     "collision_time": "s",
     "fallback_time": "s",
     "max_intervention": "m/s²",
+    "maneuver_time": "s",
     "delay_margin": "s",
     "comms.delay": "s",
     "comms.loss": "-",
@@ -153,6 +168,44 @@ def _metrics_row(batch: Any, k: int) -> dict[str, Any]:
     return row
 
 
+def _result_row(res: SimulationResult) -> dict[str, Any]:
+    """The columns of :func:`_metrics_row` from one run's :class:`SimulationResult` (a
+    maneuver run, stepped on its own), and :data:`MANEUVER_METRICS`."""
+    vm = res.vehicle_metrics
+    fol = vm[1:]
+    emax = np.array([0.0] + [m["max_abs_spacing_error"] for m in fol])
+    l2 = np.array([0.0] + [m["l2_spacing_error"] for m in fol])
+    amp_l2 = [a for a in sim_metrics.amplification(l2) if a is not None]
+    amp_inf = [a for a in sim_metrics.amplification(emax) if a is not None]
+    first = res.collisions[0] if res.collisions else None
+    hit = -1 if first is None or first.get("vehicle") is None else int(first["vehicle"])
+    dt = float(res.t[1] - res.t[0]) if len(res.t) > 1 else 0.0
+    outcome = res.maneuver_summary().get("maneuvers", [])
+    times = [m["done_t"] - m["start"] if m["done"] else np.nan for m in outcome]
+    row: dict[str, Any] = {
+        "max_abs_spacing_error": float(emax[1:].max()),
+        "rms_spacing_error": max(float(m["rms_spacing_error"]) for m in fol),
+        "l2_spacing_error": float(l2[1:].max()),
+        "min_gap": min(float(m["min_gap"]) for m in fol),
+        "max_abs_jerk": max(float(m["max_abs_jerk"]) for m in vm),
+        "max_abs_accel": float(np.max(np.abs(res.a))),
+        "amplification_l2": max(amp_l2) if amp_l2 else np.nan,
+        "amplification_linf": max(amp_inf) if amp_inf else np.nan,
+        "collided": first is not None,
+        "collision_time": np.nan if first is None else float(first["t"]),
+        "collision_vehicle": hit,
+        "fallback_time": float(np.sum(res.mode[:, 1:] == VehicleMode.ACC) * dt),
+        "fallback_episodes": len(res.fallback),
+        "interventions": len(res.interventions),
+        "max_intervention": max([float(m.get("max_intervention", 0.0)) for m in fol]),
+        "maneuvers_done": int(sum(m["done"] for m in outcome)),
+        "maneuver_time": float(max(times)) if times else np.nan,
+    }
+    for i in range(1, len(emax)):
+        row[FOLLOWER_METRIC.format(i=i)] = float(emax[i])
+    return row
+
+
 def _analysis_row(config: Config) -> dict[str, Any]:
     from platoonlab.analysis import analyze
 
@@ -196,6 +249,10 @@ def evaluate_chunk(payload: dict[str, Any]) -> list[dict[str, Any]]:
     keep = payload.get("trajectories") is not None
     for members in groups.values():
         configs = [c for _, _, c in members]
+        if configs[0].maneuvers:  # the structure includes them: every member has them
+            for index, run, config in members:
+                _maneuver_run(rows[index], run, config, payload, keep)
+            continue
         try:
             batch = run_batch(configs, keep=keep, seeds=[r[4] for _, r, _ in members])
         except PlatoonlabError as exc:
@@ -209,8 +266,31 @@ def evaluate_chunk(payload: dict[str, Any]) -> list[dict[str, Any]]:
             if keep:
                 folder = Path(payload["trajectories"])
                 folder.mkdir(parents=True, exist_ok=True)
-                frame = from_batch(config, batch, k).to_frame()
-                tmp = folder / f".{run[0]}.parquet.tmp"
-                frame.to_parquet(tmp, index=False)
-                tmp.replace(folder / f"{run[0]}.parquet")
+                _write_trajectory(folder, run[0], from_batch(config, batch, k))
     return [rows[k] for k in sorted(rows)]
+
+
+def _maneuver_run(
+    row: dict[str, Any], run: RunTuple, config: Config, payload: dict[str, Any], keep: bool
+) -> None:
+    """Simulate one maneuver run on its own (the stepped engine) into ``row``."""
+    from platoonlab.sim import simulate
+
+    try:
+        res = simulate(config)
+    except PlatoonlabError as exc:
+        row["error"] = str(exc)
+        return
+    row.update(_result_row(res))
+    if payload["analysis"]:
+        row.update(_analysis_row(config))
+    if keep:
+        _write_trajectory(Path(payload["trajectories"]), run[0], res)
+
+
+def _write_trajectory(folder: Path, run_id: str, res: SimulationResult) -> None:
+    """``<run_id>.parquet`` in ``folder``, whole or not at all (written aside, renamed)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f".{run_id}.parquet.tmp"
+    res.to_frame().to_parquet(tmp, index=False)
+    tmp.replace(folder / f"{run_id}.parquet")

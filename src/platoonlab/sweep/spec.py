@@ -232,9 +232,10 @@ def _check_plot(doc: SweepFile, base: Config, axes: dict[str, list[Any]]) -> Non
     metric = doc.plot.metric
     counts = [v for v in axes.get("platoon.vehicles", ()) if isinstance(v, int)]
     vehicles = max([base.n, *counts])
-    columns = {*metric_columns(vehicles, analysis=True), *axes, "repetition", "seed"}
+    man = bool(base.maneuvers)
+    columns = {*metric_columns(vehicles, True, man), *axes, "repetition", "seed"}
     if metric not in columns:
-        known = ", ".join(metric_columns(base.n, doc.analysis))
+        known = ", ".join(metric_columns(base.n, doc.analysis, man))
         raise ConfigError(f"plot.metric: no metric {metric!r} (known: {known})")
     if metric in ANALYSIS_METRICS and not doc.analysis:
         raise ConfigError(f"plot.metric: {metric!r} needs analysis = true")
