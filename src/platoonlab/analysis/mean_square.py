@@ -50,6 +50,7 @@ reason when the config has it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -184,24 +185,28 @@ def uniform(js: JumpSystem, q: float) -> F:
     return np.full(len(js.spec.links), q)
 
 
-def loss_margin(js: JumpSystem) -> float:
-    """The largest uniform loss probability with ρ₂ < 1 (1: every one up to LOSS_TOP)."""
-
-    def ok(q: float) -> bool:
-        return second_moment_radius(js, uniform(js, q)) <= 1.0 - STABLE_TOL
-
+def scan_margin(ok: Callable[[float], bool], top: float = LOSS_TOP) -> float:
+    """The largest x in [0, ``top``] up to which ``ok`` holds: ``ok`` on :data:`LOSS_SCAN`
+    grid points, then bisection to :data:`LOSS_TOL` between the last that holds and the
+    first that fails; 0 when ``ok(0)`` fails, 1 when every grid point holds. A failure
+    only between two grid points that holds again at the next is not seen."""
     if not ok(0.0):
         return 0.0
     prev = 0.0
-    for q in np.linspace(0.0, LOSS_TOP, LOSS_SCAN + 1)[1:]:
-        if not ok(float(q)):
-            good, bad = prev, float(q)
+    for x in np.linspace(0.0, top, LOSS_SCAN + 1)[1:]:
+        if not ok(float(x)):
+            good, bad = prev, float(x)
             while bad - good > LOSS_TOL:
                 mid = 0.5 * (good + bad)
                 good, bad = (mid, bad) if ok(mid) else (good, mid)
             return good
-        prev = float(q)
+        prev = float(x)
     return 1.0
+
+
+def loss_margin(js: JumpSystem) -> float:
+    """The largest uniform loss probability with ρ₂ < 1 (1: every one up to LOSS_TOP)."""
+    return scan_margin(lambda q: second_moment_radius(js, uniform(js, q)) <= 1.0 - STABLE_TOL)
 
 
 def _finite(x: float) -> float | None:

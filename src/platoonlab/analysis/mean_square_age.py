@@ -60,11 +60,9 @@ from scipy.sparse.linalg import LinearOperator, eigs
 from platoonlab.analysis.mean_square import (
     EIG_K,
     EIG_TOL,
-    LOSS_SCAN,
-    LOSS_TOL,
-    LOSS_TOP,
     NCV,
     STABLE_TOL,
+    scan_margin,
 )
 from platoonlab.analysis.sampled_model import (
     Layout,
@@ -375,15 +373,4 @@ def age_loss_margin(model: AgeModel) -> float:
     def ok(q: float) -> bool:
         return radius(ags if q > 0 else free, np.full(nl, q)) <= 1.0 - STABLE_TOL
 
-    if not ok(0.0):
-        return 0.0
-    prev = 0.0
-    for q in np.linspace(0.0, LOSS_TOP, LOSS_SCAN + 1)[1:]:
-        if not ok(float(q)):
-            good, bad = prev, float(q)
-            while bad - good > LOSS_TOL:
-                mid = 0.5 * (good + bad)
-                good, bad = (mid, bad) if ok(mid) else (good, mid)
-            return good
-        prev = float(q)
-    return 1.0
+    return scan_margin(ok)

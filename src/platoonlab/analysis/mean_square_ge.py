@@ -146,21 +146,10 @@ def p_gb_margin(js: JumpSystem, bernoulli: npt.ArrayLike, chains: dict[int, GELi
     holds; 0: unstable with ``p_gb = 0``, where a link stays in its first state)."""
     from dataclasses import replace
 
-    from platoonlab.analysis.mean_square import LOSS_SCAN, LOSS_TOL, STABLE_TOL
+    from platoonlab.analysis.mean_square import STABLE_TOL, scan_margin
 
     def ok(x: float) -> bool:
         moved = {m: replace(ch, p_gb=x) for m, ch in chains.items()}
         return markov_radius(js, bernoulli, moved) <= 1.0 - STABLE_TOL
 
-    if not ok(0.0):
-        return 0.0
-    prev = 0.0
-    for x in np.linspace(0.0, 1.0, LOSS_SCAN + 1)[1:]:
-        if not ok(float(x)):
-            good, bad = prev, float(x)
-            while bad - good > LOSS_TOL:
-                mid = 0.5 * (good + bad)
-                good, bad = (mid, bad) if ok(mid) else (good, mid)
-            return good
-        prev = float(x)
-    return 1.0
+    return scan_margin(ok, top=1.0)
