@@ -162,22 +162,27 @@ def second_moment_map(js: JumpSystem, loss: npt.ArrayLike) -> LinearOperator:
     return LinearOperator((nf * nf, nf * nf), matvec=apply, dtype=np.float64)
 
 
-def second_moment_radius(js: JumpSystem, loss: npt.ArrayLike) -> float:
-    """ρ₂: the spectral radius of :func:`second_moment_map` (per hyperperiod)."""
-    op = second_moment_map(js, loss)
-    nf = js.size
-    start = np.eye(nf).reshape(-1)  # inside the cone: the dominant mode is reached
+def operator_radius(op: LinearOperator, start: F) -> float:
+    """The spectral radius of a second-moment operator ``op`` (ARPACK, the :data:`EIG_K`
+    largest in magnitude), from ``start`` (a vector inside the cone of positive
+    semidefinite moments, so the dominant mode is reached)."""
+    size = op.shape[0]
     vals = eigs(
         op,
-        k=min(EIG_K, nf * nf - 2),
+        k=min(EIG_K, size - 2),
         which="LM",
         v0=start,
-        ncv=min(nf * nf - 1, NCV),
+        ncv=min(size - 1, NCV),
         return_eigenvectors=False,
         tol=EIG_TOL,
         maxiter=20_000,
     )
     return float(np.max(np.abs(vals)))
+
+
+def second_moment_radius(js: JumpSystem, loss: npt.ArrayLike) -> float:
+    """ρ₂: the spectral radius of :func:`second_moment_map` (per hyperperiod)."""
+    return operator_radius(second_moment_map(js, loss), np.eye(js.size).reshape(-1))
 
 
 def uniform(js: JumpSystem, q: float) -> F:

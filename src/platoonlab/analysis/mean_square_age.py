@@ -55,13 +55,11 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.sparse.linalg import LinearOperator, eigs
+from scipy.sparse.linalg import LinearOperator
 
 from platoonlab.analysis.mean_square import (
-    EIG_K,
-    EIG_TOL,
-    NCV,
     STABLE_TOL,
+    operator_radius,
     scan_margin,
 )
 from platoonlab.analysis.sampled_model import (
@@ -344,17 +342,7 @@ def component_radius(ags: AgeSystem, comp: Component, loss: npt.ArrayLike) -> fl
         return float(np.max(np.abs(np.linalg.eigvals(dense))))
     size = comp.index.size
     start = np.broadcast_to(np.eye(size), (comp.modes, size, size)).reshape(-1) / comp.modes
-    vals = eigs(
-        op,
-        k=min(EIG_K, n - 2),
-        which="LM",
-        v0=start,
-        ncv=min(n - 1, NCV),
-        return_eigenvectors=False,
-        tol=EIG_TOL,
-        maxiter=20_000,
-    )
-    return float(np.max(np.abs(vals)))
+    return operator_radius(op, start)
 
 
 def radius(ags: AgeSystem, loss: npt.ArrayLike) -> float:

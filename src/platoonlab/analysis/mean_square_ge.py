@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.sparse.linalg import LinearOperator, eigs
+from scipy.sparse.linalg import LinearOperator
 
-from platoonlab.analysis.mean_square import EIG_K, EIG_TOL, NCV, JumpSystem
+from platoonlab.analysis.mean_square import JumpSystem, operator_radius
 from platoonlab.errors import AnalysisError
 
 F = npt.NDArray[np.float64]
@@ -125,17 +125,7 @@ def markov_radius(js: JumpSystem, bernoulli: npt.ArrayLike, chains: dict[int, GE
     nf, size = js.size, op.shape[0]
     modes = size // (nf * nf)
     start = np.broadcast_to(np.eye(nf), (modes, nf, nf)).reshape(-1) / modes
-    vals = eigs(
-        op,
-        k=min(EIG_K, size - 2),
-        which="LM",
-        v0=start,
-        ncv=min(size - 1, NCV),
-        return_eigenvectors=False,
-        tol=EIG_TOL,
-        maxiter=20_000,
-    )
-    return float(np.max(np.abs(vals)))
+    return operator_radius(op, start)
 
 
 def p_gb_margin(js: JumpSystem, bernoulli: npt.ArrayLike, chains: dict[int, GELink]) -> float:
